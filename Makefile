@@ -1,0 +1,40 @@
+# The README's commands. Every target sets up its own virtual environment first.
+PYTHON ?= python3
+VENV ?= .venv
+PY := $(VENV)/bin/python
+STAMP := $(VENV)/.installed
+
+.PHONY: setup demo test test-slow lint format bench clean
+
+# torch is installed first, pinned to the CPU build, so that resolving the package never pulls a CUDA build.
+$(STAMP): pyproject.toml
+	$(PYTHON) -m venv $(VENV)
+	$(PY) -m pip install "torch==2.13.0"
+	$(PY) -m pip install -e ".[dev]"
+	touch $(STAMP)
+
+setup: $(STAMP)
+
+demo: $(STAMP)
+	$(PY) -m sb3_i2nac.demo
+
+test: $(STAMP)
+	$(PY) -m pytest -q
+
+test-slow: $(STAMP)
+	$(PY) -m pytest -q -m slow
+
+lint: $(STAMP)
+	$(VENV)/bin/ruff check sb3_i2nac envs tests benchmarks
+	$(VENV)/bin/ruff format --check sb3_i2nac envs tests benchmarks
+
+format: $(STAMP)
+	$(VENV)/bin/ruff format sb3_i2nac envs tests benchmarks
+	$(VENV)/bin/ruff check --fix sb3_i2nac envs tests benchmarks
+
+bench: $(STAMP)
+	$(PY) benchmarks/speed.py
+	$(PY) benchmarks/learning.py
+
+clean:
+	rm -rf $(VENV) runs outputs .pytest_cache

@@ -1,0 +1,199 @@
+"""Fourier basis for linear value functions (Konidaris, Osentoski & Thomas, AAAI 2011).
+
+The order-``n`` Fourier basis over ``x in [0, 1]^d`` has one feature ``cos(pi * c . x)`` per coefficient
+vector ``c in {0, ..., n}^d``: ``(n + 1)^d`` features (order 7 on the paper's 2-D pendulum: 64).
+The observation is mapped to ``[0, 1]^d`` per dimension:
+
+- a dimension with finite bounds ``[low, high]`` (from the observation space, or given by the user with
+  ``bounds``) maps linearly, ``x = (s - low) / (high - low)``, clipped to ``[0, 1]``;
+- a dimension with an infinite bound (CartPole's velocities, ...) is standardised with running statistics
+  and squashed, ``x = (1 + tanh((s - mean) / (2 * std))) / 2``; the statistics (count, mean, variance,
+  updated at every training step like SB3's ``VecNormalize``) are part of the saved model.
+
+When the full basis would exceed ``max_features``, the coupling is limited as Konidaris et al. suggest:
+only coefficient vectors with at most ``k`` non-zero entries are kept, with ``k`` the largest value whose
+basis fits (``coupling="auto"``), or the ``coupling`` given. If even ``k = 1`` does not fit, construction
+fails with an error that says what to lower.
+"""
+
+from __future__ import annotations
+
+import itertools
+import math
+from typing import Any
+
+import numpy as np
+import torch as th
+from torch import nn
+
+from sb3_i2nac._array import ops
+
+#: default cap on the number of Fourier features (one source of truth for the policy and the algorithm)
+DEFAULT_MAX_FEATURES = 1024
+
+
+def num_coupled_features(dim: int, order: int, coupling: int) -> int:
+    """Number of coefficient vectors in ``{0..order}^dim`` with at most ``coupling`` non-zero entries."""
+    return sum(math.comb(dim, j) * order**j for j in range(min(coupling, dim) + 1))
+
+
+def fourier_coefficients(dim: int, order: int, coupling: int | None = None) -> np.ndarray:
+    """Coefficient matrix ``C`` (features x dim) of the order-``order`` Fourier basis.
+
+    :param dim: observation dimension d >= 1
+    :param order: basis order n >= 0
+    :param coupling: keep only vectors with at most this many non-zero entries (``None``: all, the full basis)
+    :return: integer array, one row per feature, in lexicographic order (the constant feature first)
+    """
+    if dim < 1:
+        raise ValueError(f"Fourier basis: observation dimension must be >= 1, got {dim}")
+    if order < 0:
+        raise ValueError(f"fourier_order must be >= 0, got {order}")
+    if coupling is not None and coupling < 1:
+        raise ValueError(f"fourier_coupling must be >= 1 or None, got {coupling}")
+    rows = [
+        c
+        for c in itertools.product(range(order + 1), repeat=dim)
+        if coupling is None or sum(1 for ci in c if ci != 0) <= coupling
+    ]
+    return np.asarray(rows, dtype=np.float64).reshape(len(rows), dim)
+
+
+def choose_coupling(dim: int, order: int, coupling: int | str | None, max_features: int) -> int | None:
+    """Resolve ``coupling`` ("auto", an int or None) to the value used; raise if the basis is too large."""
+    full = (order + 1) ** dim
+    if coupling == "auto":
+        if full <= max_features:
+            return None
+        k = 0
+        while k < dim and num_coupled_features(dim, order, k + 1) <= max_features:
+            k += 1
+        if k == 0:
+            raise ValueError(
+                f"the Fourier basis of order {order} over {dim} observation dimensions has "
+                f"{num_coupled_features(dim, order, 1)} features even with coupling 1, more than "
+                f"max_fourier_features={max_features}: lower fourier_order or raise max_fourier_features"
+            )
+        return k
+    if coupling is not None and not isinstance(coupling, int):
+        raise ValueError(f"fourier_coupling must be 'auto', None or an int >= 1, got {coupling!r}")
+    size = full if coupling is None else num_coupled_features(dim, order, coupling)
+    if size > max_features:
+        raise ValueError(
+            f"the Fourier basis (order {order}, {dim} dimensions, coupling {coupling}) has {size} features, more "
+            f"than max_fourier_features={max_features}: use fourier_coupling='auto' or a smaller int, lower "
+            "fourier_order, or raise max_fourier_features"
+        )
+    return coupling
+
+
+def fourier_features(x01: Any, coefficients: Any) -> Any:
+    """Fourier features ``phi_i(x) = cos(pi * c_i . x)`` of normalised inputs, batched.
+
+    :param x01: inputs in ``[0, 1]^d``, shape ``(*batch, d)`` (numpy or torch)
+    :param coefficients: ``C``, shape ``(features, d)``, same library and dtype as ``x01``
+    :return: shape ``(*batch, features)``
+    """
+    return ops(x01).cos(math.pi * (x01 @ coefficients.T))
+
+
+class FourierBasis(nn.Module):
+    """Fourier value-function features over a Box observation space, with the normalisation above.
+
+    The coefficient matrix and the normaliser live in buffers, so they are saved with the policy.
+    :meth:`features_np` is the fast numpy path used by the SB3 driver on CPU; it shares memory with the
+    buffers, so updating the running statistics there updates what is saved.
+
+    :param low: observation lower bounds (may hold ``-inf``)
+    :param high: observation upper bounds (may hold ``inf``)
+    :param order: Fourier order n (paper: 7)
+    :param coupling: "auto", ``None`` (full basis) or the maximum number of non-zero coefficients
+    :param max_features: cap for ``coupling="auto"`` and for an explicit basis
+    :param bounds: optional ``(low, high)`` overriding the space's bounds (e.g. to make a dimension bounded)
+    """
+
+    def __init__(
+        self,
+        low: np.ndarray,
+        high: np.ndarray,
+        order: int = 7,
+        coupling: int | str | None = "auto",
+        max_features: int = DEFAULT_MAX_FEATURES,
+        bounds: tuple[Any, Any] | None = None,
+    ) -> None:
+        super().__init__()
+        low = np.asarray(low, dtype=np.float64).reshape(-1)
+        high = np.asarray(high, dtype=np.float64).reshape(-1)
+        if bounds is not None:
+            low = np.broadcast_to(np.asarray(bounds[0], dtype=np.float64), low.shape).copy()
+            high = np.broadcast_to(np.asarray(bounds[1], dtype=np.float64), high.shape).copy()
+            if not np.all(high > low):
+                raise ValueError(f"fourier_bounds: every high must exceed its low, got low={low}, high={high}")
+        if isinstance(order, bool) or not isinstance(order, (int, np.integer)) or order < 0:
+            raise ValueError(f"fourier_order must be an int >= 0, got {order!r}")
+        dim = low.shape[0]
+        self.order = int(order)
+        self.coupling = choose_coupling(dim, self.order, coupling, max_features)
+        finite = np.isfinite(low) & np.isfinite(high)
+        width = np.where(finite, high - low, 1.0)
+        self.register_buffer("coefficients", th.as_tensor(fourier_coefficients(dim, self.order, self.coupling)))
+        self.register_buffer("low", th.as_tensor(np.where(finite, low, 0.0)))
+        self.register_buffer("inv_width", th.as_tensor(1.0 / width))
+        self.register_buffer("bounded", th.as_tensor(finite))
+        # running statistics for unbounded dimensions (count, mean, M2 of Welford's algorithm)
+        self.register_buffer("count", th.zeros((), dtype=th.float64))
+        self.register_buffer("mean", th.zeros(dim, dtype=th.float64))
+        self.register_buffer("m2", th.zeros(dim, dtype=th.float64))
+
+    @property
+    def num_features(self) -> int:
+        return int(self.coefficients.shape[0])
+
+    @property
+    def has_unbounded(self) -> bool:
+        return not bool(self.bounded.all())
+
+    def _numpy_views(self) -> dict[str, np.ndarray]:
+        """numpy arrays sharing memory with the (CPU) buffers, cached: the fast path of the SB3 driver."""
+        views = self.__dict__.get("_np_views")
+        if views is None or views["coefficients"].__array_interface__["data"][0] != self.coefficients.data_ptr():
+            names = ("coefficients", "low", "inv_width", "bounded", "count", "mean", "m2")
+            views = {name: getattr(self, name).numpy() for name in names}
+            views["has_unbounded"] = not bool(views["bounded"].all())
+            self.__dict__["_np_views"] = views
+        return views
+
+    def update_statistics(self, obs: np.ndarray) -> None:
+        """Welford update of the running mean/variance with a batch of observations ``(n, d)`` (numpy)."""
+        views = self._numpy_views()
+        if not views["has_unbounded"]:
+            return
+        count, mean, m2 = views["count"], views["mean"], views["m2"]
+        for row in np.atleast_2d(obs):
+            count += 1.0
+            diff = row - mean
+            mean += diff / count
+            m2 += diff * (row - mean)
+
+    def normalize(self, obs: Any) -> Any:
+        """Map observations ``(*batch, d)`` to ``[0, 1]^d`` (numpy or torch, same device as the buffers)."""
+        xp = ops(obs)
+        if xp.name == "numpy":
+            views = self._numpy_views()
+            low, inv_width, bounded = views["low"], views["inv_width"], views["bounded"]
+            count, mean, m2, has_unbounded = float(views["count"]), views["mean"], views["m2"], views["has_unbounded"]
+        else:
+            low, inv_width, bounded = self.low, self.inv_width, self.bounded
+            count, mean, m2, has_unbounded = float(self.count), self.mean, self.m2, self.has_unbounded
+        linear = xp.clip((obs - low) * inv_width, 0.0, 1.0)
+        if not has_unbounded:
+            return linear
+        std = xp.sqrt(m2 / count + 1e-8) if count > 1 else 1.0 + 0.0 * mean
+        squashed = 0.5 * (1.0 + xp.tanh((obs - mean) / (2.0 * std)))
+        return xp.where(bounded, linear, squashed)
+
+    def features(self, obs: Any) -> Any:
+        """Fourier features of raw observations ``(*batch, d)``: shape ``(*batch, features)``."""
+        xp = ops(obs)
+        coefficients = self._numpy_views()["coefficients"] if xp.name == "numpy" else self.coefficients
+        return fourier_features(self.normalize(obs), coefficients)

@@ -1,0 +1,404 @@
+"""I2NAC and INAC (NTD) as Stable-Baselines3 on-policy algorithms.
+
+Paper: "Implicit Incremental Natural Actor Critic" (I2NAC). Unlike A2C/PPO, nothing is learned from a
+rollout buffer: every environment step does, in the rollout loop (see :meth:`I2NAC.collect_rollouts`),
+
+1. the critic: ``delta = r + gamma (1 - terminated) V(s') - V(s)``, ``z = gamma lambda z + phi(s)``,
+   ``v += alpha_v delta z`` (TD(lambda) over a Fourier basis);
+2. the actor trace ``e = gamma lambda e + psi`` with ``psi = grad_theta log pi(a|s)``;
+3. the NPG estimate: eq. (9) (I2NAC, ``beta > 0``) or eq. (6) (INAC/NTD, ``beta = 0``);
+4. after ``warmup_episodes`` completed episodes, the policy: ``theta += alpha_theta w``.
+
+All four are the functions of :mod:`sb3_i2nac.updates`. ``n_steps`` only sets how often logs are written.
+"""
+
+from __future__ import annotations
+
+import math
+import sys
+import time
+import warnings
+from typing import Any, ClassVar, TypeVar
+
+import numpy as np
+import torch as th
+from gymnasium import spaces
+from stable_baselines3.common.callbacks import BaseCallback
+from stable_baselines3.common.on_policy_algorithm import OnPolicyAlgorithm
+from stable_baselines3.common.policies import BasePolicy
+from stable_baselines3.common.type_aliases import GymEnv, MaybeCallback, Schedule
+from stable_baselines3.common.vec_env import VecEnv
+
+from sb3_i2nac import updates as U
+from sb3_i2nac.policies import I2NACPolicy, check_spaces
+
+SelfI2NAC = TypeVar("SelfI2NAC", bound="I2NAC")
+
+#: default hyperparameters, one source of truth (README table, zoo configs and the tests read them here)
+DEFAULTS: dict[str, Any] = {
+    "learning_rate": 1e-4,  # alpha_theta
+    "npg_learning_rate": 1e-2,  # alpha
+    "critic_learning_rate": 1e-3,  # alpha_v
+    "beta": 1e-2,  # beta (= alpha, the paper's smallest beta rule)
+    "gamma": 0.98,
+    "trace_lambda": 0.9,
+    "warmup_episodes": 100,
+    "fourier_order": 7,
+    "divergence_threshold": 1e8,
+    "n_steps": 1000,
+}
+
+
+def _nonnegative(name: str, value: Any) -> float:
+    """A step size or regulariser as a float >= 0; numeric strings (e.g. YAML's ``1e-3``) are accepted."""
+    try:
+        number = float(value)
+    except (TypeError, ValueError):
+        raise ValueError(f"{name} must be a finite number >= 0, got {value!r}") from None
+    if not (math.isfinite(number) and number >= 0):
+        raise ValueError(f"{name} must be a finite number >= 0, got {value!r}")
+    return number
+
+
+def _unit_interval(name: str, value: Any) -> float:
+    number = _nonnegative(name, value)
+    if number > 1:
+        raise ValueError(f"{name} must be in [0, 1], got {value!r}")
+    return number
+
+
+class I2NAC(OnPolicyAlgorithm):
+    """Implicit Incremental Natural Actor Critic (I2NAC), paper sections 3 and 5.
+
+    Symbols: ``learning_rate`` = alpha_theta, ``npg_learning_rate`` = alpha, ``critic_learning_rate`` =
+    alpha_v, ``beta`` = beta, ``gamma`` = gamma, ``trace_lambda`` = lambda.
+
+    :param policy: "MlpPolicy" (the paper's network, see :class:`sb3_i2nac.policies.I2NACPolicy`) or a class
+    :param env: the environment (or its registered id)
+    :param learning_rate: alpha_theta, the policy step size ``theta += alpha_theta w``; a float or an SB3
+        schedule of the remaining progress (read once every ``n_steps`` steps)
+    :param npg_learning_rate: alpha, the step size of the NPG estimate ``w`` (eqs. 6-9)
+    :param critic_learning_rate: alpha_v, the TD(lambda) step size of the critic weights ``v``
+    :param beta: beta >= 0, the implicit regulariser of eq. (7); Theorem 1 bounds the update for beta >= alpha.
+        ``beta = 0`` is the explicit NTD update (that is :class:`INAC`)
+    :param gamma: discount factor gamma in [0, 1] (paper: 0.98)
+    :param trace_lambda: trace decay lambda in [0, 1] (paper: 0.9), for both the critic and the actor trace
+    :param warmup_episodes: completed episodes before the first policy update (paper: 100); ``w`` and ``v``
+        learn from the start
+    :param fourier_order: order of the critic's Fourier basis (paper: 7)
+    :param divergence_threshold: learning stops with :class:`sb3_i2nac.DivergenceError` when ``||w||``,
+        ``||theta||`` or ``||v||`` (L2) is non-finite or exceeds this
+    :param n_steps: environment steps per env between two log dumps (no batch is collected)
+    :param stats_window_size: episodes averaged in ``rollout/ep_rew_mean``
+    :param tensorboard_log: TensorBoard log folder (None: no TensorBoard)
+    :param monitor_wrapper: wrap a created env in SB3's Monitor
+    :param policy_kwargs: policy options (``net_arch``, ``activation_fn``, ``sigma0``, ``angle_dims``, ...)
+    :param verbose: 0 none, 1 info, 2 debug
+    :param seed: seed of the networks' initialisation, the action noise and the envs
+    :param device: accepted for SB3 compatibility; the per-step updates of these small networks run on the
+        CPU (latency-bound), so another device is replaced by "cpu" with a warning. The population engine
+        is the GPU path.
+    """
+
+    policy_aliases: ClassVar[dict[str, type[BasePolicy]]] = {"MlpPolicy": I2NACPolicy}
+    policy: I2NACPolicy
+
+    def __init__(
+        self,
+        policy: str | type[I2NACPolicy],
+        env: GymEnv | str,
+        learning_rate: float | Schedule = DEFAULTS["learning_rate"],
+        npg_learning_rate: float = DEFAULTS["npg_learning_rate"],
+        critic_learning_rate: float = DEFAULTS["critic_learning_rate"],
+        beta: float = DEFAULTS["beta"],
+        gamma: float = DEFAULTS["gamma"],
+        trace_lambda: float = DEFAULTS["trace_lambda"],
+        warmup_episodes: int = DEFAULTS["warmup_episodes"],
+        fourier_order: int = DEFAULTS["fourier_order"],
+        divergence_threshold: float = DEFAULTS["divergence_threshold"],
+        n_steps: int = DEFAULTS["n_steps"],
+        stats_window_size: int = 100,
+        tensorboard_log: str | None = None,
+        monitor_wrapper: bool = True,
+        policy_kwargs: dict[str, Any] | None = None,
+        verbose: int = 0,
+        seed: int | None = None,
+        device: th.device | str = "cpu",
+        _init_setup_model: bool = True,
+    ) -> None:
+        # validate before any env is built: a bad argument fails here, not as a NaN later
+        if not callable(learning_rate):
+            learning_rate = _nonnegative("learning_rate", learning_rate)
+        else:
+            _nonnegative("learning_rate (schedule value at progress 1)", learning_rate(1.0))
+        npg_learning_rate = _nonnegative("npg_learning_rate", npg_learning_rate)
+        critic_learning_rate = _nonnegative("critic_learning_rate", critic_learning_rate)
+        beta = _nonnegative("beta", beta)
+        gamma = _unit_interval("gamma", gamma)
+        trace_lambda = _unit_interval("trace_lambda", trace_lambda)
+        if isinstance(warmup_episodes, bool) or int(warmup_episodes) != warmup_episodes or warmup_episodes < 0:
+            raise ValueError(f"warmup_episodes must be an int >= 0, got {warmup_episodes!r}")
+        if isinstance(fourier_order, bool) or int(fourier_order) != fourier_order or fourier_order < 0:
+            raise ValueError(f"fourier_order must be an int >= 0, got {fourier_order!r}")
+        threshold = float(divergence_threshold)
+        if not threshold > 0:  # also rejects nan
+            raise ValueError(f"divergence_threshold must be > 0 (inf allowed), got {divergence_threshold!r}")
+        if isinstance(n_steps, bool) or int(n_steps) != n_steps or n_steps < 1:
+            raise ValueError(f"n_steps must be an int >= 1, got {n_steps!r}")
+        if 0 < beta < npg_learning_rate:
+            warnings.warn(
+                f"beta={beta} < npg_learning_rate={npg_learning_rate}: Theorem 1 bounds the implicit update "
+                "only for beta >= alpha",
+                UserWarning,
+                stacklevel=2,
+            )
+        if policy_kwargs and "fourier_order" in policy_kwargs:
+            raise ValueError("pass fourier_order to the algorithm, not in policy_kwargs")
+
+        super().__init__(
+            policy,
+            env,
+            learning_rate=learning_rate,
+            n_steps=int(n_steps),
+            gamma=gamma,
+            gae_lambda=trace_lambda,
+            ent_coef=0.0,
+            vf_coef=0.0,
+            max_grad_norm=0.0,
+            use_sde=False,
+            sde_sample_freq=-1,
+            stats_window_size=stats_window_size,
+            tensorboard_log=tensorboard_log,
+            monitor_wrapper=monitor_wrapper,
+            policy_kwargs=policy_kwargs,
+            verbose=verbose,
+            seed=seed,
+            device=device,
+            _init_setup_model=False,
+        )
+        if self.device.type != "cpu":
+            warnings.warn(
+                f"{type(self).__name__} runs its per-step updates on the CPU; device={device!r} is ignored "
+                "(use the population engine sb3_i2nac.sweep for GPUs)",
+                UserWarning,
+                stacklevel=2,
+            )
+            self.device = th.device("cpu")
+        self.npg_learning_rate = npg_learning_rate
+        self.critic_learning_rate = critic_learning_rate
+        self.beta = beta
+        self.trace_lambda = trace_lambda
+        self.warmup_episodes = int(warmup_episodes)
+        self.fourier_order = int(fourier_order)
+        self.divergence_threshold = threshold
+        # learner state beyond the policy's parameters (theta, v and the Fourier normaliser live in the policy)
+        self.npg_estimate: np.ndarray | None = None  # w
+        self.actor_trace: np.ndarray | None = None  # e, one row per env
+        self.critic_trace: np.ndarray | None = None  # z, one row per env
+        self.episodes_completed = 0
+        self.action_rng: np.random.Generator | None = None
+        self.rollout_buffer = None  # no batch is collected: every update happens per step
+        if _init_setup_model:
+            self._setup_model()
+
+    # ---------------------------------------------------------------------------------------------------
+
+    def _setup_model(self) -> None:
+        """Build the policy and (unless restored by ``load``) zero the NPG estimate and the traces."""
+        self._setup_lr_schedule()
+        self.set_random_seed(self.seed)
+        check_spaces(self.observation_space, self.action_space)
+        self.policy = self.policy_class(  # type: ignore[assignment]
+            self.observation_space,
+            self.action_space,
+            self.lr_schedule,
+            fourier_order=self.fourier_order,
+            **self.policy_kwargs,
+        ).to(self.device)
+        n_params = self.policy.num_params
+        if self.npg_estimate is None or self.npg_estimate.shape != (n_params,):
+            self.npg_estimate = np.zeros(n_params)
+        self._ensure_traces(self.n_envs)
+        if self.action_rng is None:
+            self.action_rng = np.random.default_rng(self.seed)
+
+    def _ensure_traces(self, n_envs: int) -> None:
+        n_params, n_features = self.policy.num_params, self.policy.value_basis.num_features
+        if self.actor_trace is None or self.actor_trace.shape != (n_envs, n_params):
+            self.actor_trace = np.zeros((n_envs, n_params))
+        if self.critic_trace is None or self.critic_trace.shape != (n_envs, n_features):
+            self.critic_trace = np.zeros((n_envs, n_features))
+
+    def _get_torch_save_params(self) -> tuple[list[str], list[str]]:
+        return ["policy"], []
+
+    @property
+    def warmup_done(self) -> bool:
+        """Whether the policy is being updated (``warmup_episodes`` episodes have completed)."""
+        return self.episodes_completed >= self.warmup_episodes
+
+    # ---------------------------------------------------------------------------------------------------
+
+    def collect_rollouts(
+        self,
+        env: VecEnv,
+        callback: BaseCallback,
+        rollout_buffer: Any,
+        n_rollout_steps: int,
+    ) -> bool:
+        """Run ``n_rollout_steps`` env steps, doing the critic, trace, NPG and policy updates at each.
+
+        With ``n_envs > 1`` the envs step in lockstep with shared ``theta``, ``w`` and ``v`` and their own
+        traces; each env's update is computed from the same parameters and the updates are averaged, so a
+        vectorised step is one update with a mini-batch of ``n_envs`` samples.
+        """
+        assert self._last_obs is not None, "No previous observation was provided"
+        policy = self.policy
+        n_envs = env.num_envs
+        self._ensure_traces(n_envs)
+        theta = policy.theta.detach().numpy()  # views: updates below write into the policy's parameters
+        v = policy.value_weights.detach().numpy()
+        basis = policy.value_basis
+        w, e, z = self.npg_estimate, self.actor_trace, self.critic_trace
+        gamma, lam = self.gamma, self.trace_lambda
+        alpha, alpha_v, beta = self.npg_learning_rate, self.critic_learning_rate, self.beta
+        alpha_theta = float(self.lr_schedule(self._current_progress_remaining))
+        threshold = self.divergence_threshold
+        rng = self.action_rng
+        noise_shape = (n_envs,) if policy.is_discrete else (n_envs, policy.action_dim)
+        obs = np.asarray(self._last_obs, dtype=np.float64).reshape(n_envs, -1)
+        self._check_obs(obs, "reset")
+        sum_delta = sum_delta2 = sum_eta = sum_std = 0.0
+
+        callback.on_rollout_start()
+        n_steps = 0
+        while n_steps < n_rollout_steps:
+            starts = np.asarray(self._last_episode_starts, dtype=bool)
+            if starts.any():  # traces restart with each episode
+                e[starts] = 0.0
+                z[starts] = 0.0
+            noise = rng.random(noise_shape) if policy.is_discrete else rng.standard_normal(noise_shape)
+            action, psi, dist = policy.sample_and_psi(theta, obs, noise)
+            new_obs, rewards, dones, infos = env.step(policy.to_env_action(action))
+            self.num_timesteps += n_envs
+            new_obs64 = np.asarray(new_obs, dtype=np.float64).reshape(n_envs, -1)
+            self._check_obs(new_obs64, "step")
+
+            # s_{t+1}: the true last observation where an episode ended (SB3's terminal_observation)
+            next_obs = new_obs64
+            nonterminal = np.ones(n_envs)
+            if dones.any():
+                next_obs = new_obs64.copy()
+                for i in np.flatnonzero(dones):
+                    if infos[i].get("terminal_observation") is not None:
+                        next_obs[i] = np.asarray(infos[i]["terminal_observation"], dtype=np.float64).reshape(-1)
+                    if not infos[i].get("TimeLimit.truncated", False):
+                        nonterminal[i] = 0.0
+            basis.update_statistics(obs)
+            phi_both = basis.features(np.concatenate([obs, next_obs]))
+            phi, phi_next = phi_both[:n_envs], phi_both[n_envs:]
+            values = phi_both @ v
+            delta = U.td_error(np.asarray(rewards, dtype=np.float64), values[n_envs:], values[:n_envs], gamma, nonterminal)
+
+            # critic, actor trace, NPG estimate (eq. 9, or eq. 6 when beta = 0), policy
+            z = U.trace_update(z, phi, gamma, lam)
+            e = U.trace_update(e, psi, gamma, lam)
+            v_new = U.td_lambda_update(v, z, delta, alpha_v).mean(0)
+            w_new = U.npg_update(w, e, psi, delta, alpha, beta).mean(0)
+            update_policy = self.warmup_done and alpha_theta > 0
+            theta_new = theta + alpha_theta * w_new if update_policy else theta
+            self._check_divergence(w_new, theta_new, v_new, threshold)
+            w = w_new
+            v[:] = v_new
+            if update_policy:
+                theta[:] = theta_new
+            self.npg_estimate, self.actor_trace, self.critic_trace = w, e, z
+            self.episodes_completed += int(dones.sum())
+
+            sum_delta += float(delta.sum())
+            sum_delta2 += float((delta * delta).sum())
+            sum_eta += float(U.implicit_eta(e, beta).sum())
+            if not policy.is_discrete:
+                sum_std += float(dist[1].mean()) * n_envs
+
+            self._last_obs = new_obs  # type: ignore[assignment]
+            self._last_episode_starts = dones
+            obs = new_obs64
+            self._update_info_buffer(infos, dones)
+            n_steps += 1
+            callback.update_locals(locals())
+            if not callback.on_step():
+                return False
+
+        count = n_steps * n_envs
+        norms = U.theorem1_norms(e, psi, alpha, beta)
+        rec = self.logger.record
+        rec("train/td_error_mean", sum_delta / count)
+        rec("train/td_error_rms", math.sqrt(sum_delta2 / count))
+        rec("train/npg_norm", float(U.l2_norm(w)))
+        rec("train/actor_trace_norm", float(U.l2_norm(e).mean()))
+        rec("train/policy_param_norm", float(U.l2_norm(theta)))
+        rec("train/value_param_norm", float(U.l2_norm(v)))
+        rec("train/eta_mean", sum_eta / count)
+        if not policy.is_discrete:
+            rec("train/policy_std", sum_std / count)
+        rec("train/theorem1_norm", float((norms.implicit if beta > 0 else norms.explicit).max()))
+        rec("train/theorem1_norm_explicit", float(norms.explicit.max()))
+        rec("train/warmup_done", int(self.warmup_done))
+        rec("train/episodes", self.episodes_completed)
+        rec("train/learning_rate", alpha_theta)
+        callback.update_locals(locals())
+        callback.on_rollout_end()
+        return True
+
+    def _check_obs(self, obs: np.ndarray, where: str) -> None:
+        if not np.isfinite(obs).all():
+            bad = np.flatnonzero(~np.isfinite(obs).all(axis=1))
+            raise ValueError(
+                f"the environment returned a non-finite observation on {where} (env index {bad.tolist()}, "
+                f"step {self.num_timesteps}): {obs[bad].tolist()}; no parameter was updated with it"
+            )
+
+    def _check_divergence(self, w: np.ndarray, theta: np.ndarray, v: np.ndarray, threshold: float) -> None:
+        for name, value in (("w", w), ("theta", theta), ("v", v)):
+            if U.diverged(value, threshold):
+                err = U.DivergenceError(name, self.num_timesteps, self.episodes_completed, float(U.l2_norm(value)), threshold)
+                self.logger.record("train/diverged", 1)
+                if self.verbose >= 1:
+                    print(err, file=sys.stderr)
+                raise err
+
+    def train(self) -> None:
+        """Nothing to do: every update happens per step inside :meth:`collect_rollouts`."""
+
+    def learn(
+        self: SelfI2NAC,
+        total_timesteps: int,
+        callback: MaybeCallback = None,
+        log_interval: int = 1,
+        tb_log_name: str | None = None,
+        reset_num_timesteps: bool = True,
+        progress_bar: bool = False,
+    ) -> SelfI2NAC:
+        return super().learn(
+            total_timesteps=total_timesteps,
+            callback=callback,
+            log_interval=log_interval,
+            tb_log_name=tb_log_name or type(self).__name__,
+            reset_num_timesteps=reset_num_timesteps,
+            progress_bar=progress_bar,
+        )
+
+
+class INAC(I2NAC):
+    """Incremental natural actor-critic with the explicit NTD update, eq. (6) (Morimura et al. 2005).
+
+    Exactly :class:`I2NAC` with ``beta = 0``: the same critic, traces, policy and warm-up; only the NPG
+    estimate's step differs. Takes every argument of :class:`I2NAC` except ``beta``.
+    """
+
+    def __init__(self, policy: str | type[I2NACPolicy], env: GymEnv | str, **kwargs: Any) -> None:
+        if "beta" in kwargs and kwargs["beta"] not in (0, 0.0):
+            raise ValueError("INAC is the explicit update (beta = 0); use I2NAC for beta > 0")
+        kwargs["beta"] = 0.0
+        super().__init__(policy, env, **kwargs)

@@ -1,0 +1,149 @@
+"""The update rules of the incremental natural actor-critic family, written once.
+
+Paper: "Implicit Incremental Natural Actor Critic" (I2NAC); see ``shared/paper`` and the README.
+Every function is pure (it returns new arrays, it never writes into its arguments) and works on numpy arrays
+and torch tensors with any leading batch shape: vectors have shape ``(*batch, n)``, per-sample scalars
+(TD error, step sizes given per learner) shape ``batch`` or are Python floats. The SB3 driver
+(:mod:`sb3_i2nac.i2nac`) and the population engine call these same functions.
+
+Symbols (paper -> argument): alpha -> ``alpha`` (NPG-estimate step size), beta -> ``beta`` (implicit
+regulariser, beta >= alpha), alpha_v -> ``alpha_v``, gamma -> ``gamma``, lambda -> ``lam``,
+e_t -> ``e`` (actor trace), z_t -> ``z`` (critic trace), psi_t -> ``psi`` (compatible features
+grad log pi), delta_t -> ``delta``, w_t -> ``w`` (NPG estimate), v -> ``v`` (critic weights).
+"""
+
+from __future__ import annotations
+
+from typing import Any, NamedTuple
+
+from sb3_i2nac._array import col, ops
+
+Array = Any  # numpy.ndarray | torch.Tensor
+
+
+class DivergenceError(ValueError):
+    """Learning diverged: a learned quantity became non-finite or exceeded the divergence threshold.
+
+    A subclass of :class:`ValueError`, so hyperparameter tuners (Optuna through rl-zoo3) prune the trial
+    instead of crashing. The model that raised it keeps the last finite parameters.
+
+    :param quantity: which quantity diverged ("w", "theta" or "v")
+    :param step: the environment step (``num_timesteps``) at which it was detected
+    :param episode: the number of episodes completed when it was detected
+    :param value: the offending norm (``nan``/``inf`` for a non-finite quantity)
+    """
+
+    def __init__(self, quantity: str, step: int, episode: int, value: float, threshold: float) -> None:
+        self.quantity = quantity
+        self.step = step
+        self.episode = episode
+        self.value = value
+        self.threshold = threshold
+        super().__init__(
+            f"learning diverged: ||{quantity}|| = {value:.4g} (non-finite or above divergence_threshold="
+            f"{threshold:.4g}) at step {step}, episode {episode}; the model keeps the last finite parameters"
+        )
+
+
+def dot(x: Array, y: Array) -> Array:
+    """Inner product over the last axis, batched: shape ``batch``."""
+    return (x * y).sum(-1)
+
+
+def trace_update(trace: Array, features: Array, gamma: Any, lam: Any) -> Array:
+    """Accumulating eligibility trace, section 2.2: ``e_t = gamma * lambda * e_{t-1} + psi_t``.
+
+    The same rule gives the critic trace ``z_t = gamma * lambda * z_{t-1} + phi(s_t)`` of TD(lambda).
+    """
+    return col(gamma) * col(lam) * trace + features
+
+
+def td_error(reward: Array, value_next: Array, value: Array, gamma: Any, nonterminal: Array) -> Array:
+    """TD error, section 2.2: ``delta_t = r_t + gamma * V(s_{t+1}) - V(s_t)``.
+
+    ``nonterminal`` is 0 where ``s_{t+1}`` is terminal (no bootstrap), 1 otherwise (including time-limit
+    truncation, where ``value_next`` is the value of the true last observation).
+    """
+    return reward + gamma * nonterminal * value_next - value
+
+
+def td_lambda_update(v: Array, z: Array, delta: Array, alpha_v: Any) -> Array:
+    """Linear TD(lambda) critic step: ``v_{t+1} = v_t + alpha_v * delta_t * z_t``."""
+    return v + col(alpha_v) * col(delta) * z
+
+
+def implicit_eta(e: Array, beta: Any) -> Array:
+    """Theorem 1's ``eta_t = 1 / (1 + beta * ||e_t||^2)``; eta = 1 for beta = 0 (NTD)."""
+    return 1.0 / (1.0 + beta * dot(e, e))
+
+
+def npg_update(w: Array, e: Array, psi: Array, delta: Array, alpha: Any, beta: Any) -> Array:
+    """One step of the NPG estimate ``w`` (compatible-advantage regression).
+
+    For ``beta > 0`` this is I2NAC, eq. (9):
+    ``w_{t+1} = w_t + alpha * (I - beta/(1 + beta ||e_t||^2) e_t e_t^T) (delta_t - w_t^T psi_t) e_t``,
+    which, because ``(I - beta/(1+beta||e||^2) e e^T) e = eta_t e``, is
+    ``w_t + alpha * eta_t * (delta_t - w_t^T psi_t) * e_t`` in O(n). It equals eq. (8), the solution of the
+    implicit update eq. (7) (``(I + beta e e^T) w_{t+1} = (I + beta e e^T) w_t + alpha (delta - w^T psi) e``).
+    For ``beta = 0`` it is the explicit INAC/NTD update, eq. (6):
+    ``w_{t+1} = w_t + alpha * (delta_t - w_t^T psi_t) * e_t``.
+
+    :param w: NPG estimate, shape ``(*batch, n)``
+    :param e: actor eligibility trace e_t (already including psi_t), shape ``(*batch, n)``
+    :param psi: compatible features psi_t = grad_theta log pi(a_t|s_t), shape ``(*batch, n)``
+    :param delta: TD error delta_t, shape ``batch``
+    :param alpha: step size alpha (float or shape ``batch``), alpha >= 0
+    :param beta: implicit regulariser beta (float or shape ``batch``), beta >= 0; 0 gives eq. (6)
+    """
+    residual = delta - dot(w, psi)  # delta_t - f_w(s_t, a_t), eq. (1)
+    return w + col(alpha * implicit_eta(e, beta) * residual) * e
+
+
+def theorem1_norm_from_scalars(step: Any, c: Any, d: Any) -> Any:
+    """``||I - step * e psi^T||_2`` from ``c = ||e|| ||psi||`` and ``d = e^T psi``, eq. (10).
+
+    ``max{1, sqrt(1 + (step^2 c^2 - 2 step d + step c sqrt(step^2 c^2 + 4 - 4 step d)) / 2)}``.
+    Valid for dimension n >= 3 (then n - 2 singular values equal 1). The inner square root is real because
+    ``c >= |d|`` (Cauchy-Schwarz) gives ``step^2 c^2 - 4 step d + 4 >= (step d - 2)^2``.
+    """
+    xp = ops(step, c, d)
+    inner = xp.maximum(step * step * c * c + 4.0 - 4.0 * step * d, 0.0 * c)
+    top = 1.0 + (step * step * c * c - 2.0 * step * d + step * c * xp.sqrt(inner)) / 2.0
+    return xp.maximum(xp.sqrt(xp.maximum(top, 0.0 * c)), 1.0 + 0.0 * c)
+
+
+class Theorem1Norms(NamedTuple):
+    """The two spectral norms of Theorem 1 (each of shape ``batch``)."""
+
+    explicit: Array  # ||I - alpha e psi^T||_2, eq. (10): INAC / NTD
+    implicit: Array  # ||I - alpha E_t e psi^T||_2, eq. (11): I2NAC
+
+
+def theorem1_norms(e: Array, psi: Array, alpha: Any, beta: Any) -> Theorem1Norms:
+    """Theorem 1: the spectral norms that bound the growth of ``w`` when ``delta = 0``.
+
+    ``||I - alpha e_t psi_t^T||_2`` (eq. 10) and ``||I - alpha E_t e_t psi_t^T||_2`` (eq. 11), where
+    ``E_t = I - beta/(1 + beta ||e_t||^2) e_t e_t^T``, ``eta_t = 1/(1 + beta ||e_t||^2)``,
+    ``c_t = ||e_t|| ||psi_t||``, ``d_t = e_t^T psi_t``; eq. (11) is eq. (10) with alpha replaced by
+    alpha * eta_t. With lambda = 0 (``e = psi``) they reduce to Remark 1's eqs. (13)-(14).
+    Valid for n >= 3.
+    """
+    xp = ops(e, psi)
+    c = xp.sqrt(dot(e, e) * dot(psi, psi))
+    d = dot(e, psi)
+    explicit = theorem1_norm_from_scalars(alpha + 0.0 * c, c, d)
+    implicit = theorem1_norm_from_scalars(alpha * implicit_eta(e, beta), c, d)
+    return Theorem1Norms(explicit, implicit)
+
+
+def l2_norm(x: Array) -> Array:
+    """Euclidean norm over the last axis (shape ``batch``); non-finite entries give nan/inf."""
+    return ops(x).sqrt(dot(x, x))
+
+
+def diverged(x: Array, threshold: float) -> Array:
+    """Divergence test: ``True`` where ``||x||_2`` is non-finite or exceeds ``threshold`` (shape ``batch``).
+
+    Written as ``not (norm <= threshold)`` so that nan (which compares False) counts as diverged.
+    """
+    return ~(l2_norm(x) <= threshold)

@@ -1,0 +1,314 @@
+"""Tests of the pendulum swing-up environment (I2NAC paper, section 5)."""
+
+from __future__ import annotations
+
+import importlib.metadata
+import math
+import subprocess
+import sys
+import warnings
+
+import gymnasium as gym
+import numpy as np
+import pytest
+import torch as th
+from stable_baselines3.common.env_checker import check_env
+
+import envs
+from envs import PendulumParams, PendulumSwingUpEnv, pendulum_step
+from envs.pendulum import pendulum_reset, wrap_angle
+
+PI = math.pi
+
+
+def make_at(q: float, qdot: float, **kwargs: float) -> PendulumSwingUpEnv:
+    env = PendulumSwingUpEnv(**kwargs)
+    env.reset(seed=0, options={"state": (q, qdot)})
+    return env
+
+
+def test_params_defaults_are_the_paper_constants() -> None:
+    p = PendulumParams()
+    assert (p.mass, p.length, p.gravity, p.friction, p.dt, p.max_speed, p.torque_scale) == (
+        1.0,
+        1.0,
+        9.8,
+        0.01,
+        0.02,
+        15.0,
+        5.0,
+    )
+    env = PendulumSwingUpEnv()
+    assert env.params == p
+    with pytest.raises(AttributeError):
+        p.dt = 0.1  # type: ignore[misc]
+
+
+def test_one_step_by_hand() -> None:
+    env = make_at(0.5, 1.0)
+    obs, reward, terminated, truncated, info = env.step(np.array([0.5], dtype=np.float32))
+    # m = l = 1, g = 9.8, mu = 0.01, dt = 0.02, tau = 5 * 0.5 = 2.5; semi-implicit Euler.
+    qddot = -0.01 * 1.0 + 9.8 * math.sin(0.5) + 2.5
+    assert qddot == pytest.approx(7.188370278321189, rel=1e-14)
+    qdot1 = 1.0 + 0.02 * qddot
+    q1 = 0.5 + 0.02 * qdot1
+    r1 = math.cos(q1) - (qdot1 / (15.0 * PI)) ** 2
+    np.testing.assert_allclose(qdot1, 1.1437674055664238, rtol=1e-14)
+    np.testing.assert_allclose(q1, 0.5228753481113285, rtol=1e-14)
+    np.testing.assert_allclose(env.state, [q1, qdot1], rtol=1e-12)
+    np.testing.assert_allclose(obs, np.array([q1, qdot1], dtype=np.float32), rtol=1e-7)
+    assert obs.dtype == np.float32 and obs.shape == (2,)
+    np.testing.assert_allclose(reward, r1, rtol=1e-12)
+    assert isinstance(reward, float)
+    assert terminated is False and truncated is False and info == {}
+
+
+def test_action_is_clipped() -> None:
+    big = make_at(0.3, -2.0)
+    one = make_at(0.3, -2.0)
+    big.step(np.array([7.0]))
+    one.step(np.array([1.0]))
+    np.testing.assert_array_equal(big.state, one.state)
+    lo = make_at(0.3, -2.0)
+    lo.step(np.array([-100.0]))
+    qdot1 = -2.0 + 0.02 * (0.02 + 9.8 * math.sin(0.3) - 5.0)
+    np.testing.assert_allclose(lo.state[1], qdot1, rtol=1e-14)
+
+
+def test_reward_values() -> None:
+    p = PendulumParams()
+    # Upright at rest stays upright at rest (sin 0 = 0): reward exactly 1.
+    q, qdot, r = pendulum_step(np.float64(0.0), np.float64(0.0), np.float64(0.0), p)
+    assert (float(q), float(qdot), float(r)) == (0.0, 0.0, 1.0)
+    # Hanging down at rest is an equilibrium too (up to sin(pi) ~ 1e-16): reward -1.
+    _, _, r = pendulum_step(np.float64(PI), np.float64(0.0), np.float64(0.0), p)
+    np.testing.assert_allclose(r, -1.0, atol=1e-12)
+    env = make_at(PI, 0.0)
+    _, reward, *_ = env.step(np.zeros(1, dtype=np.float32))
+    np.testing.assert_allclose(reward, -1.0, atol=1e-12)
+    # With velocity: the formula on the state after the transition.
+    q, qdot, r = pendulum_step(np.float64(0.2), np.float64(7.0), np.float64(-0.4), p)
+    np.testing.assert_allclose(r, np.cos(q) - (qdot / (15.0 * PI)) ** 2, rtol=1e-14)
+    # At full speed, upright: 1 - 1/pi^2; the 15 is max_speed.
+    env = make_at(0.0, 15.0, friction=0.0, gravity=0.0)
+    _, reward, *_ = env.step(np.ones(1))
+    assert env.state[1] == 15.0
+    np.testing.assert_allclose(reward, math.cos(env.state[0]) - 1.0 / PI**2, rtol=1e-14)
+    env = make_at(0.0, 4.0, max_speed=4.0, friction=0.0, gravity=0.0)
+    _, reward, *_ = env.step(np.ones(1))
+    np.testing.assert_allclose(reward, math.cos(0.08) - 1.0 / PI**2, rtol=1e-14)
+
+
+def test_wrapping_across_pi() -> None:
+    env = make_at(PI - 0.01, 2.0)
+    obs, *_ = env.step(np.zeros(1))
+    q_raw = (PI - 0.01) + 0.02 * env.state[1]
+    assert q_raw > PI
+    np.testing.assert_allclose(env.state[0], q_raw - 2 * PI, rtol=1e-12)
+    assert -PI <= env.state[0] < -PI + 0.05
+    assert obs[0] < -3.0
+    # And the other way.
+    env = make_at(-PI + 0.01, -2.0)
+    env.step(np.zeros(1))
+    assert PI - 0.05 < env.state[0] <= PI
+    # wrap_angle itself.
+    np.testing.assert_allclose(
+        wrap_angle(np.array([0.0, 3 * PI + 0.5, -PI - 0.5, 10.0])), [0, -PI + 0.5, PI - 0.5, 10 - 4 * PI]
+    )
+
+
+def test_speed_is_clipped() -> None:
+    env = make_at(0.0, 14.99)
+    env.step(np.ones(1))
+    assert env.state[1] == 15.0
+    env = make_at(0.0, -14.99)
+    env.step(-np.ones(1))
+    assert env.state[1] == -15.0
+    # A big torque for many steps, no gravity, no friction: speed saturates at max_speed.
+    env = make_at(0.0, 0.0, gravity=0.0, friction=0.0, torque_scale=100.0)
+    speeds = []
+    for _ in range(200):
+        obs, *_ = env.step(np.ones(1))
+        speeds.append(env.state[1])
+        assert env.observation_space.contains(obs)
+    assert max(speeds) == 15.0
+    assert speeds[-1] == 15.0
+    # tau = 100, dt = 0.02: +2 per step, so 14 after 7 steps and clipped to 15 at the 8th.
+    np.testing.assert_allclose(speeds[:7], 2.0 * np.arange(1, 8), rtol=1e-12)
+    assert speeds[7] == 15.0
+
+
+def test_truncation_at_1000_steps() -> None:
+    env = gym.make("PendulumSwingUp-v0")
+    assert env.spec is not None and env.spec.max_episode_steps == 1000
+    env.reset(seed=3)
+    for t in range(1, 1001):
+        _, _, terminated, truncated, _ = env.step(env.action_space.sample())
+        assert terminated is False
+        assert truncated is (t == 1000)
+    env.close()
+
+
+def test_observations_in_bounds_and_reset_distribution() -> None:
+    env = gym.make("PendulumSwingUp-v0")
+    env.action_space.seed(0)
+    q0s = []
+    for episode in range(40):
+        obs, _ = env.reset(seed=episode)
+        assert env.observation_space.contains(obs)
+        assert obs[1] == 0.0 and env.unwrapped.state[1] == 0.0
+        assert -PI <= env.unwrapped.state[0] < PI
+        q0s.append(env.unwrapped.state[0])
+    assert np.std(q0s) > 1.0  # spread over [-pi, pi], not a constant
+    env.reset(seed=123)
+    for _ in range(1000):
+        obs, reward, *_ = env.step(3.0 * env.action_space.sample())
+        assert env.observation_space.contains(obs)
+        assert -1.0 - 1.0 / PI**2 <= reward <= 1.0
+    # Same seed, same initial state; different seeds, different ones.
+    a, _ = env.reset(seed=7)
+    b, _ = env.reset(seed=7)
+    c, _ = env.reset(seed=8)
+    np.testing.assert_array_equal(a, b)
+    assert a[0] != c[0]
+    env.close()
+
+
+def test_pendulum_reset_function() -> None:
+    u = np.array([0.0, 0.25, 0.5, 0.999])
+    q0, qdot0 = pendulum_reset(u)
+    np.testing.assert_allclose(q0, [-PI, -PI / 2, 0.0, PI * 0.998])
+    np.testing.assert_array_equal(qdot0, np.zeros(4))
+    q0t, qdot0t = pendulum_reset(th.tensor(u))
+    assert isinstance(q0t, th.Tensor)
+    np.testing.assert_allclose(q0t.numpy(), q0)
+    assert th.equal(qdot0t, th.zeros(4, dtype=th.float64))
+
+
+def test_numpy_torch_and_env_agree() -> None:
+    rng = np.random.default_rng(0)
+    k, steps = 6, 50
+    p = PendulumParams()
+    q_np = rng.uniform(-PI, PI, size=k)
+    qdot_np = rng.uniform(-15.0, 15.0, size=k)
+    actions = rng.uniform(-2.0, 2.0, size=(steps, k))
+    q_th, qdot_th = th.tensor(q_np), th.tensor(qdot_np)
+    env_list = [make_at(q_np[i], qdot_np[i]) for i in range(k)]
+    for t in range(steps):
+        q_np, qdot_np, r_np = pendulum_step(q_np, qdot_np, actions[t], p)
+        q_th, qdot_th, r_th = pendulum_step(q_th, qdot_th, th.tensor(actions[t]), p)
+        assert isinstance(r_th, th.Tensor) and r_th.dtype == th.float64 and r_th.shape == (k,)
+        assert isinstance(r_np, np.ndarray) and r_np.shape == (k,)
+        r_env = []
+        for i, env in enumerate(env_list):
+            _, r, *_ = env.step(np.array([actions[t, i]]))
+            r_env.append(r)
+        states = np.stack([env.state for env in env_list])
+        np.testing.assert_allclose(q_th.numpy(), q_np, rtol=1e-12, atol=1e-12)
+        np.testing.assert_allclose(qdot_th.numpy(), qdot_np, rtol=1e-12, atol=1e-12)
+        np.testing.assert_allclose(r_th.numpy(), r_np, rtol=1e-12, atol=1e-12)
+        np.testing.assert_allclose(states[:, 0], q_np, rtol=1e-12, atol=1e-12)
+        np.testing.assert_allclose(states[:, 1], qdot_np, rtol=1e-12, atol=1e-12)
+        np.testing.assert_allclose(r_env, r_np, rtol=1e-12, atol=1e-12)
+
+
+def test_array_function_batch_shapes() -> None:
+    p = PendulumParams()
+    q = th.zeros(3, 4, dtype=th.float64)
+    out = pendulum_step(q, q + 1.0, th.ones(3, 4, dtype=th.float64), p)
+    assert all(o.shape == (3, 4) for o in out)
+    out32 = pendulum_step(q.float(), q.float(), q.float(), p)
+    assert all(o.dtype == th.float32 for o in out32)
+
+
+def test_check_env_passes_without_warnings() -> None:
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        check_env(PendulumSwingUpEnv(), warn=True)
+        check_env(PendulumSwingUpEnv(render_mode="rgb_array"), warn=True, skip_render_check=False)
+    assert [str(w.message) for w in caught if issubclass(w.category, UserWarning)] == []
+
+
+def test_render() -> None:
+    assert PendulumSwingUpEnv().render() is None
+    env = make_at(0.0, 0.0, render_mode="rgb_array")
+    up = env.render()
+    assert isinstance(up, np.ndarray) and up.dtype == np.uint8 and up.shape == (200, 200, 3)
+    assert up.min() < 100 and up.max() == 255
+    # q = 0 points up: dark pixels above the centre, none below the pivot dot.
+    assert (up[20:90, 95:105] < 100).any()
+    assert not (up[115:, :] < 100).any()
+    env.reset(options={"state": (PI / 2, 0.0)})
+    right = env.render()
+    assert right.shape == (200, 200, 3) and not np.array_equal(up, right)
+    assert (right[95:105, 115:190] < 100).any()  # positive q to the right
+    assert int((up != right).any(axis=-1).sum()) > 100
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "name"),
+    [
+        ({"dt": 0.0}, "dt"),
+        ({"dt": -0.01}, "dt"),
+        ({"mass": 0.0}, "mass"),
+        ({"length": -1.0}, "length"),
+        ({"max_speed": 0.0}, "max_speed"),
+        ({"friction": -0.1}, "friction"),
+        ({"gravity": -9.8}, "gravity"),
+        ({"torque_scale": 0.0}, "torque_scale"),
+        ({"dt": float("nan")}, "dt"),
+        ({"mass": float("inf")}, "mass"),
+        ({"length": "1"}, "length"),
+        ({"render_mode": "human"}, "render_mode"),
+    ],
+)
+def test_bad_constructor_args(kwargs: dict, name: str) -> None:
+    with pytest.raises(ValueError, match=name):
+        PendulumSwingUpEnv(**kwargs)
+
+
+def test_bad_reset_state_and_action() -> None:
+    env = PendulumSwingUpEnv()
+    with pytest.raises(ValueError, match="state"):
+        env.reset(options={"state": (0.0, float("nan"))})
+    env.reset(seed=0)
+    with pytest.raises(ValueError, match="action"):
+        env.step(np.zeros(2))
+
+
+def test_register_is_idempotent() -> None:
+    envs.register_envs()
+    envs.register_envs()
+    spec = gym.spec("PendulumSwingUp-v0")
+    assert spec.entry_point == "envs.pendulum:PendulumSwingUpEnv"
+    assert spec.max_episode_steps == 1000
+
+
+def test_entry_point_is_declared() -> None:
+    eps = importlib.metadata.entry_points(group="gymnasium.envs")
+    ours = [ep for ep in eps if ep.value == "envs:register_envs"]
+    assert len(ours) == 1
+    assert ours[0].load() is envs.register_envs
+
+
+def _fresh(code: str) -> subprocess.CompletedProcess:
+    return subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+
+
+def test_make_in_fresh_process_with_module_prefix() -> None:
+    code = (
+        "import sys, gymnasium as gym\n"
+        "assert 'envs' not in sys.modules\n"
+        "env = gym.make('envs:PendulumSwingUp-v0')\n"
+        "obs, _ = env.reset(seed=0)\n"
+        "print(env.spec.max_episode_steps, obs.shape, type(env.unwrapped).__name__)\n"
+    )
+    res = _fresh(code)
+    assert res.returncode == 0, res.stderr
+    assert res.stdout.split() == ["1000", "(2,)", "PendulumSwingUpEnv"]
+
+
+def test_make_after_importing_sb3_i2nac() -> None:
+    res = _fresh("import gymnasium as gym, sb3_i2nac; print(gym.make('PendulumSwingUp-v0').spec.max_episode_steps)")
+    assert res.returncode == 0, res.stderr
+    assert res.stdout.strip() == "1000"

@@ -229,6 +229,12 @@ class I2NAC(OnPolicyAlgorithm):
         if self.critic_trace is None or self.critic_trace.shape != (n_envs, n_features):
             self.critic_trace = np.zeros((n_envs, n_features))
 
+    @staticmethod
+    def _wrap_env(env: GymEnv, verbose: int = 0, monitor_wrapper: bool = True) -> VecEnv:
+        """SB3's wrapping, after checking the spaces (so an unsupported space fails with our message)."""
+        check_spaces(env.observation_space, env.action_space)
+        return OnPolicyAlgorithm._wrap_env(env, verbose, monitor_wrapper)
+
     def _get_torch_save_params(self) -> tuple[list[str], list[str]]:
         return ["policy"], []
 

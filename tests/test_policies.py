@@ -1,0 +1,356 @@
+"""Tests of the I2NAC policy: compatible features psi = grad log pi (eq. 1-2), network, spaces."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+import torch as th
+from gymnasium import spaces
+
+from sb3_i2nac.policies import I2NACPolicy
+
+PI = math.pi
+
+
+def paper_spaces() -> tuple[spaces.Box, spaces.Box]:
+    obs = spaces.Box(np.array([-PI, -15.0]), np.array([PI, 15.0]), dtype=np.float64)
+    return obs, spaces.Box(-1.0, 1.0, (1,), dtype=np.float32)
+
+
+def make_policy(case: str) -> I2NACPolicy:
+    th.manual_seed(0)
+    if case == "paper":
+        return I2NACPolicy(*paper_spaces())
+    if case == "box3":
+        obs = spaces.Box(np.array([-PI, -np.inf, -1.0, -2.0]), np.array([PI, np.inf, 1.0, 2.0]), dtype=np.float64)
+        return I2NACPolicy(obs, spaces.Box(-2.0, 2.0, (3,), dtype=np.float32), net_arch=[8, 6], activation_fn="tanh")
+    if case.startswith("discrete"):
+        activation = case.split("-")[1]
+        obs = spaces.Box(-1.0, 1.0, (3,), dtype=np.float64)
+        return I2NACPolicy(obs, spaces.Discrete(4), net_arch=[7, 5], activation_fn=activation)
+    raise AssertionError(case)
+
+
+def random_obs(policy: I2NACPolicy, rng: np.random.Generator, n: int | None = None) -> np.ndarray:
+    low = np.where(np.isfinite(policy.observation_space.low), policy.observation_space.low, -3.0)
+    high = np.where(np.isfinite(policy.observation_space.high), policy.observation_space.high, 3.0)
+    size = (policy.obs_dim,) if n is None else (n, policy.obs_dim)
+    return rng.uniform(low, high, size=size)
+
+
+def random_noise(policy: I2NACPolicy, rng: np.random.Generator, n: int | None = None) -> np.ndarray:
+    if policy.is_discrete:
+        return rng.uniform(size=() if n is None else (n,))
+    return rng.normal(size=(policy.action_dim,) if n is None else (n, policy.action_dim))
+
+
+def random_theta(policy: I2NACPolicy, rng: np.random.Generator) -> np.ndarray:
+    theta = policy.theta.detach().numpy().copy()
+    return theta + rng.normal(scale=0.5, size=theta.shape)
+
+
+def finite_difference_psi(policy: I2NACPolicy, theta: np.ndarray, obs: np.ndarray, action, h: float = 1e-6):
+    grad = np.empty_like(theta)
+    for i in range(theta.shape[0]):
+        step = np.zeros_like(theta)
+        step[i] = h
+        grad[i] = (policy.log_prob(theta + step, obs, action) - policy.log_prob(theta - step, obs, action)) / (2 * h)
+    return grad
+
+
+CASES = ["paper", "box3", "discrete-relu", "discrete-sigmoid"]
+
+
+@pytest.mark.parametrize("case", CASES)
+def test_psi_equals_finite_differences_of_log_pi(case: str) -> None:
+    policy = make_policy(case)
+    rng = np.random.default_rng(CASES.index(case))
+    for trial in range(3):
+        theta = random_theta(policy, rng)
+        obs = random_obs(policy, rng)
+        noise = random_noise(policy, rng)
+        if trial == 2 and not policy.is_discrete:
+            noise = np.full(policy.action_dim, 4.0)  # a sample far outside [-1, 1]: psi of the unclipped action
+        action, psi, _ = policy.sample_and_psi(theta, obs, noise)
+        assert psi.shape == (policy.num_params,)
+        if policy.is_discrete:
+            assert int(action) == action and 0 <= int(action) < 4
+        fd = finite_difference_psi(policy, theta, obs, action)
+        np.testing.assert_allclose(psi, fd, rtol=1e-5, atol=1e-6)
+
+
+@pytest.mark.parametrize("case", CASES)
+def test_psi_equals_torch_autograd(case: str) -> None:
+    policy = make_policy(case)
+    rng = np.random.default_rng(10 + CASES.index(case))
+    n = 5
+    theta = random_theta(policy, rng)
+    obs = random_obs(policy, rng, n)
+    noise = random_noise(policy, rng, n)
+    action, psi, _ = policy.sample_and_psi(theta, obs, noise)
+    assert psi.shape == (n, policy.num_params)
+    action_t = th.as_tensor(action)
+    for b in range(n):
+        theta_t = th.tensor(theta, dtype=th.float64, requires_grad=True)
+        logp = policy.log_prob(theta_t, th.as_tensor(obs[b]), action_t[b])
+        (grad,) = th.autograd.grad(logp, theta_t)
+        np.testing.assert_allclose(psi[b], grad.numpy(), rtol=1e-10, atol=1e-12)
+    # per-sample theta (the population engine's layout): one backward gives every row
+    theta_b = th.tensor(np.tile(theta, (n, 1)), dtype=th.float64, requires_grad=True)
+    logp = policy.log_prob(theta_b, th.as_tensor(obs), action_t)
+    assert logp.shape == (n,)
+    (grad_b,) = th.autograd.grad(logp.sum(), theta_b)
+    np.testing.assert_allclose(psi, grad_b.numpy(), rtol=1e-10, atol=1e-12)
+
+
+@pytest.mark.parametrize("case", CASES)
+def test_batched_psi_equals_row_by_row_and_torch(case: str) -> None:
+    policy = make_policy(case)
+    rng = np.random.default_rng(20 + CASES.index(case))
+    n = 5
+    theta = random_theta(policy, rng)
+    obs = random_obs(policy, rng, n)
+    noise = random_noise(policy, rng, n)
+    action, psi, params = policy.sample_and_psi(theta, obs, noise)
+    for b in range(n):
+        a_b, psi_b, params_b = policy.sample_and_psi(theta, obs[b], noise[b])
+        np.testing.assert_allclose(action[b], a_b, rtol=1e-14, atol=1e-15)
+        np.testing.assert_allclose(psi[b], psi_b, rtol=1e-12, atol=1e-13)
+        for p, p_b in zip(params, params_b, strict=True):
+            np.testing.assert_allclose(p[b], p_b, rtol=1e-14, atol=1e-15)
+    # the torch path (population engine) gives the same numbers, also with per-sample theta
+    action_t, psi_t, _ = policy.sample_and_psi(th.as_tensor(theta), th.as_tensor(obs), th.as_tensor(noise))
+    np.testing.assert_allclose(action_t.numpy(), action, rtol=1e-14, atol=1e-15)
+    np.testing.assert_allclose(psi_t.numpy(), psi, rtol=1e-12, atol=1e-13)
+    theta_b = np.tile(theta, (n, 1))
+    _, psi_bt, _ = policy.sample_and_psi(th.as_tensor(theta_b), th.as_tensor(obs), th.as_tensor(noise))
+    np.testing.assert_allclose(psi_bt.numpy(), psi, rtol=1e-12, atol=1e-13)
+
+
+# --- the paper's network, by hand --------------------------------------------------------------------------
+
+
+def hand_forward_paper(theta: np.ndarray, obs: np.ndarray) -> tuple[float, float]:
+    """The paper's net written out: input (cos q, sin q, qdot), 10 sigmoid units, tanh mean, sigmoid + 0.01 std."""
+    x = np.array([math.cos(obs[0]), math.sin(obs[0]), obs[1]])
+    w1 = theta[:30].reshape(10, 3)
+    b1 = theta[30:40]
+    w2 = theta[40:60].reshape(2, 10)
+    b2 = theta[60:62]
+    hidden = 1.0 / (1.0 + np.exp(-(w1 @ x + b1)))
+    out = w2 @ hidden + b2
+    return math.tanh(out[0]), 1.0 / (1.0 + math.exp(-out[1])) + 0.01
+
+
+def test_default_network_is_the_papers() -> None:
+    policy = make_policy("paper")
+    assert policy.layout.sizes == (3, 10, 2)
+    assert policy.layout.activation == "sigmoid"
+    assert policy.activation_fn == "sigmoid"
+    assert policy.sigma0 == 0.01
+    assert policy.num_params == 3 * 10 + 10 + 10 * 2 + 2 == 62
+    assert policy.theta.dtype == th.float64 and not policy.theta.requires_grad
+    rng = np.random.default_rng(30)
+    for _ in range(20):
+        theta = random_theta(policy, rng) * 3.0
+        obs = random_obs(policy, rng)
+        (mean, std, unit), _ = policy.distribution_params(theta, obs)
+        assert 0.01 < float(std[0]) < 1.01
+        assert -1.0 <= float(mean[0]) <= 1.0
+        np.testing.assert_allclose(float(std[0]), float(unit[0]) + 0.01, rtol=1e-15)
+        hand_mean, hand_std = hand_forward_paper(theta, obs)
+        np.testing.assert_allclose(float(mean[0]), hand_mean, rtol=1e-12, atol=1e-14)
+        np.testing.assert_allclose(float(std[0]), hand_std, rtol=1e-12)
+        a = float(rng.normal())
+        hand_logp = -math.log(hand_std) - 0.5 * ((a - hand_mean) / hand_std) ** 2 - 0.5 * math.log(2 * PI)
+        np.testing.assert_allclose(float(policy.log_prob(theta, obs, np.array([a]))), hand_logp, rtol=1e-12)
+
+
+def test_psi_stays_finite_when_units_saturate() -> None:
+    policy = make_policy("paper")
+    rng = np.random.default_rng(31)
+    theta = random_theta(policy, rng) * 1e3
+    (mean, std, _), _ = policy.distribution_params(theta, np.array([0.3, 5.0]))
+    assert 0.01 <= float(std[0]) <= 1.01 and -1.0 <= float(mean[0]) <= 1.0
+    _, psi, _ = policy.sample_and_psi(theta, np.array([0.3, 5.0]), np.array([1.0]))
+    assert np.all(np.isfinite(psi))
+
+
+def test_remark1_gaussian_eligibility_of_output_bias() -> None:
+    """With a linear head, the bias entries of psi are Remark 1's psi_mu and psi_sigma times the squash slopes."""
+    policy = make_policy("paper")
+    rng = np.random.default_rng(32)
+    theta = random_theta(policy, rng)
+    obs = np.array([1.0, -3.0])
+    action, psi, (mean, std, unit) = policy.sample_and_psi(theta, obs, np.array([0.7]))
+    mu, sigma, u, a = float(mean[0]), float(std[0]), float(unit[0]), float(action[0])
+    psi_mu = (a - mu) / sigma**2
+    psi_sigma = ((a - mu) ** 2 - sigma**2) / sigma**3
+    np.testing.assert_allclose(psi[60], psi_mu * (1.0 - mu**2), rtol=1e-12)
+    np.testing.assert_allclose(psi[61], psi_sigma * u * (1.0 - u), rtol=1e-12)
+
+
+# --- angle embedding ---------------------------------------------------------------------------------------
+
+
+def test_angle_embedding_paper_spaces() -> None:
+    policy = make_policy("paper")
+    assert policy.angle_dims == (0,)
+    assert policy.input_dim == 3
+    q, qdot = 0.8, -4.0
+    np.testing.assert_allclose(
+        policy.network_input(np.array([q, qdot])), [math.cos(q), math.sin(q), qdot], rtol=1e-15
+    )
+    batch = np.array([[q, qdot], [-2.0, 7.0]])
+    expected = np.array([[math.cos(q), math.sin(q), qdot], [math.cos(-2.0), math.sin(-2.0), 7.0]])
+    np.testing.assert_allclose(policy.network_input(batch), expected, rtol=1e-15)
+    np.testing.assert_allclose(policy.network_input(th.as_tensor(batch)).numpy(), expected, rtol=1e-15)
+
+
+def test_angle_embedding_pendulum_v1_and_explicit() -> None:
+    obs = spaces.Box(np.array([-1.0, -1.0, -8.0]), np.array([1.0, 1.0, 8.0]), dtype=np.float64)
+    act = spaces.Box(-2.0, 2.0, (1,), dtype=np.float32)
+    policy = I2NACPolicy(obs, act)
+    assert policy.angle_dims == ()
+    assert policy.layout.sizes == (3, 10, 2)
+    x = np.array([0.5, -0.5, 3.0])
+    np.testing.assert_array_equal(policy.network_input(x), x)
+    explicit = I2NACPolicy(obs, act, angle_dims=[2])
+    assert explicit.angle_dims == (2,)
+    np.testing.assert_allclose(explicit.network_input(x), [math.cos(3.0), math.sin(3.0), 0.5, -0.5], rtol=1e-15)
+    with pytest.raises(ValueError, match="angle_dims"):
+        I2NACPolicy(obs, act, angle_dims=[5])
+    with pytest.raises(ValueError, match="angle_dims"):
+        I2NACPolicy(obs, act, angle_dims=[-1])
+    with pytest.raises(ValueError, match="angle_dims"):
+        I2NACPolicy(obs, act, angle_dims="all")
+
+
+# --- actions -----------------------------------------------------------------------------------------------
+
+
+def test_to_env_action_rescales_and_clips() -> None:
+    obs = spaces.Box(-1.0, 1.0, (2,), dtype=np.float64)
+    policy = I2NACPolicy(obs, spaces.Box(-2.0, 2.0, (1,), dtype=np.float32))
+    np.testing.assert_allclose(policy.to_env_action(np.array([0.5])), [1.0])
+    np.testing.assert_allclose(policy.to_env_action(np.array([3.0])), [2.0])
+    np.testing.assert_allclose(policy.to_env_action(np.array([-3.0])), [-2.0])
+    np.testing.assert_allclose(policy.to_env_action(np.array([-1.0])), [-2.0])
+    asym = I2NACPolicy(obs, spaces.Box(np.array([0.0, -1.0], dtype=np.float32), np.array([10.0, 3.0], dtype=np.float32)))
+    np.testing.assert_allclose(asym.to_env_action(np.array([0.0, 0.5])), [5.0, 2.0])
+    np.testing.assert_allclose(asym.to_env_action(np.array([[-1.0, 1.0], [2.0, -7.0]])), [[0.0, 3.0], [10.0, -1.0]])
+    unbounded = I2NACPolicy(obs, spaces.Box(-np.inf, np.inf, (1,), dtype=np.float32))
+    np.testing.assert_allclose(unbounded.to_env_action(np.array([7.5])), [7.5])
+    discrete = I2NACPolicy(obs, spaces.Discrete(3))
+    assert discrete.to_env_action(np.int64(2)) == 2
+
+
+def test_deterministic_predict_box_is_scaled_mean() -> None:
+    obs_space, _ = paper_spaces()
+    th.manual_seed(1)
+    policy = I2NACPolicy(obs_space, spaces.Box(-2.0, 2.0, (1,), dtype=np.float32))
+    rng = np.random.default_rng(40)
+    policy.theta.data = th.as_tensor(random_theta(policy, rng) * 3.0)
+    theta = policy.theta.detach().numpy()
+    obs = np.array([[0.4, 3.0], [-2.5, -11.0], [3.0, 0.0]])
+    actions, _ = policy.predict(obs, deterministic=True)
+    assert actions.shape == (3, 1)
+    obs32 = obs.astype(np.float32).astype(np.float64)  # SB3 feeds float32 observations
+    for b in range(3):
+        mean, _ = hand_forward_paper(theta, obs32[b])
+        np.testing.assert_allclose(actions[b, 0], 2.0 * mean, rtol=1e-6, atol=1e-6)
+    single, _ = policy.predict(obs[0], deterministic=True)
+    np.testing.assert_allclose(single, actions[0], rtol=1e-6)
+    again, _ = policy.predict(obs, deterministic=True)
+    np.testing.assert_array_equal(again, actions)
+
+
+def test_deterministic_predict_discrete_is_argmax() -> None:
+    policy = make_policy("discrete-sigmoid")
+    rng = np.random.default_rng(41)
+    policy.theta.data = th.as_tensor(random_theta(policy, rng) * 4.0)
+    theta = policy.theta.detach().numpy()
+    obs = rng.uniform(-1, 1, size=(6, 3))
+    actions, _ = policy.predict(obs, deterministic=True)
+    obs32 = obs.astype(np.float32).astype(np.float64)
+    for b in range(6):
+        (probs,), _ = policy.distribution_params(theta, obs32[b])
+        np.testing.assert_allclose(probs.sum(), 1.0, rtol=1e-14)
+        assert int(actions[b]) == int(np.argmax(probs))
+        # log pi of every action is the log of a softmax over the logits (independent of probs above)
+        logps = np.array([policy.log_prob(theta, obs32[b], np.int64(k)) for k in range(4)])
+        np.testing.assert_allclose(np.exp(logps).sum(), 1.0, rtol=1e-12)
+        assert int(actions[b]) == int(np.argmax(logps))
+
+
+def test_discrete_inverse_cdf_sampling() -> None:
+    policy = make_policy("discrete-relu")
+    rng = np.random.default_rng(42)
+    theta = random_theta(policy, rng) * 2.0
+    obs = np.array([0.2, -0.7, 0.5])
+    (probs,), _ = policy.distribution_params(theta, obs)
+    cdf = np.cumsum(probs)
+    assert np.all(probs > 1e-4)
+    cases = [
+        (0.0, 0),
+        (cdf[0] - 1e-9, 0),
+        (cdf[0] + 1e-9, 1),
+        (cdf[1] - 1e-9, 1),
+        (cdf[1] + 1e-9, 2),
+        (cdf[2] - 1e-9, 2),
+        (cdf[2] + 1e-9, 3),
+        (1.0 - 1e-12, 3),
+    ]
+    for u, expected in cases:
+        action, psi, _ = policy.sample_and_psi(theta, obs, np.array(u))
+        assert int(action) == expected, (u, expected)
+        # psi of the output bias layer is onehot(a) - p
+        onehot = np.eye(4)[expected]
+        np.testing.assert_allclose(psi[-4:], onehot - probs, rtol=1e-12, atol=1e-15)
+    noise = np.array([u for u, _ in cases])
+    obs_b = np.tile(obs, (len(cases), 1))
+    actions, _, _ = policy.sample_and_psi(theta, obs_b, noise)
+    np.testing.assert_array_equal(actions, [e for _, e in cases])
+    actions_t, _, _ = policy.sample_and_psi(th.as_tensor(theta), th.as_tensor(obs_b), th.as_tensor(noise))
+    np.testing.assert_array_equal(actions_t.numpy(), [e for _, e in cases])
+
+
+def test_predict_values_is_linear_in_fourier_features() -> None:
+    policy = make_policy("paper")
+    rng = np.random.default_rng(43)
+    assert policy.value_basis.num_features == 64
+    policy.value_weights.data = th.as_tensor(rng.normal(size=64))
+    obs = np.array([[0.0, 0.0], [-PI, -15.0]])
+    values = policy.predict_values(th.as_tensor(obs)).numpy()
+    assert values.shape == (2, 1)
+    v = policy.value_weights.detach().numpy()
+    mid = np.array([math.cos(PI * (i + j) / 2) for i in range(8) for j in range(8)])
+    np.testing.assert_allclose(values[:, 0], [mid @ v, v.sum()], rtol=1e-12)
+
+
+# --- bad inputs --------------------------------------------------------------------------------------------
+
+
+def test_bad_spaces_and_arguments_raise() -> None:
+    obs, act = paper_spaces()
+    with pytest.raises(ValueError, match="observation"):
+        I2NACPolicy(spaces.Dict({"x": obs}), act)
+    with pytest.raises(ValueError, match="1-D Box"):
+        I2NACPolicy(spaces.Box(-1.0, 1.0, (2, 2), dtype=np.float64), act)
+    with pytest.raises(ValueError, match="action"):
+        I2NACPolicy(obs, spaces.MultiDiscrete([2, 3]))
+    with pytest.raises(ValueError, match="action"):
+        I2NACPolicy(obs, spaces.Box(-1.0, 1.0, (2, 2), dtype=np.float32))
+    for sigma0 in (0.0, -0.01, float("nan")):
+        with pytest.raises(ValueError, match="sigma0"):
+            I2NACPolicy(obs, act, sigma0=sigma0)
+    with pytest.raises(ValueError, match="activation_fn"):
+        I2NACPolicy(obs, act, activation_fn="elu")
+    with pytest.raises(ValueError, match="net_arch"):
+        I2NACPolicy(obs, act, net_arch=[10, 0])
+    with pytest.raises(ValueError, match="use_sde"):
+        I2NACPolicy(obs, act, use_sde=True)
+    with pytest.raises(ValueError, match="fourier_order"):
+        I2NACPolicy(obs, act, fourier_order=-1)

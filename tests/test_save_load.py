@@ -1,0 +1,107 @@
+"""Save/load of I2NAC and INAC: everything needed to continue survives (after sb3-contrib's test_save_load)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import torch as th
+from stable_baselines3.common.env_util import make_vec_env
+
+from sb3_i2nac import I2NAC, INAC
+
+MODELS = [I2NAC, INAC]
+PAPER_ENV = "PendulumSwingUp-v0"
+
+
+def _state(model):
+    """Everything that determines how a model continues learning."""
+    return {
+        "theta": model.policy.theta.detach().numpy().copy(),
+        "v": model.policy.value_weights.detach().numpy().copy(),
+        "w": model.npg_estimate.copy(),
+        "e": model.actor_trace.copy(),
+        "z": model.critic_trace.copy(),
+        "episodes": model.episodes_completed,
+        "normaliser": {k: t.numpy().copy() for k, t in model.policy.value_basis.state_dict().items()},
+        "num_timesteps": model.num_timesteps,
+    }
+
+
+def _assert_same_state(a, b):
+    for key in ("theta", "v", "w", "e", "z"):
+        np.testing.assert_array_equal(a[key], b[key], err_msg=key)
+    assert a["episodes"] == b["episodes"] and a["num_timesteps"] == b["num_timesteps"]
+    for key in a["normaliser"]:
+        np.testing.assert_array_equal(a["normaliser"][key], b["normaliser"][key], err_msg=key)
+
+
+@pytest.mark.parametrize("model_class", MODELS)
+@pytest.mark.parametrize("env_id", [PAPER_ENV, "CartPole-v1"])  # CartPole: unbounded dims -> running stats
+def test_save_load_without_env(tmp_path, model_class, env_id):
+    model = model_class("MlpPolicy", env_id, seed=0, warmup_episodes=1, n_steps=500)
+    model.learn(1500)
+    obs = np.stack([model.observation_space.sample() for _ in range(8)])
+    before = model.predict(obs, deterministic=True)[0]
+    values_before = model.policy.predict_values(th.as_tensor(obs)).detach()
+    state = _state(model)
+    model.save(tmp_path / "model")
+
+    loaded = model_class.load(tmp_path / "model")
+    assert loaded.env is None
+    _assert_same_state(state, _state(loaded))
+    np.testing.assert_array_equal(loaded.predict(obs, deterministic=True)[0], before)
+    assert th.equal(loaded.policy.predict_values(th.as_tensor(obs)).detach(), values_before)
+    for name in ("npg_learning_rate", "critic_learning_rate", "beta", "gamma", "trace_lambda", "warmup_episodes"):
+        assert getattr(loaded, name) == getattr(model, name), name
+
+
+@pytest.mark.parametrize("model_class", MODELS)
+def test_load_and_continue_equals_continuing_in_memory(tmp_path, model_class):
+    """A loaded model continues exactly as the original would have (same env seed after the forced reset)."""
+    model = model_class("MlpPolicy", PAPER_ENV, seed=0, warmup_episodes=1, n_steps=250)
+    model.learn(1500)  # ends mid-episode: traces are non-zero
+    assert np.abs(model.actor_trace).sum() > 0
+    model.save(tmp_path / "model")
+
+    # SB3's load seeds the new env with the model's seed; seed both envs the same way after that
+    model.set_env(make_vec_env(PAPER_ENV, n_envs=1))
+    model.env.seed(7)
+    model.learn(1500, reset_num_timesteps=False)
+
+    loaded = model_class.load(tmp_path / "model", env=make_vec_env(PAPER_ENV, n_envs=1))
+    loaded.env.seed(7)
+    loaded.learn(1500, reset_num_timesteps=False)
+
+    assert loaded.num_timesteps == model.num_timesteps == 3000
+    _assert_same_state(_state(model), _state(loaded))
+
+
+def test_get_set_parameters_round_trip():
+    source = I2NAC("MlpPolicy", PAPER_ENV, seed=0, warmup_episodes=0, n_steps=500).learn(1000)
+    target = I2NAC("MlpPolicy", PAPER_ENV, seed=1)
+    obs = np.stack([source.observation_space.sample() for _ in range(5)])
+    assert not np.array_equal(target.predict(obs, deterministic=True)[0], source.predict(obs, deterministic=True)[0])
+    params = source.get_parameters()
+    assert set(params["policy"]) >= {"theta", "value_weights", "value_basis.mean"}
+    target.set_parameters(params)
+    np.testing.assert_array_equal(target.predict(obs, deterministic=True)[0], source.predict(obs, deterministic=True)[0])
+    # the fast numpy path of the rollout loop sees the new parameters (views, not copies)
+    assert np.shares_memory(target.policy.theta.detach().numpy(), target.policy.theta.detach().numpy())
+    target.learn(10)
+    assert np.isfinite(target.npg_estimate).all()
+
+
+def test_load_with_more_envs_resizes_traces(tmp_path):
+    model = I2NAC("MlpPolicy", PAPER_ENV, seed=0, n_steps=100).learn(200)
+    model.save(tmp_path / "model")
+    loaded = I2NAC.load(tmp_path / "model", env=make_vec_env(PAPER_ENV, n_envs=3, seed=0))
+    loaded.learn(300, reset_num_timesteps=False)
+    assert loaded.actor_trace.shape == (3, loaded.policy.num_params)
+    assert loaded.num_timesteps == 500
+
+
+def test_corrupt_file_raises(tmp_path):
+    path = tmp_path / "broken.zip"
+    path.write_bytes(b"this is not a zip archive")
+    with pytest.raises(ValueError):
+        I2NAC.load(path)

@@ -1,0 +1,378 @@
+"""Tests of the update rules (I2NAC paper, sections 2.2-4), against independent dense derivations."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import torch as th
+
+from sb3_i2nac.updates import (
+    DivergenceError,
+    diverged,
+    implicit_eta,
+    npg_update,
+    td_error,
+    td_lambda_update,
+    theorem1_norms,
+    trace_update,
+)
+
+ALPHA_BETA = [(0.1, 0.0), (0.1, 0.1), (0.05, 0.2), (0.5, 2.0), (1.0, 1.0), (0.01, 10.0)]
+
+
+def random_problem(rng: np.random.Generator, n: int, scale: float = 1.0):
+    e = rng.normal(size=n) * scale
+    psi = rng.normal(size=n) * scale
+    w = rng.normal(size=n)
+    delta = float(rng.normal())
+    return w, e, psi, delta
+
+
+# --- eq. (6) / (7) / (8) / (9) ------------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize("alpha,beta", ALPHA_BETA)
+@pytest.mark.parametrize("n", [1, 3, 7])
+def test_npg_update_equals_dense_eq8_and_eq7(alpha: float, beta: float, n: int) -> None:
+    rng = np.random.default_rng(1000 * n + int(100 * alpha) + int(10 * beta))
+    for _ in range(5):
+        w, e, psi, delta = random_problem(rng, n)
+        w_before = w.copy()
+        got = npg_update(w, e, psi, delta, alpha, beta)
+        np.testing.assert_array_equal(w, w_before)  # pure: the argument is not written into
+
+        m = np.eye(n) + beta * np.outer(e, e)
+        residual = delta - float(np.sum(w * psi))
+        # eq. (8): w + alpha (I + beta e e^T)^{-1} (delta - w.psi) e
+        eq8 = w + alpha * np.linalg.solve(m, residual * e)
+        # eq. (7) solved as a linear system in w_{t+1}: (I + beta e e^T) w' = (I + beta e e^T) w + alpha r e
+        eq7 = np.linalg.solve(m, m @ w + alpha * residual * e)
+        np.testing.assert_allclose(got, eq8, rtol=1e-12, atol=1e-12)
+        np.testing.assert_allclose(got, eq7, rtol=1e-12, atol=1e-12)
+        # eq. (7) holds literally: w' = w + alpha r e + beta (w.e - w'.e) e
+        rhs = w + alpha * residual * e + beta * (np.dot(w, e) - np.dot(got, e)) * e
+        np.testing.assert_allclose(got, rhs, rtol=1e-12, atol=1e-12)
+
+
+@pytest.mark.parametrize("alpha", [0.01, 0.3, 2.0])
+def test_beta_zero_is_explicit_eq6(alpha: float) -> None:
+    rng = np.random.default_rng(7)
+    w, e, psi, delta = random_problem(rng, 5)
+    got = npg_update(w, e, psi, delta, alpha, 0.0)
+    expected = np.empty(5)
+    fw = sum(w[i] * psi[i] for i in range(5))
+    for i in range(5):
+        expected[i] = w[i] + alpha * (delta - fw) * e[i]
+    np.testing.assert_allclose(got, expected, rtol=1e-14, atol=1e-14)
+
+
+def test_npg_update_hand_numbers() -> None:
+    # w = 0, e = psi = (1, 2, 2): |e|^2 = 9, delta = 1, alpha = 0.5, beta = 1 -> eta = 1/10
+    w = np.zeros(3)
+    e = np.array([1.0, 2.0, 2.0])
+    np.testing.assert_allclose(npg_update(w, e, e, 1.0, 0.5, 1.0), [0.05, 0.1, 0.1], rtol=1e-14)
+    np.testing.assert_allclose(npg_update(w, e, e, 1.0, 0.5, 0.0), [0.5, 1.0, 1.0], rtol=1e-14)
+    # w = (1, 0, 0): w.psi = 1 = delta -> no change
+    np.testing.assert_array_equal(npg_update(np.array([1.0, 0, 0]), e, e, 1.0, 0.5, 1.0), [1.0, 0.0, 0.0])
+
+
+@pytest.mark.parametrize("batch", [(6,), (2, 3)])
+def test_npg_update_batched_equals_loop(batch: tuple[int, ...]) -> None:
+    rng = np.random.default_rng(11)
+    n = 4
+    w = rng.normal(size=(*batch, n))
+    e = rng.normal(size=(*batch, n))
+    psi = rng.normal(size=(*batch, n))
+    delta = rng.normal(size=batch)
+    alpha = rng.uniform(0.01, 0.5, size=batch)
+    beta = alpha + rng.uniform(0.0, 1.0, size=batch)
+    beta.reshape(-1)[0] = 0.0  # one learner runs NTD
+    got = npg_update(w, e, psi, delta, alpha, beta)
+    assert got.shape == (*batch, n)
+    for idx in np.ndindex(*batch):
+        one = npg_update(w[idx], e[idx], psi[idx], float(delta[idx]), float(alpha[idx]), float(beta[idx]))
+        np.testing.assert_allclose(got[idx], one, rtol=1e-13, atol=1e-14)
+        m = np.eye(n) + beta[idx] * np.outer(e[idx], e[idx])
+        dense = w[idx] + alpha[idx] * np.linalg.solve(m, (delta[idx] - w[idx] @ psi[idx]) * e[idx])
+        np.testing.assert_allclose(got[idx], dense, rtol=1e-12, atol=1e-12)
+
+    # scalar alpha/beta broadcast over the batch
+    got_scalar = npg_update(w, e, psi, delta, 0.2, 0.7)
+    for idx in np.ndindex(*batch):
+        one = npg_update(w[idx], e[idx], psi[idx], float(delta[idx]), 0.2, 0.7)
+        np.testing.assert_allclose(got_scalar[idx], one, rtol=1e-13, atol=1e-14)
+
+    # torch float64 gives the same numbers
+    t = {k: th.as_tensor(v) for k, v in dict(w=w, e=e, psi=psi, delta=delta, alpha=alpha, beta=beta).items()}
+    got_t = npg_update(t["w"], t["e"], t["psi"], t["delta"], t["alpha"], t["beta"])
+    assert isinstance(got_t, th.Tensor) and got_t.dtype == th.float64
+    np.testing.assert_allclose(got_t.numpy(), got, rtol=1e-13, atol=1e-14)
+    got_t_scalar = npg_update(t["w"], t["e"], t["psi"], t["delta"], 0.2, 0.7)
+    np.testing.assert_allclose(got_t_scalar.numpy(), got_scalar, rtol=1e-13, atol=1e-14)
+
+
+def test_npg_update_torch_unbatched_equals_numpy() -> None:
+    rng = np.random.default_rng(12)
+    w, e, psi, delta = random_problem(rng, 6)
+    got = npg_update(th.as_tensor(w), th.as_tensor(e), th.as_tensor(psi), th.tensor(delta, dtype=th.float64), 0.3, 0.9)
+    np.testing.assert_allclose(got.numpy(), npg_update(w, e, psi, delta, 0.3, 0.9), rtol=1e-13, atol=1e-14)
+
+
+# --- fixed points ------------------------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize("alpha,beta", ALPHA_BETA)
+def test_fixed_point_algebraic(alpha: float, beta: float) -> None:
+    rng = np.random.default_rng(21)
+    n = 5
+    for _ in range(5):
+        w_star = rng.normal(size=n)
+        e = rng.normal(size=n)
+        psi = rng.normal(size=n)
+        delta = float(np.dot(w_star, psi))  # the eq. (6) increment vanishes at w_star
+        eq6 = w_star + alpha * (delta - np.dot(w_star, psi)) * e
+        np.testing.assert_array_equal(eq6, w_star)
+        m = np.eye(n) + beta * np.outer(e, e)
+        eq7 = np.linalg.solve(m, m @ w_star + alpha * (delta - np.dot(w_star, psi)) * e)
+        np.testing.assert_allclose(eq7, w_star, rtol=1e-12, atol=1e-12)
+        np.testing.assert_allclose(npg_update(w_star, e, psi, delta, alpha, beta), w_star, rtol=0, atol=1e-14)
+
+
+@pytest.mark.parametrize("alpha,beta", [(0.05, 0.0), (0.05, 0.05), (0.05, 0.5), (0.5, 0.5), (2.0, 2.0)])
+def test_fixed_point_iterative_realizable_regression(alpha: float, beta: float) -> None:
+    """delta_i = w_true . psi_i, lambda = 0 (e = psi): NTD and I2NAC both converge to w_true."""
+    rng = np.random.default_rng(5)
+    n, m = 4, 12
+    psis = rng.normal(size=(m, n))
+    w_true = rng.normal(size=n)
+    deltas = psis @ w_true
+    if beta == 0.0:
+        # NTD is only stable for alpha |psi|^2 < 2: this test's alpha satisfies it
+        assert np.max(alpha * np.sum(psis**2, axis=1)) < 2.0
+    w = np.zeros(n)
+    for _ in range(3000):
+        for i in range(m):
+            w = npg_update(w, psis[i], psis[i], float(deltas[i]), alpha, beta)
+    np.testing.assert_allclose(w, w_true, rtol=0, atol=1e-6)
+
+
+def test_ntd_diverges_where_i2nac_converges() -> None:
+    """Large |psi| (small sigma): NTD's iteration blows up, I2NAC with beta = alpha converges (Remark 1)."""
+    rng = np.random.default_rng(6)
+    n, m = 4, 12
+    psis = rng.normal(size=(m, n)) * 10.0
+    w_true = rng.normal(size=n)
+    deltas = psis @ w_true
+    alpha = 0.1  # alpha |psi|^2 ~ 40 >> 2
+    w_ntd = np.zeros(n)
+    w_imp = np.zeros(n)
+    with np.errstate(over="ignore", invalid="ignore"):
+        for _ in range(30):
+            for i in range(m):
+                w_ntd = npg_update(w_ntd, psis[i], psis[i], float(deltas[i]), alpha, 0.0)
+                w_imp = npg_update(w_imp, psis[i], psis[i], float(deltas[i]), alpha, alpha)
+        assert bool(diverged(w_ntd, 1e6))
+    for _ in range(3000):
+        for i in range(m):
+            w_imp = npg_update(w_imp, psis[i], psis[i], float(deltas[i]), alpha, alpha)
+    np.testing.assert_allclose(w_imp, w_true, rtol=0, atol=1e-6)
+
+
+# --- Theorem 1 / Remark 1 ----------------------------------------------------------------------------------
+
+
+def dense_norms(e: np.ndarray, psi: np.ndarray, alpha: float, beta: float) -> tuple[float, float]:
+    n = e.shape[0]
+    explicit = np.linalg.norm(np.eye(n) - alpha * np.outer(e, psi), 2)
+    big_e = np.eye(n) - beta / (1.0 + beta * np.dot(e, e)) * np.outer(e, e)
+    implicit = np.linalg.norm(np.eye(n) - alpha * big_e @ np.outer(e, psi), 2)
+    return float(explicit), float(implicit)
+
+
+@pytest.mark.parametrize("scale", [1e-2, 1.0, 10.0, 1e2])
+@pytest.mark.parametrize("n", [3, 4, 10])
+def test_theorem1_norms_equal_dense_spectral_norms(scale: float, n: int) -> None:
+    rng = np.random.default_rng(int(31 * n + scale * 100))
+    for alpha, beta in ALPHA_BETA:
+        for _ in range(4):
+            e = rng.normal(size=n) * scale
+            psi = rng.normal(size=n) * scale
+            if rng.uniform() < 0.5:
+                psi = e + 0.1 * scale * rng.normal(size=n)  # traces close to psi (small lambda)
+            got = theorem1_norms(e, psi, alpha, beta)
+            explicit, implicit = dense_norms(e, psi, alpha, beta)
+            np.testing.assert_allclose(float(got.explicit), explicit, rtol=1e-8)
+            np.testing.assert_allclose(float(got.implicit), implicit, rtol=1e-8)
+            assert float(got.explicit) >= 1.0 and float(got.implicit) >= 1.0
+
+
+def test_theorem1_norms_batched_numpy_and_torch() -> None:
+    rng = np.random.default_rng(41)
+    batch, n = (2, 5), 6
+    e = rng.normal(size=(*batch, n)) * rng.uniform(0.1, 20.0, size=(*batch, 1))
+    psi = rng.normal(size=(*batch, n)) * rng.uniform(0.1, 20.0, size=(*batch, 1))
+    alpha = rng.uniform(0.01, 1.0, size=batch)
+    beta = alpha * rng.uniform(1.0, 3.0, size=batch)
+    got = theorem1_norms(e, psi, alpha, beta)
+    assert got.explicit.shape == batch and got.implicit.shape == batch
+    for idx in np.ndindex(*batch):
+        explicit, implicit = dense_norms(e[idx], psi[idx], float(alpha[idx]), float(beta[idx]))
+        np.testing.assert_allclose(got.explicit[idx], explicit, rtol=1e-8)
+        np.testing.assert_allclose(got.implicit[idx], implicit, rtol=1e-8)
+    got_t = theorem1_norms(th.as_tensor(e), th.as_tensor(psi), th.as_tensor(alpha), th.as_tensor(beta))
+    np.testing.assert_allclose(got_t.explicit.numpy(), got.explicit, rtol=1e-12)
+    np.testing.assert_allclose(got_t.implicit.numpy(), got.implicit, rtol=1e-12)
+    # scalar step sizes over a batch
+    got_s = theorem1_norms(e, psi, 0.3, 0.6)
+    for idx in np.ndindex(*batch):
+        explicit, implicit = dense_norms(e[idx], psi[idx], 0.3, 0.6)
+        np.testing.assert_allclose(got_s.explicit[idx], explicit, rtol=1e-8)
+        np.testing.assert_allclose(got_s.implicit[idx], implicit, rtol=1e-8)
+
+
+@pytest.mark.parametrize("scale", [0.1, 1.0, 3.0, 1e2])
+def test_remark1_lambda_zero(scale: float) -> None:
+    rng = np.random.default_rng(int(scale * 10) + 3)
+    n = 5
+    for alpha, beta in [(0.1, 0.1), (0.1, 0.5), (1.0, 1.0), (0.01, 0.02)]:
+        for _ in range(4):
+            psi = rng.normal(size=n) * scale
+            got = theorem1_norms(psi, psi, alpha, beta)
+            sq = float(np.dot(psi, psi))
+            # eq. (13)
+            np.testing.assert_allclose(float(got.explicit), max(1.0, abs(alpha * sq - 1.0)), rtol=1e-10)
+            # eq. (14): exactly 1 because beta >= alpha
+            np.testing.assert_allclose(float(got.implicit), 1.0, rtol=0, atol=1e-12)
+            explicit, implicit = dense_norms(psi, psi, alpha, beta)
+            np.testing.assert_allclose(explicit, max(1.0, abs(alpha * sq - 1.0)), rtol=1e-8)
+            np.testing.assert_allclose(implicit, 1.0, rtol=0, atol=1e-10)
+
+
+def test_remark1_large_psi_explicit_above_one_implicit_one() -> None:
+    psi = np.array([100.0, -50.0, 20.0, 5.0])  # |psi|^2 = 12925
+    alpha = 0.1
+    got = theorem1_norms(psi, psi, alpha, alpha)
+    np.testing.assert_allclose(float(got.explicit), alpha * 12925.0 - 1.0, rtol=1e-12)
+    assert float(got.explicit) > 1000.0
+    np.testing.assert_allclose(float(got.implicit), 1.0, rtol=0, atol=1e-12)
+    explicit, implicit = dense_norms(psi, psi, alpha, alpha)
+    assert explicit > 1000.0
+    np.testing.assert_allclose(implicit, 1.0, rtol=0, atol=1e-9)
+
+
+# --- traces, TD error, critic ------------------------------------------------------------------------------
+
+
+def test_trace_update_hand_numbers() -> None:
+    e_prev = np.array([1.0, -2.0, 4.0])
+    psi = np.array([0.5, 0.5, -1.0])
+    # gamma * lam = 0.25
+    np.testing.assert_allclose(trace_update(e_prev, psi, 0.5, 0.5), [0.75, 0.0, 0.0], rtol=0, atol=1e-15)
+    np.testing.assert_array_equal(trace_update(e_prev, psi, 0.5, 0.0), psi)  # lambda = 0: e = psi
+    # batched, per-learner gamma/lam
+    traces = np.array([[1.0, 2.0], [4.0, 8.0]])
+    feats = np.array([[1.0, 1.0], [0.0, 1.0]])
+    got = trace_update(traces, feats, np.array([0.5, 1.0]), np.array([0.5, 0.25]))
+    np.testing.assert_allclose(got, [[1.25, 1.5], [1.0, 3.0]], rtol=0, atol=1e-15)
+    got_t = trace_update(th.as_tensor(traces), th.as_tensor(feats), th.tensor([0.5, 1.0], dtype=th.float64), th.tensor([0.5, 0.25], dtype=th.float64))
+    np.testing.assert_allclose(got_t.numpy(), [[1.25, 1.5], [1.0, 3.0]], rtol=0, atol=1e-15)
+
+
+def test_trace_is_discounted_sum_of_psi() -> None:
+    """e_t = sum_tau (gamma lambda)^(t - tau) psi_tau (section 2.2)."""
+    rng = np.random.default_rng(8)
+    psis = rng.normal(size=(6, 3))
+    e = np.zeros(3)
+    for t in range(6):
+        e = trace_update(e, psis[t], 0.9, 0.8)
+    expected = sum(0.72 ** (5 - t) * psis[t] for t in range(6))
+    np.testing.assert_allclose(e, expected, rtol=1e-13)
+
+
+def test_td_error_hand_numbers() -> None:
+    # r + gamma V' - V = 1 + 0.5 * 4 - 2 = 1
+    assert td_error(1.0, 4.0, 2.0, 0.5, 1.0) == pytest.approx(1.0, abs=1e-15)
+    # terminal: no bootstrap, 1 - 2 = -1
+    assert td_error(1.0, 4.0, 2.0, 0.5, 0.0) == pytest.approx(-1.0, abs=1e-15)
+    got = td_error(
+        np.array([1.0, 1.0, 0.0]),
+        np.array([4.0, 4.0, 10.0]),
+        np.array([2.0, 2.0, 1.0]),
+        0.5,
+        np.array([1.0, 0.0, 1.0]),
+    )
+    np.testing.assert_allclose(got, [1.0, -1.0, 4.0], rtol=0, atol=1e-15)
+
+
+def test_td_lambda_update_hand_numbers() -> None:
+    v = np.array([1.0, 0.0, -1.0])
+    z = np.array([2.0, 1.0, 0.5])
+    # v + 0.1 * 2 * z
+    np.testing.assert_allclose(td_lambda_update(v, z, 2.0, 0.1), [1.4, 0.2, -0.9], rtol=0, atol=1e-15)
+    vb = np.array([[1.0, 0.0], [0.0, 1.0]])
+    zb = np.array([[1.0, 1.0], [2.0, -2.0]])
+    got = td_lambda_update(vb, zb, np.array([1.0, -0.5]), np.array([0.5, 0.25]))
+    np.testing.assert_allclose(got, [[1.5, 0.5], [-0.25, 1.25]], rtol=0, atol=1e-15)
+
+
+def test_td_lambda_episode_by_hand() -> None:
+    """Two critic steps of TD(lambda) with gamma = lam = 0.5, worked out on paper."""
+    phi = [np.array([1.0, 0.0]), np.array([0.0, 1.0]), np.array([1.0, 1.0])]
+    rewards = [1.0, 2.0]
+    gamma, lam, alpha_v = 0.5, 0.5, 0.5
+    v = np.zeros(2)
+    z = np.zeros(2)
+    # step 0: z = (1, 0); delta = 1 + 0.5 * 0 - 0 = 1; v = (0.5, 0)
+    # step 1 (s_2 terminal): z = 0.25 * (1, 0) + (0, 1) = (0.25, 1); V(s_1) = 0;
+    #   delta = 2 + 0 - 0 = 2; v = (0.5, 0) + 0.5 * 2 * (0.25, 1) = (0.75, 1)
+    nonterminal = [1.0, 0.0]
+    for t in range(2):
+        z = trace_update(z, phi[t], gamma, lam)
+        delta = td_error(rewards[t], float(v @ phi[t + 1]), float(v @ phi[t]), gamma, nonterminal[t])
+        v = td_lambda_update(v, z, delta, alpha_v)
+    np.testing.assert_allclose(z, [0.25, 1.0], rtol=0, atol=1e-15)
+    np.testing.assert_allclose(v, [0.75, 1.0], rtol=0, atol=1e-15)
+
+
+# --- eta, divergence ---------------------------------------------------------------------------------------
+
+
+def test_implicit_eta() -> None:
+    e = np.array([1.0, 2.0, 2.0])  # |e|^2 = 9
+    assert float(implicit_eta(e, 0.0)) == 1.0
+    assert float(implicit_eta(e, 1.0)) == pytest.approx(0.1, rel=1e-15)
+    assert float(implicit_eta(e, 1.0 / 9.0)) == pytest.approx(0.5, rel=1e-15)
+    eb = np.array([[1.0, 2.0, 2.0], [0.0, 0.0, 0.0], [3.0, 4.0, 0.0]])
+    np.testing.assert_allclose(implicit_eta(eb, np.array([1.0, 5.0, 0.04])), [0.1, 1.0, 0.5], rtol=1e-15)
+    # E_t e_t = eta_t e_t (proof of Theorem 1), with E_t built densely
+    beta = 0.3
+    big_e = np.eye(3) - beta / (1.0 + beta * 9.0) * np.outer(e, e)
+    np.testing.assert_allclose(big_e @ e, float(implicit_eta(e, beta)) * e, rtol=1e-14)
+
+
+def test_diverged() -> None:
+    assert bool(diverged(np.array([np.nan, 0.0]), 10.0))
+    assert bool(diverged(np.array([np.inf, 0.0]), 10.0))
+    assert bool(diverged(np.array([-np.inf, 0.0]), 10.0))
+    assert bool(diverged(np.array([6.0, 8.0]), 9.99))  # norm 10
+    assert not bool(diverged(np.array([6.0, 8.0]), 10.0))  # at the threshold: not diverged
+    assert not bool(diverged(np.array([6.0, 8.0]), 10.01))
+    assert not bool(diverged(np.zeros(3), 0.0))
+    mask = diverged(np.array([[3.0, 4.0], [np.nan, 1.0], [30.0, 40.0], [1.0, np.inf], [0.1, 0.1]]), 10.0)
+    np.testing.assert_array_equal(mask, [False, True, True, True, False])
+    mask_t = diverged(th.tensor([[3.0, 4.0], [float("nan"), 1.0], [30.0, 40.0]], dtype=th.float64), 10.0)
+    assert mask_t.tolist() == [False, True, True]
+    # a norm that overflows to inf from finite entries counts as diverged
+    with np.errstate(over="ignore"):
+        assert bool(diverged(np.array([1e200, 1e200]), 1e300))
+
+
+def test_divergence_error() -> None:
+    assert issubclass(DivergenceError, ValueError)
+    err = DivergenceError("theta", 12345, 67, float("nan"), 1e6)
+    assert isinstance(err, ValueError)
+    msg = str(err)
+    assert "theta" in msg and "12345" in msg and "67" in msg
+    assert (err.quantity, err.step, err.episode, err.threshold) == ("theta", 12345, 67, 1e6)
+    with pytest.raises(ValueError, match=r"\|\|w\|\|.*step 3, episode 4"):
+        raise DivergenceError("w", 3, 4, float("inf"), 100.0)

@@ -29,7 +29,7 @@ class _NumpyOps:
 
     @staticmethod
     def clip(x: Any, low: Any, high: Any) -> Any:
-        return np.clip(x, low, high)
+        return np.minimum(np.maximum(x, low), high)  # two ufunc calls: cheaper than np.clip on tiny arrays
 
     @staticmethod
     def concat(xs: list[Any], axis: int = -1) -> Any:
@@ -82,7 +82,7 @@ TORCH = _TorchOps()
 def ops(*xs: Any) -> _NumpyOps | _TorchOps:
     """The namespace for the arrays given: torch if any is a tensor, numpy otherwise."""
     for x in xs:
-        if isinstance(x, th.Tensor):
+        if type(x) is not np.ndarray and isinstance(x, th.Tensor):
             return TORCH
     return NUMPY
 

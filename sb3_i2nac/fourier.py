@@ -75,8 +75,9 @@ def choose_coupling(dim: int, order: int, coupling: int | str | None, max_featur
                 f"max_fourier_features={max_features}: lower fourier_order or raise max_fourier_features"
             )
         return k
-    if coupling is not None and not isinstance(coupling, int):
+    if coupling is not None and (isinstance(coupling, bool) or not isinstance(coupling, (int, np.integer))):
         raise ValueError(f"fourier_coupling must be 'auto', None or an int >= 1, got {coupling!r}")
+    coupling = None if coupling is None else int(coupling)
     size = full if coupling is None else num_coupled_features(dim, order, coupling)
     if size > max_features:
         raise ValueError(
@@ -128,7 +129,9 @@ class FourierBasis(nn.Module):
             low = np.broadcast_to(np.asarray(bounds[0], dtype=np.float64), low.shape).copy()
             high = np.broadcast_to(np.asarray(bounds[1], dtype=np.float64), high.shape).copy()
             if not np.all(high > low):
-                raise ValueError(f"fourier_bounds: every high must exceed its low, got low={low}, high={high}")
+                raise ValueError(
+                    f"fourier_bounds: every high must exceed its low, got low={low}, high={high}"
+                )
         if isinstance(order, bool) or not isinstance(order, (int, np.integer)) or order < 0:
             raise ValueError(f"fourier_order must be an int >= 0, got {order!r}")
         dim = low.shape[0]
@@ -136,7 +139,9 @@ class FourierBasis(nn.Module):
         self.coupling = choose_coupling(dim, self.order, coupling, max_features)
         finite = np.isfinite(low) & np.isfinite(high)
         width = np.where(finite, high - low, 1.0)
-        self.register_buffer("coefficients", th.as_tensor(fourier_coefficients(dim, self.order, self.coupling)))
+        self.register_buffer(
+            "coefficients", th.as_tensor(fourier_coefficients(dim, self.order, self.coupling))
+        )
         self.register_buffer("low", th.as_tensor(np.where(finite, low, 0.0)))
         self.register_buffer("inv_width", th.as_tensor(1.0 / width))
         self.register_buffer("bounded", th.as_tensor(finite))
@@ -156,12 +161,16 @@ class FourierBasis(nn.Module):
     def _numpy_views(self) -> dict[str, np.ndarray]:
         """numpy arrays sharing memory with the (CPU) buffers, cached: the fast path of the SB3 driver."""
         views = self.__dict__.get("_np_views")
-        if views is None or views["coefficients"].__array_interface__["data"][0] != self.coefficients.data_ptr():
+        if views is None:
             names = ("coefficients", "low", "inv_width", "bounded", "count", "mean", "m2")
             views = {name: getattr(self, name).numpy() for name in names}
             views["has_unbounded"] = not bool(views["bounded"].all())
             self.__dict__["_np_views"] = views
         return views
+
+    def _apply(self, fn: Any, *args: Any, **kwargs: Any) -> FourierBasis:
+        self.__dict__.pop("_np_views", None)  # .to()/.double() may replace the buffers
+        return super()._apply(fn, *args, **kwargs)
 
     def update_statistics(self, obs: np.ndarray) -> None:
         """Welford update of the running mean/variance with a batch of observations ``(n, d)`` (numpy)."""
@@ -181,7 +190,12 @@ class FourierBasis(nn.Module):
         if xp.name == "numpy":
             views = self._numpy_views()
             low, inv_width, bounded = views["low"], views["inv_width"], views["bounded"]
-            count, mean, m2, has_unbounded = float(views["count"]), views["mean"], views["m2"], views["has_unbounded"]
+            count, mean, m2, has_unbounded = (
+                float(views["count"]),
+                views["mean"],
+                views["m2"],
+                views["has_unbounded"],
+            )
         else:
             low, inv_width, bounded = self.low, self.inv_width, self.bounded
             count, mean, m2, has_unbounded = float(self.count), self.mean, self.m2, self.has_unbounded

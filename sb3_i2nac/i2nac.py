@@ -67,6 +67,11 @@ def _unit_interval(name: str, value: Any) -> float:
     return number
 
 
+def _mean_over_envs(x: np.ndarray) -> np.ndarray:
+    """Combine the envs' new values of a shared parameter: their mean (the row itself for one env)."""
+    return x[0] if x.shape[0] == 1 else x.mean(0)
+
+
 class I2NAC(OnPolicyAlgorithm):
     """Implicit Incremental Natural Actor Critic (I2NAC), paper sections 3 and 5.
 
@@ -136,7 +141,11 @@ class I2NAC(OnPolicyAlgorithm):
         beta = _nonnegative("beta", beta)
         gamma = _unit_interval("gamma", gamma)
         trace_lambda = _unit_interval("trace_lambda", trace_lambda)
-        if isinstance(warmup_episodes, bool) or int(warmup_episodes) != warmup_episodes or warmup_episodes < 0:
+        if (
+            isinstance(warmup_episodes, bool)
+            or int(warmup_episodes) != warmup_episodes
+            or warmup_episodes < 0
+        ):
             raise ValueError(f"warmup_episodes must be an int >= 0, got {warmup_episodes!r}")
         if isinstance(fourier_order, bool) or int(fourier_order) != fourier_order or fourier_order < 0:
             raise ValueError(f"fourier_order must be an int >= 0, got {fourier_order!r}")
@@ -297,20 +306,24 @@ class I2NAC(OnPolicyAlgorithm):
                 next_obs = new_obs64.copy()
                 for i in np.flatnonzero(dones):
                     if infos[i].get("terminal_observation") is not None:
-                        next_obs[i] = np.asarray(infos[i]["terminal_observation"], dtype=np.float64).reshape(-1)
+                        next_obs[i] = np.asarray(infos[i]["terminal_observation"], dtype=np.float64).reshape(
+                            -1
+                        )
                     if not infos[i].get("TimeLimit.truncated", False):
                         nonterminal[i] = 0.0
             basis.update_statistics(obs)
             phi_both = basis.features(np.concatenate([obs, next_obs]))
             phi, phi_next = phi_both[:n_envs], phi_both[n_envs:]
             values = phi_both @ v
-            delta = U.td_error(np.asarray(rewards, dtype=np.float64), values[n_envs:], values[:n_envs], gamma, nonterminal)
+            delta = U.td_error(
+                np.asarray(rewards, dtype=np.float64), values[n_envs:], values[:n_envs], gamma, nonterminal
+            )
 
             # critic, actor trace, NPG estimate (eq. 9, or eq. 6 when beta = 0), policy
             z = U.trace_update(z, phi, gamma, lam)
             e = U.trace_update(e, psi, gamma, lam)
-            v_new = U.td_lambda_update(v, z, delta, alpha_v).mean(0)
-            w_new = U.npg_update(w, e, psi, delta, alpha, beta).mean(0)
+            v_new = _mean_over_envs(U.td_lambda_update(v, z, delta, alpha_v))
+            w_new = _mean_over_envs(U.npg_update(w, e, psi, delta, alpha, beta))
             update_policy = self.warmup_done and alpha_theta > 0
             theta_new = theta + alpha_theta * w_new if update_policy else theta
             self._check_divergence(w_new, theta_new, v_new, threshold)
@@ -368,7 +381,9 @@ class I2NAC(OnPolicyAlgorithm):
     def _check_divergence(self, w: np.ndarray, theta: np.ndarray, v: np.ndarray, threshold: float) -> None:
         for name, value in (("w", w), ("theta", theta), ("v", v)):
             if U.diverged(value, threshold):
-                err = U.DivergenceError(name, self.num_timesteps, self.episodes_completed, float(U.l2_norm(value)), threshold)
+                err = U.DivergenceError(
+                    name, self.num_timesteps, self.episodes_completed, float(U.l2_norm(value)), threshold
+                )
                 self.logger.record("train/diverged", 1)
                 if self.verbose >= 1:
                     print(err, file=sys.stderr)

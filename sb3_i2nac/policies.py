@@ -96,28 +96,30 @@ class MlpLayout:
         return out
 
 
-def mlp_forward(layout: MlpLayout, theta: Array, x: Array) -> tuple[Array, list[Array]]:
+def mlp_forward(layout: MlpLayout, layers: list[tuple[Array, Array]], x: Array) -> tuple[Array, list[Array]]:
     """Forward pass: ``(output pre-activations, inputs of every layer)`` for ``x`` of shape ``(*batch, in)``.
 
-    ``theta`` may be shared (shape ``(P,)``) or per sample (shape ``(*batch, P)``).
+    ``layers`` is ``layout.layers(theta)``; ``theta`` may be shared (shape ``(P,)``) or per sample
+    (shape ``(*batch, P)``).
     """
     inputs = []
     h = x
-    layers = layout.layers(theta)
+    last = len(layers) - 1
     for i, (weight, bias) in enumerate(layers):
         inputs.append(h)
         o = (weight @ h[..., None])[..., 0] + bias
-        h = activate(layout.activation, o) if i < len(layers) - 1 else o
+        h = activate(layout.activation, o) if i < last else o
     return h, inputs
 
 
-def mlp_backward(layout: MlpLayout, theta: Array, inputs: list[Array], grad_out: Array) -> Array:
+def mlp_backward(
+    layout: MlpLayout, layers: list[tuple[Array, Array]], inputs: list[Array], grad_out: Array
+) -> Array:
     """Gradient w.r.t. the flat ``theta`` of a scalar whose gradient w.r.t. the output is ``grad_out``.
 
     :return: shape ``(*batch, P)``, laid out like ``theta``
     """
     xp = ops(grad_out)
-    layers = layout.layers(theta)
     batch = tuple(grad_out.shape[:-1])
     pieces: list[Array] = []
     g = grad_out
@@ -269,6 +271,8 @@ class I2NACPolicy(BasePolicy):
 
         obs_dim = int(np.prod(observation_space.shape))
         self.obs_dim = obs_dim
+        self._angle_index = list(self.angle_dims)
+        self._other_index = [i for i in range(obs_dim) if i not in self.angle_dims]
         self.input_dim = obs_dim + len(self.angle_dims)
         self.is_discrete = isinstance(action_space, spaces.Discrete)
         if self.is_discrete:
@@ -281,8 +285,9 @@ class I2NACPolicy(BasePolicy):
             high = np.asarray(action_space.high, dtype=np.float64)
             finite = np.isfinite(low) & np.isfinite(high)
             # env action = center + half_range * a for bounded dims; a itself for unbounded ones
-            self._action_center = np.where(finite, (low + high) / 2.0, 0.0)
-            self._action_half_range = np.where(finite, (high - low) / 2.0, 1.0)
+            low0, high0 = np.where(finite, low, 0.0), np.where(finite, high, 0.0)
+            self._action_center = (low0 + high0) / 2.0
+            self._action_half_range = np.where(finite, (high0 - low0) / 2.0, 1.0)
             self._action_low, self._action_high = low, high
         self.layout = MlpLayout((self.input_dim, *net_arch, out_dim), activation_fn)
         self.theta = nn.Parameter(self._initial_theta(), requires_grad=False)
@@ -311,6 +316,7 @@ class I2NACPolicy(BasePolicy):
 
     def _get_constructor_parameters(self) -> dict[str, Any]:
         data = super()._get_constructor_parameters()
+        data.pop("normalize_images", None)  # not an option of this policy (vector observations only)
         data.update(
             net_arch=self.net_arch,
             activation_fn=self.activation_fn,
@@ -336,52 +342,61 @@ class I2NACPolicy(BasePolicy):
         if not self.angle_dims:
             return obs
         xp = ops(obs)
-        angles = obs[..., list(self.angle_dims)]
-        rest = [i for i in range(self.obs_dim) if i not in self.angle_dims]
-        return xp.concat([xp.cos(angles), xp.sin(angles), obs[..., rest]], axis=-1)
+        angles = obs[..., self._angle_index]
+        return xp.concat([xp.cos(angles), xp.sin(angles), obs[..., self._other_index]], axis=-1)
 
-    def distribution_params(self, theta: Array, obs: Array) -> tuple[tuple[Array, ...], list[Array]]:
-        """``((mean, std, unit) or (probs,), layer inputs)`` for observations ``(*batch, obs_dim)``."""
-        out, inputs = mlp_forward(self.layout, theta, self.network_input(obs))
+    def distribution_params(self, theta: Array, obs: Array) -> tuple[tuple[Array, ...], list[Array], list]:
+        """``((mean, std, unit) or (probs,), layer inputs, layers)`` for observations ``(*batch, obs_dim)``."""
+        layers = self.layout.layers(theta)
+        out, inputs = mlp_forward(self.layout, layers, self.network_input(obs))
         if self.is_discrete:
-            return (softmax(out),), inputs
-        return gaussian_head(out, self.sigma0), inputs
+            return (softmax(out),), inputs, layers
+        return gaussian_head(out, self.sigma0), inputs, layers
 
     def log_prob(self, theta: Array, obs: Array, action: Array) -> Array:
         """``log pi(a|s; theta)``; ``action`` in the normalised range (Box) or integer indices (Discrete)."""
-        params, _ = self.distribution_params(theta, obs)
+        params, _, _ = self.distribution_params(theta, obs)
         if self.is_discrete:
             return categorical_log_prob(action, params[0])
         return gaussian_log_prob(action, params[0], params[1])
 
-    def compatible_features(self, theta: Array, params: tuple[Array, ...], inputs: list[Array], action: Array):
-        """``psi = grad_theta log pi(a|s; theta)`` for one sample per batch entry, eq. (1)-(2)."""
+    def compatible_features(
+        self, layers: list, params: tuple[Array, ...], inputs: list[Array], action: Array
+    ):
+        """``psi = grad_theta log pi(a|s; theta)`` for one sample per batch entry, eqs. (1)-(2).
+
+        ``layers``, ``params``, ``inputs``: what :meth:`distribution_params` returned for the sample's state.
+        """
         if self.is_discrete:
             grad_out = categorical_grad_out(action, params[0])
         else:
             grad_out = gaussian_grad_out(action, *params)
-        return mlp_backward(self.layout, theta, inputs, grad_out)
+        return mlp_backward(self.layout, layers, inputs, grad_out)
 
-    def sample_and_psi(self, theta: Array, obs: Array, noise: Array) -> tuple[Array, Array, tuple[Array, ...]]:
+    def sample_and_psi(
+        self, theta: Array, obs: Array, noise: Array
+    ) -> tuple[Array, Array, tuple[Array, ...]]:
         """Sample an action from ``pi(.|s)`` with the given noise and return ``(action, psi, dist params)``.
 
         ``noise``: standard normal of shape ``(*batch, action_dim)`` (Box) or uniform [0, 1) of shape
         ``batch`` (Discrete, inverse-CDF sampling).
         """
-        params, inputs = self.distribution_params(theta, obs)
+        params, inputs, layers = self.distribution_params(theta, obs)
         if self.is_discrete:
             probs = params[0]
             cdf = probs.cumsum(-1)
             action = ops(probs).sum(1 * (cdf[..., :-1] <= noise[..., None]), axis=-1)
         else:
             action = params[0] + params[1] * noise
-        return action, self.compatible_features(theta, params, inputs, action), params
+        return action, self.compatible_features(layers, params, inputs, action), params
 
     def to_env_action(self, action: np.ndarray) -> np.ndarray:
         """Map a normalised sample to the env's action space (rescale to the bounds, then clip)."""
         if self.is_discrete:
             return action
-        return np.clip(self._action_center + self._action_half_range * action, self._action_low, self._action_high)
+        return np.clip(
+            self._action_center + self._action_half_range * action, self._action_low, self._action_high
+        )
 
     # --- torch side used by SB3 (predict, evaluation, callbacks) ---
 
@@ -390,7 +405,7 @@ class I2NACPolicy(BasePolicy):
 
     def _predict(self, observation: th.Tensor, deterministic: bool = False) -> th.Tensor:
         obs = self._obs64(observation)
-        params, _ = self.distribution_params(self.theta, obs)
+        params, _, _ = self.distribution_params(self.theta, obs)
         if self.is_discrete:
             probs = params[0]
             if deterministic:
@@ -420,9 +435,7 @@ def check_spaces(observation_space: spaces.Space, action_space: spaces.Space) ->
     if not isinstance(action_space, (spaces.Box, spaces.Discrete)) or (
         isinstance(action_space, spaces.Box) and len(action_space.shape) != 1
     ):
-        raise ValueError(
-            f"I2NAC/INAC support 1-D Box and Discrete action spaces only, got {action_space}"
-        )
+        raise ValueError(f"I2NAC/INAC support 1-D Box and Discrete action spaces only, got {action_space}")
 
 
 MlpPolicy = I2NACPolicy

@@ -70,11 +70,15 @@ def test_n_envs_updates_are_averaged():
     # first step of an episode: traces equal the features
     np.testing.assert_allclose(first["e"], first["psi"])
     per_env_w = [
-        U.npg_update(seen["w0"], first["e"][i], first["psi"][i], first["delta"][i], model.npg_learning_rate, model.beta)
+        U.npg_update(
+            seen["w0"], first["e"][i], first["psi"][i], first["delta"][i], model.npg_learning_rate, model.beta
+        )
         for i in range(2)
     ]
     w1 = np.mean(per_env_w, axis=0)
-    per_env_v = [U.td_lambda_update(v0, first["z"][i], first["delta"][i], model.critic_learning_rate) for i in range(2)]
+    per_env_v = [
+        U.td_lambda_update(v0, first["z"][i], first["delta"][i], model.critic_learning_rate) for i in range(2)
+    ]
     np.testing.assert_allclose(first["v"], np.mean(per_env_v, axis=0), rtol=1e-12)
     np.testing.assert_allclose(first["theta"], theta0 + model.learning_rate * w1, rtol=1e-12)
 
@@ -177,7 +181,9 @@ def test_progress_bar_runs():
 def test_tensorboard_keys(tmp_path):
     from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
 
-    model = I2NAC("MlpPolicy", PAPER_ENV, seed=0, n_steps=1000, warmup_episodes=2, tensorboard_log=str(tmp_path))
+    model = I2NAC(
+        "MlpPolicy", PAPER_ENV, seed=0, n_steps=1000, warmup_episodes=2, tensorboard_log=str(tmp_path)
+    )
     model.learn(3000)
     run_dirs = list(tmp_path.glob("I2NAC_*"))
     assert len(run_dirs) == 1

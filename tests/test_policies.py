@@ -24,8 +24,12 @@ def make_policy(case: str) -> I2NACPolicy:
     if case == "paper":
         return I2NACPolicy(*paper_spaces())
     if case == "box3":
-        obs = spaces.Box(np.array([-PI, -np.inf, -1.0, -2.0]), np.array([PI, np.inf, 1.0, 2.0]), dtype=np.float64)
-        return I2NACPolicy(obs, spaces.Box(-2.0, 2.0, (3,), dtype=np.float32), net_arch=[8, 6], activation_fn="tanh")
+        obs = spaces.Box(
+            np.array([-PI, -np.inf, -1.0, -2.0]), np.array([PI, np.inf, 1.0, 2.0]), dtype=np.float64
+        )
+        return I2NACPolicy(
+            obs, spaces.Box(-2.0, 2.0, (3,), dtype=np.float32), net_arch=[8, 6], activation_fn="tanh"
+        )
     if case.startswith("discrete"):
         activation = case.split("-")[1]
         obs = spaces.Box(-1.0, 1.0, (3,), dtype=np.float64)
@@ -56,7 +60,9 @@ def finite_difference_psi(policy: I2NACPolicy, theta: np.ndarray, obs: np.ndarra
     for i in range(theta.shape[0]):
         step = np.zeros_like(theta)
         step[i] = h
-        grad[i] = (policy.log_prob(theta + step, obs, action) - policy.log_prob(theta - step, obs, action)) / (2 * h)
+        grad[i] = (
+            policy.log_prob(theta + step, obs, action) - policy.log_prob(theta - step, obs, action)
+        ) / (2 * h)
     return grad
 
 
@@ -72,7 +78,9 @@ def test_psi_equals_finite_differences_of_log_pi(case: str) -> None:
         obs = random_obs(policy, rng)
         noise = random_noise(policy, rng)
         if trial == 2 and not policy.is_discrete:
-            noise = np.full(policy.action_dim, 4.0)  # a sample far outside [-1, 1]: psi of the unclipped action
+            noise = np.full(
+                policy.action_dim, 4.0
+            )  # a sample far outside [-1, 1]: psi of the unclipped action
         action, psi, _ = policy.sample_and_psi(theta, obs, noise)
         assert psi.shape == (policy.num_params,)
         if policy.is_discrete:
@@ -133,7 +141,7 @@ def test_batched_psi_equals_row_by_row_and_torch(case: str) -> None:
 
 
 def hand_forward_paper(theta: np.ndarray, obs: np.ndarray) -> tuple[float, float]:
-    """The paper's net written out: input (cos q, sin q, qdot), 10 sigmoid units, tanh mean, sigmoid + 0.01 std."""
+    """The paper's net by hand: input (cos q, sin q, qdot), 10 sigmoid units, mean tanh, std sigmoid+0.01."""
     x = np.array([math.cos(obs[0]), math.sin(obs[0]), obs[1]])
     w1 = theta[:30].reshape(10, 3)
     b1 = theta[30:40]
@@ -156,7 +164,7 @@ def test_default_network_is_the_papers() -> None:
     for _ in range(20):
         theta = random_theta(policy, rng) * 3.0
         obs = random_obs(policy, rng)
-        (mean, std, unit), _ = policy.distribution_params(theta, obs)
+        (mean, std, unit), _, _ = policy.distribution_params(theta, obs)
         assert 0.01 < float(std[0]) < 1.01
         assert -1.0 <= float(mean[0]) <= 1.0
         np.testing.assert_allclose(float(std[0]), float(unit[0]) + 0.01, rtol=1e-15)
@@ -172,14 +180,14 @@ def test_psi_stays_finite_when_units_saturate() -> None:
     policy = make_policy("paper")
     rng = np.random.default_rng(31)
     theta = random_theta(policy, rng) * 1e3
-    (mean, std, _), _ = policy.distribution_params(theta, np.array([0.3, 5.0]))
+    (mean, std, _), _, _ = policy.distribution_params(theta, np.array([0.3, 5.0]))
     assert 0.01 <= float(std[0]) <= 1.01 and -1.0 <= float(mean[0]) <= 1.0
     _, psi, _ = policy.sample_and_psi(theta, np.array([0.3, 5.0]), np.array([1.0]))
     assert np.all(np.isfinite(psi))
 
 
 def test_remark1_gaussian_eligibility_of_output_bias() -> None:
-    """With a linear head, the bias entries of psi are Remark 1's psi_mu and psi_sigma times the squash slopes."""
+    """The output-bias entries of psi are Remark 1's psi_mu and psi_sigma times the squash slopes."""
     policy = make_policy("paper")
     rng = np.random.default_rng(32)
     theta = random_theta(policy, rng)
@@ -209,6 +217,16 @@ def test_angle_embedding_paper_spaces() -> None:
     np.testing.assert_allclose(policy.network_input(th.as_tensor(batch)).numpy(), expected, rtol=1e-15)
 
 
+def test_angle_embedding_float32_paper_space() -> None:
+    """The env's own float32 space (bounds -pi, pi rounded to float32) is still detected as an angle."""
+    high = np.array([PI, 15.0], dtype=np.float32)
+    policy = I2NACPolicy(
+        spaces.Box(-high, high, dtype=np.float32), spaces.Box(-1.0, 1.0, (1,), dtype=np.float32)
+    )
+    assert policy.angle_dims == (0,)
+    assert policy.layout.sizes == (3, 10, 2)
+
+
 def test_angle_embedding_pendulum_v1_and_explicit() -> None:
     obs = spaces.Box(np.array([-1.0, -1.0, -8.0]), np.array([1.0, 1.0, 8.0]), dtype=np.float64)
     act = spaces.Box(-2.0, 2.0, (1,), dtype=np.float32)
@@ -219,7 +237,9 @@ def test_angle_embedding_pendulum_v1_and_explicit() -> None:
     np.testing.assert_array_equal(policy.network_input(x), x)
     explicit = I2NACPolicy(obs, act, angle_dims=[2])
     assert explicit.angle_dims == (2,)
-    np.testing.assert_allclose(explicit.network_input(x), [math.cos(3.0), math.sin(3.0), 0.5, -0.5], rtol=1e-15)
+    np.testing.assert_allclose(
+        explicit.network_input(x), [math.cos(3.0), math.sin(3.0), 0.5, -0.5], rtol=1e-15
+    )
     with pytest.raises(ValueError, match="angle_dims"):
         I2NACPolicy(obs, act, angle_dims=[5])
     with pytest.raises(ValueError, match="angle_dims"):
@@ -238,9 +258,13 @@ def test_to_env_action_rescales_and_clips() -> None:
     np.testing.assert_allclose(policy.to_env_action(np.array([3.0])), [2.0])
     np.testing.assert_allclose(policy.to_env_action(np.array([-3.0])), [-2.0])
     np.testing.assert_allclose(policy.to_env_action(np.array([-1.0])), [-2.0])
-    asym = I2NACPolicy(obs, spaces.Box(np.array([0.0, -1.0], dtype=np.float32), np.array([10.0, 3.0], dtype=np.float32)))
+    asym = I2NACPolicy(
+        obs, spaces.Box(np.array([0.0, -1.0], dtype=np.float32), np.array([10.0, 3.0], dtype=np.float32))
+    )
     np.testing.assert_allclose(asym.to_env_action(np.array([0.0, 0.5])), [5.0, 2.0])
-    np.testing.assert_allclose(asym.to_env_action(np.array([[-1.0, 1.0], [2.0, -7.0]])), [[0.0, 3.0], [10.0, -1.0]])
+    np.testing.assert_allclose(
+        asym.to_env_action(np.array([[-1.0, 1.0], [2.0, -7.0]])), [[0.0, 3.0], [10.0, -1.0]]
+    )
     unbounded = I2NACPolicy(obs, spaces.Box(-np.inf, np.inf, (1,), dtype=np.float32))
     np.testing.assert_allclose(unbounded.to_env_action(np.array([7.5])), [7.5])
     discrete = I2NACPolicy(obs, spaces.Discrete(3))
@@ -276,7 +300,7 @@ def test_deterministic_predict_discrete_is_argmax() -> None:
     actions, _ = policy.predict(obs, deterministic=True)
     obs32 = obs.astype(np.float32).astype(np.float64)
     for b in range(6):
-        (probs,), _ = policy.distribution_params(theta, obs32[b])
+        (probs,), _, _ = policy.distribution_params(theta, obs32[b])
         np.testing.assert_allclose(probs.sum(), 1.0, rtol=1e-14)
         assert int(actions[b]) == int(np.argmax(probs))
         # log pi of every action is the log of a softmax over the logits (independent of probs above)
@@ -290,7 +314,7 @@ def test_discrete_inverse_cdf_sampling() -> None:
     rng = np.random.default_rng(42)
     theta = random_theta(policy, rng) * 2.0
     obs = np.array([0.2, -0.7, 0.5])
-    (probs,), _ = policy.distribution_params(theta, obs)
+    (probs,), _, _ = policy.distribution_params(theta, obs)
     cdf = np.cumsum(probs)
     assert np.all(probs > 1e-4)
     cases = [
@@ -328,6 +352,33 @@ def test_predict_values_is_linear_in_fourier_features() -> None:
     v = policy.value_weights.detach().numpy()
     mid = np.array([math.cos(PI * (i + j) / 2) for i in range(8) for j in range(8)])
     np.testing.assert_allclose(values[:, 0], [mid @ v, v.sum()], rtol=1e-12)
+
+
+def test_policy_save_load_round_trip(tmp_path) -> None:
+    """SB3's BasePolicy.save / load: constructor parameters must be accepted back by the constructor."""
+    obs = spaces.Box(np.array([-np.inf, -1.0]), np.array([np.inf, 1.0]), dtype=np.float64)
+    policy = I2NACPolicy(obs, spaces.Box(-2.0, 2.0, (1,), dtype=np.float32), net_arch=[4], sigma0=0.05)
+    rng = np.random.default_rng(44)
+    policy.theta.data = th.as_tensor(random_theta(policy, rng))
+    policy.value_weights.data = th.as_tensor(rng.normal(size=policy.value_basis.num_features))
+    policy.value_basis.update_statistics(rng.normal(2.0, 3.0, size=(50, 2)))
+    path = tmp_path / "policy.pt"
+    policy.save(str(path))
+    loaded = I2NACPolicy.load(str(path))
+    assert loaded.layout == policy.layout and loaded.sigma0 == 0.05
+    assert th.equal(loaded.theta, policy.theta)
+    assert th.equal(loaded.value_weights, policy.value_weights)
+    probe = np.array([[5.0, 0.3], [-1.0, -0.2]])
+    np.testing.assert_array_equal(loaded.value_basis.features(probe), policy.value_basis.features(probe))
+
+
+def test_unbounded_action_space_builds_without_runtime_warning() -> None:
+    import warnings
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", RuntimeWarning)
+        policy = I2NACPolicy(spaces.Box(-1.0, 1.0, (2,), dtype=np.float64), spaces.Box(-np.inf, np.inf, (1,)))
+    np.testing.assert_array_equal(policy.to_env_action(np.array([7.5])), [7.5])
 
 
 # --- bad inputs --------------------------------------------------------------------------------------------

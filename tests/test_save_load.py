@@ -51,7 +51,14 @@ def test_save_load_without_env(tmp_path, model_class, env_id):
     _assert_same_state(state, _state(loaded))
     np.testing.assert_array_equal(loaded.predict(obs, deterministic=True)[0], before)
     assert th.equal(loaded.policy.predict_values(th.as_tensor(obs)).detach(), values_before)
-    for name in ("npg_learning_rate", "critic_learning_rate", "beta", "gamma", "trace_lambda", "warmup_episodes"):
+    for name in (
+        "npg_learning_rate",
+        "critic_learning_rate",
+        "beta",
+        "gamma",
+        "trace_lambda",
+        "warmup_episodes",
+    ):
         assert getattr(loaded, name) == getattr(model, name), name
 
 
@@ -80,11 +87,15 @@ def test_get_set_parameters_round_trip():
     source = I2NAC("MlpPolicy", PAPER_ENV, seed=0, warmup_episodes=0, n_steps=500).learn(1000)
     target = I2NAC("MlpPolicy", PAPER_ENV, seed=1)
     obs = np.stack([source.observation_space.sample() for _ in range(5)])
-    assert not np.array_equal(target.predict(obs, deterministic=True)[0], source.predict(obs, deterministic=True)[0])
+    assert not np.array_equal(
+        target.predict(obs, deterministic=True)[0], source.predict(obs, deterministic=True)[0]
+    )
     params = source.get_parameters()
     assert set(params["policy"]) >= {"theta", "value_weights", "value_basis.mean"}
     target.set_parameters(params)
-    np.testing.assert_array_equal(target.predict(obs, deterministic=True)[0], source.predict(obs, deterministic=True)[0])
+    np.testing.assert_array_equal(
+        target.predict(obs, deterministic=True)[0], source.predict(obs, deterministic=True)[0]
+    )
     # the fast numpy path of the rollout loop sees the new parameters (views, not copies)
     assert np.shares_memory(target.policy.theta.detach().numpy(), target.policy.theta.detach().numpy())
     target.learn(10)

@@ -114,7 +114,9 @@ def test_npg_update_batched_equals_loop(batch: tuple[int, ...]) -> None:
 def test_npg_update_torch_unbatched_equals_numpy() -> None:
     rng = np.random.default_rng(12)
     w, e, psi, delta = random_problem(rng, 6)
-    got = npg_update(th.as_tensor(w), th.as_tensor(e), th.as_tensor(psi), th.tensor(delta, dtype=th.float64), 0.3, 0.9)
+    got = npg_update(
+        th.as_tensor(w), th.as_tensor(e), th.as_tensor(psi), th.tensor(delta, dtype=th.float64), 0.3, 0.9
+    )
     np.testing.assert_allclose(got.numpy(), npg_update(w, e, psi, delta, 0.3, 0.9), rtol=1e-13, atol=1e-14)
 
 
@@ -274,7 +276,12 @@ def test_trace_update_hand_numbers() -> None:
     feats = np.array([[1.0, 1.0], [0.0, 1.0]])
     got = trace_update(traces, feats, np.array([0.5, 1.0]), np.array([0.5, 0.25]))
     np.testing.assert_allclose(got, [[1.25, 1.5], [1.0, 3.0]], rtol=0, atol=1e-15)
-    got_t = trace_update(th.as_tensor(traces), th.as_tensor(feats), th.tensor([0.5, 1.0], dtype=th.float64), th.tensor([0.5, 0.25], dtype=th.float64))
+    got_t = trace_update(
+        th.as_tensor(traces),
+        th.as_tensor(feats),
+        th.tensor([0.5, 1.0], dtype=th.float64),
+        th.tensor([0.5, 0.25], dtype=th.float64),
+    )
     np.testing.assert_allclose(got_t.numpy(), [[1.25, 1.5], [1.0, 3.0]], rtol=0, atol=1e-15)
 
 

@@ -94,6 +94,7 @@ def run_one(algo: str, seed: int, args: argparse.Namespace) -> dict[str, Any]:
     with warnings.catch_warnings(record=True) as records:
         warnings.simplefilter("always")
         model, _ = make_model(algo, seed, args)
+        theta0 = model.policy.theta.detach().clone() if algo != "ppo" else None
         try:
             model.learn(args.steps)
         except DivergenceError as err:
@@ -114,6 +115,9 @@ def run_one(algo: str, seed: int, args: argparse.Namespace) -> dict[str, Any]:
         if algo != "ppo":
             result["episodes_completed"] = int(model.episodes_completed)
             result["warmup_done"] = bool(model.warmup_done)
+            # 0 when the budget ends within the warm-up: the policy is then the untrained initial one
+            result["policy_update_steps"] = max(0, result["steps_done"] - model.warmup_episodes * EPISODE_LENGTH)
+            result["theta_change_norm"] = float((model.policy.theta.detach() - theta0).norm())
     result["wall_seconds"] = time.perf_counter() - start
     messages = []
     for rec in records:
@@ -151,6 +155,14 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
         parser.error("--steps and --eval-episodes must be >= 1")
 
     torch.set_num_threads(args.threads)
+    warmup = DEFAULTS["warmup_episodes"] if args.warmup_episodes is None else args.warmup_episodes
+    if {"i2nac", "inac"} & set(args.algos) and args.steps <= warmup * EPISODE_LENGTH:
+        print(
+            f"[learning] WARNING: --steps {args.steps} <= warm-up ({warmup} episodes x {EPISODE_LENGTH} steps): "
+            "I2NAC/INAC will not update their policy (see policy_update_steps)",
+            file=sys.stderr,
+            flush=True,
+        )
     algorithms: dict[str, Any] = {}
     for algo in args.algos:
         start = time.perf_counter()

@@ -129,9 +129,7 @@ class FourierBasis(nn.Module):
             low = np.broadcast_to(np.asarray(bounds[0], dtype=np.float64), low.shape).copy()
             high = np.broadcast_to(np.asarray(bounds[1], dtype=np.float64), high.shape).copy()
             if not np.all(high > low):
-                raise ValueError(
-                    f"fourier_bounds: every high must exceed its low, got low={low}, high={high}"
-                )
+                raise ValueError(f"fourier_bounds: every high must exceed its low, got low={low}, high={high}")
         if isinstance(order, bool) or not isinstance(order, (int, np.integer)) or order < 0:
             raise ValueError(f"fourier_order must be an int >= 0, got {order!r}")
         dim = low.shape[0]
@@ -139,9 +137,7 @@ class FourierBasis(nn.Module):
         self.coupling = choose_coupling(dim, self.order, coupling, max_features)
         finite = np.isfinite(low) & np.isfinite(high)
         width = np.where(finite, high - low, 1.0)
-        self.register_buffer(
-            "coefficients", th.as_tensor(fourier_coefficients(dim, self.order, self.coupling))
-        )
+        self.register_buffer("coefficients", th.as_tensor(fourier_coefficients(dim, self.order, self.coupling)))
         self.register_buffer("low", th.as_tensor(np.where(finite, low, 0.0)))
         self.register_buffer("inv_width", th.as_tensor(1.0 / width))
         self.register_buffer("bounded", th.as_tensor(finite))

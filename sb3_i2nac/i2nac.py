@@ -16,13 +16,11 @@ from __future__ import annotations
 
 import math
 import sys
-import time
 import warnings
 from typing import Any, ClassVar, TypeVar
 
 import numpy as np
 import torch as th
-from gymnasium import spaces
 from stable_baselines3.common.callbacks import BaseCallback
 from stable_baselines3.common.on_policy_algorithm import OnPolicyAlgorithm
 from stable_baselines3.common.policies import BasePolicy
@@ -141,11 +139,7 @@ class I2NAC(OnPolicyAlgorithm):
         beta = _nonnegative("beta", beta)
         gamma = _unit_interval("gamma", gamma)
         trace_lambda = _unit_interval("trace_lambda", trace_lambda)
-        if (
-            isinstance(warmup_episodes, bool)
-            or int(warmup_episodes) != warmup_episodes
-            or warmup_episodes < 0
-        ):
+        if isinstance(warmup_episodes, bool) or int(warmup_episodes) != warmup_episodes or warmup_episodes < 0:
             raise ValueError(f"warmup_episodes must be an int >= 0, got {warmup_episodes!r}")
         if isinstance(fourier_order, bool) or int(fourier_order) != fourier_order or fourier_order < 0:
             raise ValueError(f"fourier_order must be an int >= 0, got {fourier_order!r}")
@@ -306,9 +300,7 @@ class I2NAC(OnPolicyAlgorithm):
                 next_obs = new_obs64.copy()
                 for i in np.flatnonzero(dones):
                     if infos[i].get("terminal_observation") is not None:
-                        next_obs[i] = np.asarray(infos[i]["terminal_observation"], dtype=np.float64).reshape(
-                            -1
-                        )
+                        next_obs[i] = np.asarray(infos[i]["terminal_observation"], dtype=np.float64).reshape(-1)
                     if not infos[i].get("TimeLimit.truncated", False):
                         nonterminal[i] = 0.0
             basis.update_statistics(obs)

@@ -112,9 +112,7 @@ def mlp_forward(layout: MlpLayout, layers: list[tuple[Array, Array]], x: Array) 
     return h, inputs
 
 
-def mlp_backward(
-    layout: MlpLayout, layers: list[tuple[Array, Array]], inputs: list[Array], grad_out: Array
-) -> Array:
+def mlp_backward(layout: MlpLayout, layers: list[tuple[Array, Array]], inputs: list[Array], grad_out: Array) -> Array:
     """Gradient w.r.t. the flat ``theta`` of a scalar whose gradient w.r.t. the output is ``grad_out``.
 
     :return: shape ``(*batch, P)``, laid out like ``theta``
@@ -360,9 +358,7 @@ class I2NACPolicy(BasePolicy):
             return categorical_log_prob(action, params[0])
         return gaussian_log_prob(action, params[0], params[1])
 
-    def compatible_features(
-        self, layers: list, params: tuple[Array, ...], inputs: list[Array], action: Array
-    ):
+    def compatible_features(self, layers: list, params: tuple[Array, ...], inputs: list[Array], action: Array):
         """``psi = grad_theta log pi(a|s; theta)`` for one sample per batch entry, eqs. (1)-(2).
 
         ``layers``, ``params``, ``inputs``: what :meth:`distribution_params` returned for the sample's state.
@@ -373,9 +369,7 @@ class I2NACPolicy(BasePolicy):
             grad_out = gaussian_grad_out(action, *params)
         return mlp_backward(self.layout, layers, inputs, grad_out)
 
-    def sample_and_psi(
-        self, theta: Array, obs: Array, noise: Array
-    ) -> tuple[Array, Array, tuple[Array, ...]]:
+    def sample_and_psi(self, theta: Array, obs: Array, noise: Array) -> tuple[Array, Array, tuple[Array, ...]]:
         """Sample an action from ``pi(.|s)`` with the given noise and return ``(action, psi, dist params)``.
 
         ``noise``: standard normal of shape ``(*batch, action_dim)`` (Box) or uniform [0, 1) of shape
@@ -394,9 +388,7 @@ class I2NACPolicy(BasePolicy):
         """Map a normalised sample to the env's action space (rescale to the bounds, then clip)."""
         if self.is_discrete:
             return action
-        return np.clip(
-            self._action_center + self._action_half_range * action, self._action_low, self._action_high
-        )
+        return np.clip(self._action_center + self._action_half_range * action, self._action_low, self._action_high)
 
     # --- torch side used by SB3 (predict, evaluation, callbacks) ---
 

@@ -309,8 +309,6 @@ def test_make_in_fresh_process_with_module_prefix() -> None:
 
 
 def test_make_after_importing_sb3_i2nac() -> None:
-    res = _fresh(
-        "import gymnasium as gym, sb3_i2nac; print(gym.make('PendulumSwingUp-v0').spec.max_episode_steps)"
-    )
+    res = _fresh("import gymnasium as gym, sb3_i2nac; print(gym.make('PendulumSwingUp-v0').spec.max_episode_steps)")
     assert res.returncode == 0, res.stderr
     assert res.stdout.strip() == "1000"

@@ -172,9 +172,7 @@ def test_basis_numpy_and_torch_agree() -> None:
 
 
 def test_basis_user_bounds_override() -> None:
-    basis = FourierBasis(
-        np.array([-np.inf, -1.0]), np.array([np.inf, 1.0]), order=3, bounds=([-2.0, -1.0], [2.0, 1.0])
-    )
+    basis = FourierBasis(np.array([-np.inf, -1.0]), np.array([np.inf, 1.0]), order=3, bounds=([-2.0, -1.0], [2.0, 1.0]))
     assert not basis.has_unbounded
     np.testing.assert_allclose(basis.normalize(np.array([1.0, 0.5])), [0.75, 0.75], atol=1e-15)
     with pytest.raises(ValueError, match="fourier_bounds"):

@@ -20,9 +20,7 @@ PAPER_ENV = "PendulumSwingUp-v0"
 
 
 @pytest.mark.parametrize("model_class", MODELS)
-@pytest.mark.parametrize(
-    "env_id", [PAPER_ENV, "Pendulum-v1", "CartPole-v1", "Acrobot-v1", "MountainCarContinuous-v0"]
-)
+@pytest.mark.parametrize("env_id", [PAPER_ENV, "Pendulum-v1", "CartPole-v1", "Acrobot-v1", "MountainCarContinuous-v0"])
 def test_run(model_class, env_id):
     model = model_class("MlpPolicy", env_id, seed=0, warmup_episodes=0, n_steps=200)
     theta0 = model.policy.theta.detach().clone()
@@ -70,15 +68,11 @@ def test_n_envs_updates_are_averaged():
     # first step of an episode: traces equal the features
     np.testing.assert_allclose(first["e"], first["psi"])
     per_env_w = [
-        U.npg_update(
-            seen["w0"], first["e"][i], first["psi"][i], first["delta"][i], model.npg_learning_rate, model.beta
-        )
+        U.npg_update(seen["w0"], first["e"][i], first["psi"][i], first["delta"][i], model.npg_learning_rate, model.beta)
         for i in range(2)
     ]
     w1 = np.mean(per_env_w, axis=0)
-    per_env_v = [
-        U.td_lambda_update(v0, first["z"][i], first["delta"][i], model.critic_learning_rate) for i in range(2)
-    ]
+    per_env_v = [U.td_lambda_update(v0, first["z"][i], first["delta"][i], model.critic_learning_rate) for i in range(2)]
     np.testing.assert_allclose(first["v"], np.mean(per_env_v, axis=0), rtol=1e-12)
     np.testing.assert_allclose(first["theta"], theta0 + model.learning_rate * w1, rtol=1e-12)
 
@@ -181,9 +175,7 @@ def test_progress_bar_runs():
 def test_tensorboard_keys(tmp_path):
     from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
 
-    model = I2NAC(
-        "MlpPolicy", PAPER_ENV, seed=0, n_steps=1000, warmup_episodes=2, tensorboard_log=str(tmp_path)
-    )
+    model = I2NAC("MlpPolicy", PAPER_ENV, seed=0, n_steps=1000, warmup_episodes=2, tensorboard_log=str(tmp_path))
     model.learn(3000)
     run_dirs = list(tmp_path.glob("I2NAC_*"))
     assert len(run_dirs) == 1
@@ -244,9 +236,7 @@ def test_inac_diverges_where_i2nac_stays_bounded(tmp_path):
 
 
 def test_divergence_of_theta_is_named():
-    model = I2NAC(
-        "MlpPolicy", PAPER_ENV, learning_rate=1.0, warmup_episodes=0, divergence_threshold=50.0, seed=0
-    )
+    model = I2NAC("MlpPolicy", PAPER_ENV, learning_rate=1.0, warmup_episodes=0, divergence_threshold=50.0, seed=0)
     with pytest.raises(DivergenceError) as info:
         model.learn(20000)
     assert info.value.quantity == "theta"

@@ -24,12 +24,8 @@ def make_policy(case: str) -> I2NACPolicy:
     if case == "paper":
         return I2NACPolicy(*paper_spaces())
     if case == "box3":
-        obs = spaces.Box(
-            np.array([-PI, -np.inf, -1.0, -2.0]), np.array([PI, np.inf, 1.0, 2.0]), dtype=np.float64
-        )
-        return I2NACPolicy(
-            obs, spaces.Box(-2.0, 2.0, (3,), dtype=np.float32), net_arch=[8, 6], activation_fn="tanh"
-        )
+        obs = spaces.Box(np.array([-PI, -np.inf, -1.0, -2.0]), np.array([PI, np.inf, 1.0, 2.0]), dtype=np.float64)
+        return I2NACPolicy(obs, spaces.Box(-2.0, 2.0, (3,), dtype=np.float32), net_arch=[8, 6], activation_fn="tanh")
     if case.startswith("discrete"):
         activation = case.split("-")[1]
         obs = spaces.Box(-1.0, 1.0, (3,), dtype=np.float64)
@@ -60,9 +56,7 @@ def finite_difference_psi(policy: I2NACPolicy, theta: np.ndarray, obs: np.ndarra
     for i in range(theta.shape[0]):
         step = np.zeros_like(theta)
         step[i] = h
-        grad[i] = (
-            policy.log_prob(theta + step, obs, action) - policy.log_prob(theta - step, obs, action)
-        ) / (2 * h)
+        grad[i] = (policy.log_prob(theta + step, obs, action) - policy.log_prob(theta - step, obs, action)) / (2 * h)
     return grad
 
 
@@ -78,9 +72,7 @@ def test_psi_equals_finite_differences_of_log_pi(case: str) -> None:
         obs = random_obs(policy, rng)
         noise = random_noise(policy, rng)
         if trial == 2 and not policy.is_discrete:
-            noise = np.full(
-                policy.action_dim, 4.0
-            )  # a sample far outside [-1, 1]: psi of the unclipped action
+            noise = np.full(policy.action_dim, 4.0)  # a sample far outside [-1, 1]: psi of the unclipped action
         action, psi, _ = policy.sample_and_psi(theta, obs, noise)
         assert psi.shape == (policy.num_params,)
         if policy.is_discrete:
@@ -208,9 +200,7 @@ def test_angle_embedding_paper_spaces() -> None:
     assert policy.angle_dims == (0,)
     assert policy.input_dim == 3
     q, qdot = 0.8, -4.0
-    np.testing.assert_allclose(
-        policy.network_input(np.array([q, qdot])), [math.cos(q), math.sin(q), qdot], rtol=1e-15
-    )
+    np.testing.assert_allclose(policy.network_input(np.array([q, qdot])), [math.cos(q), math.sin(q), qdot], rtol=1e-15)
     batch = np.array([[q, qdot], [-2.0, 7.0]])
     expected = np.array([[math.cos(q), math.sin(q), qdot], [math.cos(-2.0), math.sin(-2.0), 7.0]])
     np.testing.assert_allclose(policy.network_input(batch), expected, rtol=1e-15)
@@ -220,9 +210,7 @@ def test_angle_embedding_paper_spaces() -> None:
 def test_angle_embedding_float32_paper_space() -> None:
     """The env's own float32 space (bounds -pi, pi rounded to float32) is still detected as an angle."""
     high = np.array([PI, 15.0], dtype=np.float32)
-    policy = I2NACPolicy(
-        spaces.Box(-high, high, dtype=np.float32), spaces.Box(-1.0, 1.0, (1,), dtype=np.float32)
-    )
+    policy = I2NACPolicy(spaces.Box(-high, high, dtype=np.float32), spaces.Box(-1.0, 1.0, (1,), dtype=np.float32))
     assert policy.angle_dims == (0,)
     assert policy.layout.sizes == (3, 10, 2)
 
@@ -237,9 +225,7 @@ def test_angle_embedding_pendulum_v1_and_explicit() -> None:
     np.testing.assert_array_equal(policy.network_input(x), x)
     explicit = I2NACPolicy(obs, act, angle_dims=[2])
     assert explicit.angle_dims == (2,)
-    np.testing.assert_allclose(
-        explicit.network_input(x), [math.cos(3.0), math.sin(3.0), 0.5, -0.5], rtol=1e-15
-    )
+    np.testing.assert_allclose(explicit.network_input(x), [math.cos(3.0), math.sin(3.0), 0.5, -0.5], rtol=1e-15)
     with pytest.raises(ValueError, match="angle_dims"):
         I2NACPolicy(obs, act, angle_dims=[5])
     with pytest.raises(ValueError, match="angle_dims"):
@@ -262,9 +248,7 @@ def test_to_env_action_rescales_and_clips() -> None:
         obs, spaces.Box(np.array([0.0, -1.0], dtype=np.float32), np.array([10.0, 3.0], dtype=np.float32))
     )
     np.testing.assert_allclose(asym.to_env_action(np.array([0.0, 0.5])), [5.0, 2.0])
-    np.testing.assert_allclose(
-        asym.to_env_action(np.array([[-1.0, 1.0], [2.0, -7.0]])), [[0.0, 3.0], [10.0, -1.0]]
-    )
+    np.testing.assert_allclose(asym.to_env_action(np.array([[-1.0, 1.0], [2.0, -7.0]])), [[0.0, 3.0], [10.0, -1.0]])
     unbounded = I2NACPolicy(obs, spaces.Box(-np.inf, np.inf, (1,), dtype=np.float32))
     np.testing.assert_allclose(unbounded.to_env_action(np.array([7.5])), [7.5])
     discrete = I2NACPolicy(obs, spaces.Discrete(3))

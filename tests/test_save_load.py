@@ -87,19 +87,19 @@ def test_get_set_parameters_round_trip():
     source = I2NAC("MlpPolicy", PAPER_ENV, seed=0, warmup_episodes=0, n_steps=500).learn(1000)
     target = I2NAC("MlpPolicy", PAPER_ENV, seed=1)
     obs = np.stack([source.observation_space.sample() for _ in range(5)])
-    assert not np.array_equal(
-        target.predict(obs, deterministic=True)[0], source.predict(obs, deterministic=True)[0]
-    )
+    assert not np.array_equal(target.predict(obs, deterministic=True)[0], source.predict(obs, deterministic=True)[0])
     params = source.get_parameters()
     assert set(params["policy"]) >= {"theta", "value_weights", "value_basis.mean"}
     target.set_parameters(params)
     np.testing.assert_array_equal(
         target.predict(obs, deterministic=True)[0], source.predict(obs, deterministic=True)[0]
     )
-    # the fast numpy path of the rollout loop sees the new parameters (views, not copies)
-    assert np.shares_memory(target.policy.theta.detach().numpy(), target.policy.theta.detach().numpy())
-    target.learn(10)
-    assert np.isfinite(target.npg_estimate).all()
+    # the rollout loop learns from the loaded parameters: its first update starts from them
+    theta_loaded = target.policy.theta.detach().clone()
+    target.warmup_episodes = 0
+    target.learn(1)
+    step = target.policy.theta.detach() - theta_loaded
+    np.testing.assert_allclose(step.numpy(), target.learning_rate * target.npg_estimate, rtol=1e-10, atol=1e-15)
 
 
 def test_load_with_more_envs_resizes_traces(tmp_path):

@@ -114,9 +114,7 @@ def test_npg_update_batched_equals_loop(batch: tuple[int, ...]) -> None:
 def test_npg_update_torch_unbatched_equals_numpy() -> None:
     rng = np.random.default_rng(12)
     w, e, psi, delta = random_problem(rng, 6)
-    got = npg_update(
-        th.as_tensor(w), th.as_tensor(e), th.as_tensor(psi), th.tensor(delta, dtype=th.float64), 0.3, 0.9
-    )
+    got = npg_update(th.as_tensor(w), th.as_tensor(e), th.as_tensor(psi), th.tensor(delta, dtype=th.float64), 0.3, 0.9)
     np.testing.assert_allclose(got.numpy(), npg_update(w, e, psi, delta, 0.3, 0.9), rtol=1e-13, atol=1e-14)
 
 

@@ -15,7 +15,7 @@ from pathlib import Path
 import numpy as np
 
 #: training budget of the demo, in env steps (1000-step episodes; the first 100 are warm-up)
-DEMO_TIMESTEPS = 1_500_000
+DEMO_TIMESTEPS = 500_000
 
 
 def plot_learning_curve(monitor_csv: Path, png: Path, warmup_episodes: int, window: int = 20) -> None:

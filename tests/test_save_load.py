@@ -96,7 +96,7 @@ def test_get_set_parameters_round_trip():
     )
     # the rollout loop learns from the loaded parameters: its first update starts from them
     theta_loaded = target.policy.theta.detach().clone()
-    target.warmup_episodes = 0
+    target.warmup_episodes, target.n_steps = 0, 1  # exactly one env step
     target.learn(1)
     step = target.policy.theta.detach() - theta_loaded
     np.testing.assert_allclose(step.numpy(), target.learning_rate * target.npg_estimate, rtol=1e-10, atol=1e-15)

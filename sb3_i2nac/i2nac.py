@@ -292,6 +292,12 @@ class I2NAC(OnPolicyAlgorithm):
             self.num_timesteps += n_envs
             new_obs64 = np.asarray(new_obs, dtype=np.float64).reshape(n_envs, -1)
             self._check_obs(new_obs64, "step")
+            rewards = np.asarray(rewards, dtype=np.float64)
+            if not np.isfinite(rewards).all():
+                raise ValueError(
+                    f"the environment returned a non-finite reward {rewards.tolist()} at step {self.num_timesteps}; "
+                    "no parameter was updated with it"
+                )
 
             # s_{t+1}: the true last observation where an episode ended (SB3's terminal_observation)
             next_obs = new_obs64
@@ -377,6 +383,7 @@ class I2NAC(OnPolicyAlgorithm):
                     name, self.num_timesteps, self.episodes_completed, float(U.l2_norm(value)), threshold
                 )
                 self.logger.record("train/diverged", 1)
+                self.logger.dump(step=self.num_timesteps)
                 if self.verbose >= 1:
                     print(err, file=sys.stderr)
                 raise err

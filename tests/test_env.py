@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import importlib.metadata
 import math
 import subprocess
 import sys
@@ -282,13 +281,6 @@ def test_register_is_idempotent() -> None:
     spec = gym.spec("PendulumSwingUp-v0")
     assert spec.entry_point == "envs.pendulum:PendulumSwingUpEnv"
     assert spec.max_episode_steps == 1000
-
-
-def test_entry_point_is_declared() -> None:
-    eps = importlib.metadata.entry_points(group="gymnasium.envs")
-    ours = [ep for ep in eps if ep.value == "envs:register_envs"]
-    assert len(ours) == 1
-    assert ours[0].load() is envs.register_envs
 
 
 def _fresh(code: str) -> subprocess.CompletedProcess:

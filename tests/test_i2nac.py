@@ -290,10 +290,11 @@ def test_beta_below_alpha_warns():
 
 
 class _SpaceEnv(gym.Env):
-    def __init__(self, observation_space, action_space, nan_at: int | None = None):
+    def __init__(self, observation_space, action_space, nan_at: int | None = None, nan_reward_at: int | None = None):
         self.observation_space = observation_space
         self.action_space = action_space
         self.nan_at = nan_at
+        self.nan_reward_at = nan_reward_at
         self.t = 0
 
     def reset(self, *, seed=None, options=None):
@@ -306,7 +307,8 @@ class _SpaceEnv(gym.Env):
         obs = self.observation_space.sample()
         if self.nan_at is not None and self.t >= self.nan_at:
             obs = np.full_like(obs, np.nan)
-        return obs, 0.0, False, self.t >= 100, {}
+        reward = float("nan") if self.nan_reward_at is not None and self.t >= self.nan_reward_at else 0.0
+        return obs, reward, False, self.t >= 100, {}
 
 
 BOX = spaces.Box(-1.0, 1.0, (2,), np.float32)
@@ -334,6 +336,14 @@ def test_nan_observation_raises_and_keeps_parameters_finite():
     assert model.num_timesteps == 30
     assert th.isfinite(model.policy.theta).all() and th.isfinite(model.policy.value_weights).all()
     assert np.isfinite(model.npg_estimate).all()
+
+
+def test_nan_reward_raises_and_keeps_parameters_finite():
+    model = I2NAC("MlpPolicy", _SpaceEnv(BOX, spaces.Discrete(2), nan_reward_at=12), seed=0, warmup_episodes=0)
+    with pytest.raises(ValueError, match="non-finite reward"):
+        model.learn(100)
+    assert model.num_timesteps == 12
+    assert th.isfinite(model.policy.value_weights).all() and np.isfinite(model.npg_estimate).all()
 
 
 def test_non_cpu_device_falls_back_with_warning(monkeypatch):

@@ -288,7 +288,7 @@ class I2NACPolicy(BasePolicy):
             self._action_half_range = np.where(finite, (high0 - low0) / 2.0, 1.0)
             self._action_low, self._action_high = low, high
         self.layout = MlpLayout((self.input_dim, *net_arch, out_dim), activation_fn)
-        self.theta = nn.Parameter(self._initial_theta(), requires_grad=False)
+        self.theta = nn.Parameter(self.initial_theta(), requires_grad=False)
 
         self.value_basis = FourierBasis(
             observation_space.low,
@@ -302,15 +302,20 @@ class I2NACPolicy(BasePolicy):
             th.zeros(self.value_basis.num_features, dtype=th.float64), requires_grad=False
         )
 
-    def _initial_theta(self) -> th.Tensor:
+    def initial_theta(
+        self, batch: tuple[int, ...] = (), generator: th.Generator | None = None, device: Any = None
+    ) -> th.Tensor:
+        """Draw initial parameters, shape ``(*batch, P)``: hidden weights ``U(-1/sqrt(fan_in), 1/sqrt(fan_in))``
+        (PyTorch's default), output weights that times ``init_scale``, biases zero."""
         pieces = []
         n_layers = len(self.layout.sizes) - 1
         for i, (n_in, n_out) in enumerate(zip(self.layout.sizes[:-1], self.layout.sizes[1:], strict=True)):
             bound = 1.0 / math.sqrt(n_in)
             scale = self.init_scale if i == n_layers - 1 else 1.0
-            pieces.append((th.rand(n_out * n_in, dtype=th.float64) * 2 - 1) * bound * scale)
-            pieces.append(th.zeros(n_out, dtype=th.float64))
-        return th.cat(pieces)
+            u = th.rand(*batch, n_out * n_in, dtype=th.float64, generator=generator, device=device)
+            pieces.append((u * 2 - 1) * bound * scale)
+            pieces.append(th.zeros(*batch, n_out, dtype=th.float64, device=device))
+        return th.cat(pieces, dim=-1)
 
     def _get_constructor_parameters(self) -> dict[str, Any]:
         data = super()._get_constructor_parameters()

@@ -1,0 +1,173 @@
+"""The population engine: K independent I2NAC/NTD learners on K paper pendulums, in lockstep.
+
+Every quantity carries a leading learner axis ``K`` (PureJaxRL style): parameters ``theta`` (K, P),
+NPG estimates ``w`` (K, P), critic weights ``v`` (K, F), traces ``e`` (K, P) and ``z`` (K, F), pendulum
+states ``q``, ``qdot`` (K,), and per-learner hyperparameters ``alpha``, ``alpha_v``, ``alpha_theta``,
+``beta`` (K,). One step of all learners is a handful of batched tensor operations — no per-learner Python
+loop — on the CPU or on CUDA.
+
+No equation is written here: the step calls the same functions as the SB3 driver (:mod:`sb3_i2nac.i2nac`):
+the policy's :meth:`~sb3_i2nac.policies.I2NACPolicy.sample_and_psi` (network, Gaussian head, hand-derived
+``psi``), the Fourier basis, :mod:`sb3_i2nac.updates` (eqs. 6-9, TD(lambda), divergence test) and
+:func:`envs.pendulum.pendulum_step`. Tests hold the engine, ``updates.py`` by hand and ``I2NAC`` together.
+
+Divergence, as the paper counts it: when a learner's ``w``, ``theta`` or ``v`` would become non-finite or
+exceed ``divergence_threshold``, the update is not applied, the learner is frozen from then on (its
+parameters stop changing and its rewards are no longer recorded), and the episode and the quantity are
+recorded.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+import torch as th
+from gymnasium import spaces
+
+from envs.pendulum import PendulumParams, pendulum_reset, pendulum_step
+from sb3_i2nac import updates as U
+from sb3_i2nac.policies import I2NACPolicy
+
+#: codes of the quantity that diverged first (``diverged_quantity``); -1: did not diverge
+QUANTITIES = ("w", "theta", "v")
+
+
+def paper_spaces(params: PendulumParams) -> tuple[spaces.Box, spaces.Box]:
+    """Observation and action spaces of the paper's pendulum (the same as the gym env's)."""
+    high = np.array([math.pi, params.max_speed])
+    return spaces.Box(-high, high, dtype=np.float64), spaces.Box(-1.0, 1.0, (1,), dtype=np.float64)
+
+
+@dataclass
+class LearnerSpec:
+    """Hyperparameters shared by the population (per-learner step sizes are given to the engine)."""
+
+    gamma: float = 0.98
+    trace_lambda: float = 0.9
+    warmup_episodes: int = 100
+    fourier_order: int = 7
+    divergence_threshold: float = 1e8
+    episode_steps: int = 1000
+    policy_kwargs: dict[str, Any] = field(default_factory=dict)
+    env_params: PendulumParams = field(default_factory=PendulumParams)
+
+
+class Population:
+    """K learners in lockstep on K pendulums.
+
+    :param alpha: NPG step size per learner, shape (K,)
+    :param alpha_v: critic step size per learner, shape (K,)
+    :param alpha_theta: policy step size per learner, shape (K,)
+    :param beta: implicit regulariser per learner, shape (K,); 0 is NTD (eq. 6)
+    :param spec: the shared settings
+    :param seed: seed of the population's random stream (initial parameters, initial states, action noise)
+    :param device: "cpu" or "cuda"
+    """
+
+    def __init__(
+        self,
+        alpha: Any,
+        alpha_v: Any,
+        alpha_theta: Any,
+        beta: Any,
+        spec: LearnerSpec | None = None,
+        seed: int = 0,
+        device: str | th.device = "cpu",
+    ) -> None:
+        self.spec = spec or LearnerSpec()
+        self.device = th.device(device)
+        f64 = dict(dtype=th.float64, device=self.device)
+        self.alpha = th.as_tensor(alpha, **f64).reshape(-1)
+        self.alpha_v = th.as_tensor(alpha_v, **f64).reshape(-1)
+        self.alpha_theta = th.as_tensor(alpha_theta, **f64).reshape(-1)
+        self.beta = th.as_tensor(beta, **f64).reshape(-1)
+        k = self.alpha.shape[0]
+        for name in ("alpha_v", "alpha_theta", "beta"):
+            if getattr(self, name).shape[0] != k:
+                raise ValueError(f"{name} has {getattr(self, name).shape[0]} entries, alpha has {k}")
+        self.num_learners = k
+        obs_space, act_space = paper_spaces(self.spec.env_params)
+        policy_kwargs = dict(self.spec.policy_kwargs)
+        self.policy = I2NACPolicy(obs_space, act_space, fourier_order=self.spec.fourier_order, **policy_kwargs)
+        self.policy.value_basis.to(self.device)
+        self.generator = th.Generator(device=self.device)
+        self.generator.manual_seed(int(seed))
+
+        n_params, n_features = self.policy.num_params, self.policy.value_basis.num_features
+        self.theta = self.policy.initial_theta((k,), generator=self.generator, device=self.device)
+        self.w = th.zeros(k, n_params, **f64)
+        self.v = th.zeros(k, n_features, **f64)
+        self.e = th.zeros(k, n_params, **f64)
+        self.z = th.zeros(k, n_features, **f64)
+        self.q = th.zeros(k, **f64)
+        self.qdot = th.zeros(k, **f64)
+        self.episode = 0
+        self.active = th.ones(k, dtype=th.bool, device=self.device)
+        self.diverged_episode = th.full((k,), -1, dtype=th.int64, device=self.device)
+        self.diverged_quantity = th.full((k,), -1, dtype=th.int64, device=self.device)
+        self._phi: th.Tensor | None = None
+
+    # -----------------------------------------------------------------------------------------------------
+
+    def reset_episode(self) -> None:
+        """Start an episode: ``q0 ~ U[-pi, pi]``, ``qdot0 = 0``, traces zero."""
+        u = th.rand(self.num_learners, dtype=th.float64, generator=self.generator, device=self.device)
+        self.q, self.qdot = pendulum_reset(u)
+        self.e.zero_()
+        self.z.zero_()
+        self._phi = None  # Fourier features of the current state, carried over from the previous step
+
+    def step(self, noise: th.Tensor | None = None) -> th.Tensor:
+        """One env step and one update of every active learner; returns the rewards (K,).
+
+        ``noise``: the standard-normal action noise (K, 1); drawn from the population's stream if omitted.
+        """
+        spec = self.spec
+        if noise is None:
+            noise = th.randn(self.num_learners, 1, dtype=th.float64, generator=self.generator, device=self.device)
+        obs = th.stack([self.q, self.qdot], dim=-1)
+        action, psi, _ = self.policy.sample_and_psi(self.theta, obs, noise)
+        q_next, qdot_next, reward = pendulum_step(self.q, self.qdot, action[..., 0], spec.env_params)
+        obs_next = th.stack([q_next, qdot_next], dim=-1)
+
+        basis = self.policy.value_basis
+        phi = basis.features(obs) if self._phi is None else self._phi
+        phi_next = basis.features(obs_next)
+        # never terminated: time-limit truncation bootstraps from the true next state
+        delta = U.td_error(reward, U.dot(phi_next, self.v), U.dot(phi, self.v), spec.gamma, 1.0)
+        z = U.trace_update(self.z, phi, spec.gamma, spec.trace_lambda)
+        e = U.trace_update(self.e, psi, spec.gamma, spec.trace_lambda)
+        v_new = U.td_lambda_update(self.v, z, delta, self.alpha_v)
+        w_new = U.npg_update(self.w, e, psi, delta, self.alpha, self.beta)
+        warm = 1.0 if self.episode >= spec.warmup_episodes else 0.0
+        theta_new = self.theta + (warm * self.alpha_theta)[:, None] * w_new
+
+        # divergence: the first offending quantity, in the order of QUANTITIES
+        bad = th.stack([U.diverged(x, spec.divergence_threshold) for x in (w_new, theta_new, v_new)], dim=-1)
+        newly = self.active & bad.any(-1)
+        if bool(newly.any()):
+            self.diverged_episode = th.where(newly, self.episode, self.diverged_episode)
+            self.diverged_quantity = th.where(newly, bad.to(th.int64).argmax(-1), self.diverged_quantity)
+            self.active = self.active & ~newly
+        keep = self.active[:, None]
+        self.w = th.where(keep, w_new, self.w)
+        self.v = th.where(keep, v_new, self.v)
+        self.theta = th.where(keep, theta_new, self.theta)
+        self.e, self.z = e, z
+        self.q, self.qdot = q_next, qdot_next
+        self._phi = phi_next
+        return reward
+
+    def run_episode(self) -> th.Tensor:
+        """Run one episode; returns each learner's average reward per step (nan for frozen learners)."""
+        self.reset_episode()
+        total = th.zeros(self.num_learners, dtype=th.float64, device=self.device)
+        for _ in range(self.spec.episode_steps):
+            total += self.step()
+        # a learner frozen during this episode has no reward for it
+        result = th.where(self.active, total / self.spec.episode_steps, th.nan)
+        self.episode += 1
+        return result

@@ -1,0 +1,244 @@
+"""Step-size grids as files: validation, expansion into runs, and deterministic shards.
+
+A grid file (YAML; see ``zoo_configs/paper_grid.yml``) holds::
+
+    name: paper                 # free text
+    episodes: 1000              # episodes per run
+    runs: 10                    # runs per hyperparameter set
+    seed: 0                     # root of every random stream
+    shard_size: 1024            # learners per shard (a shard is the unit of work, storage and resume)
+    learner: {gamma, trace_lambda, warmup_episodes, fourier_order, divergence_threshold,
+              episode_steps, policy_kwargs}          # optional; defaults are LearnerSpec's
+    algorithms:
+      NTD:   {alpha: [...], alpha_v: [...], alpha_theta: [...]}             # beta = 0 (eq. 6)
+      I2NAC: {alpha: [...], alpha_v: [...], alpha_theta: [...],
+              beta: ["alpha", "2alpha", "10alpha", 1]}                       # beta rules (eq. 9)
+
+``beta`` entries are numbers or rules ``"<c>alpha"`` (``beta = c * alpha``). An algorithm without ``beta``
+is explicit (NTD). The runs are enumerated in a fixed order (algorithm in file order, then beta rule,
+alpha, alpha_v, alpha_theta, run) and cut into consecutive shards of ``shard_size``; shard ``i`` draws
+its random numbers from ``seed`` and ``i`` alone. So the shards, and their results, depend on the file
+only — never on how many workers ran them, or in which order, or whether a run was resumed.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import itertools
+import json
+import math
+import re
+from dataclasses import dataclass, fields
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import yaml
+
+from sb3_i2nac.sweep.engine import LearnerSpec
+
+TOP_KEYS = {"name", "episodes", "runs", "seed", "shard_size", "learner", "algorithms"}
+ALGO_KEYS = {"alpha", "alpha_v", "alpha_theta", "beta"}
+STEP_KEYS = ("alpha", "alpha_v", "alpha_theta")
+LEARNER_KEYS = {f.name for f in fields(LearnerSpec)} - {"env_params"}
+_RULE = re.compile(r"^\s*([0-9.eE+-]*)\s*alpha\s*$")
+
+
+class GridError(ValueError):
+    """A grid file is invalid; the message names the key."""
+
+
+@dataclass(frozen=True)
+class HyperSet:
+    """One hyperparameter set of the grid (``beta_rule`` is the file's text, e.g. "2alpha", or "0")."""
+
+    algorithm: str
+    beta_rule: str
+    alpha: float
+    alpha_v: float
+    alpha_theta: float
+    beta: float
+
+
+@dataclass
+class Grid:
+    """A validated grid: its sets, runs and shards."""
+
+    config: dict[str, Any]
+    sets: list[HyperSet]
+
+    @property
+    def runs(self) -> int:
+        return int(self.config["runs"])
+
+    @property
+    def episodes(self) -> int:
+        return int(self.config["episodes"])
+
+    @property
+    def seed(self) -> int:
+        return int(self.config["seed"])
+
+    @property
+    def shard_size(self) -> int:
+        return int(self.config["shard_size"])
+
+    @property
+    def num_runs(self) -> int:
+        return len(self.sets) * self.runs
+
+    @property
+    def num_shards(self) -> int:
+        return math.ceil(self.num_runs / self.shard_size)
+
+    def learner_spec(self) -> LearnerSpec:
+        return LearnerSpec(**self.config.get("learner", {}))
+
+    def shard_runs(self, shard: int) -> np.ndarray:
+        """Global run indices of a shard; run ``r`` is set ``r // runs``, repetition ``r % runs``."""
+        start = shard * self.shard_size
+        return np.arange(start, min(start + self.shard_size, self.num_runs))
+
+    def shard_seed(self, shard: int) -> int:
+        """The shard's seed, from the grid seed and the shard index only."""
+        digest = hashlib.sha256(f"{self.seed}:{shard}".encode()).digest()
+        return int.from_bytes(digest[:8], "little") & (2**63 - 1)
+
+    def hyperparameters(self, runs: np.ndarray) -> dict[str, np.ndarray]:
+        """Per-run step sizes (alpha, alpha_v, alpha_theta, beta) for the given global run indices."""
+        sets = [self.sets[int(r) // self.runs] for r in runs]
+        return {key: np.array([getattr(s, key) for s in sets]) for key in ("alpha", "alpha_v", "alpha_theta", "beta")}
+
+    def fingerprint(self) -> str:
+        """Hash of everything that determines the results (the run/episode counts may be overridden)."""
+        return hashlib.sha256(json.dumps(self.config).encode()).hexdigest()[:16]  # order matters: it orders the runs
+
+
+def _positive_number(where: str, value: Any) -> float:
+    try:
+        number = float(value)
+    except (TypeError, ValueError):
+        raise GridError(f"{where}: expected a number, got {value!r}") from None
+    if not (math.isfinite(number) and number > 0):
+        raise GridError(f"{where}: step sizes must be finite and > 0, got {value!r}")
+    return number
+
+
+def _positive_int(where: str, value: Any) -> int:
+    if isinstance(value, bool) or not isinstance(value, int) or value < 1:
+        raise GridError(f"{where}: expected an int >= 1, got {value!r}")
+    return value
+
+
+def _beta_values(where: str, rules: Any, alpha: float) -> list[tuple[str, float]]:
+    if not isinstance(rules, list) or not rules:
+        raise GridError(f"{where}: expected a non-empty list of numbers or 'c*alpha' rules, got {rules!r}")
+    out = []
+    for rule in rules:
+        if isinstance(rule, str) and _RULE.match(rule):
+            coef = _RULE.match(rule).group(1)
+            try:
+                factor = float(coef) if coef else 1.0
+            except ValueError:
+                raise GridError(f"{where}: cannot read the beta rule {rule!r}") from None
+            out.append((rule.replace(" ", ""), factor * alpha))
+        else:
+            out.append((str(rule), _positive_number(where, rule)))
+    return out
+
+
+def parse_grid(config: dict[str, Any], episodes: int | None = None, runs: int | None = None) -> Grid:
+    """Validate a grid mapping (before any compute) and expand its sets; overrides replace the file's counts."""
+    if not isinstance(config, dict):
+        raise GridError(f"a grid file must hold a mapping, got {type(config).__name__}")
+    unknown = set(config) - TOP_KEYS
+    if unknown:
+        raise GridError(f"unknown key(s) {sorted(unknown)}; allowed: {sorted(TOP_KEYS)}")
+    for key in ("episodes", "runs", "algorithms"):
+        if key not in config:
+            raise GridError(f"missing key {key!r}")
+    config = dict(config)
+    config.setdefault("seed", 0)
+    config.setdefault("shard_size", 1024)
+    if episodes is not None:
+        config["episodes"] = episodes
+    if runs is not None:
+        config["runs"] = runs
+    _positive_int("episodes", config["episodes"])
+    _positive_int("runs", config["runs"])
+    _positive_int("shard_size", config["shard_size"])
+    if isinstance(config["seed"], bool) or not isinstance(config["seed"], int):
+        raise GridError(f"seed: expected an int, got {config['seed']!r}")
+    learner = config.get("learner", {}) or {}
+    if not isinstance(learner, dict):
+        raise GridError("learner: expected a mapping")
+    unknown = set(learner) - LEARNER_KEYS
+    if unknown:
+        raise GridError(f"learner: unknown key(s) {sorted(unknown)}; allowed: {sorted(LEARNER_KEYS)}")
+    _validate_learner(learner)
+    config["learner"] = learner
+
+    algorithms = config["algorithms"]
+    if not isinstance(algorithms, dict) or not algorithms:
+        raise GridError("algorithms: expected a non-empty mapping of algorithm name -> step-size lists")
+    sets: list[HyperSet] = []
+    for name, spec in algorithms.items():
+        if not isinstance(spec, dict):
+            raise GridError(f"algorithms.{name}: expected a mapping")
+        unknown = set(spec) - ALGO_KEYS
+        if unknown:
+            raise GridError(f"algorithms.{name}: unknown key(s) {sorted(unknown)}; allowed: {sorted(ALGO_KEYS)}")
+        lists = {}
+        for key in STEP_KEYS:
+            values = spec.get(key)
+            if not isinstance(values, list) or not values:
+                raise GridError(f"algorithms.{name}.{key}: expected a non-empty list of step sizes")
+            lists[key] = [_positive_number(f"algorithms.{name}.{key}", x) for x in values]
+        beta_rules = spec.get("beta")
+        if beta_rules is not None:
+            # validate the rules once, with alpha = 1
+            _beta_values(f"algorithms.{name}.beta", beta_rules, 1.0)
+        for rule_index in range(len(beta_rules) if beta_rules is not None else 1):
+            for alpha, alpha_v, alpha_theta in itertools.product(
+                lists["alpha"], lists["alpha_v"], lists["alpha_theta"]
+            ):
+                if beta_rules is None:
+                    rule, beta = "0", 0.0
+                else:
+                    rule, beta = _beta_values(f"algorithms.{name}.beta", beta_rules, alpha)[rule_index]
+                sets.append(HyperSet(str(name), rule, alpha, alpha_v, alpha_theta, beta))
+    if not sets:
+        raise GridError("the grid is empty")
+    return Grid(config, sets)
+
+
+def _validate_learner(learner: dict[str, Any]) -> None:
+    for key in ("gamma", "trace_lambda"):
+        if key in learner and not (isinstance(learner[key], (int, float)) and 0 <= learner[key] <= 1):
+            raise GridError(f"learner.{key}: expected a number in [0, 1], got {learner[key]!r}")
+    for key in ("warmup_episodes", "fourier_order"):
+        if key in learner and (isinstance(learner[key], bool) or not isinstance(learner[key], int) or learner[key] < 0):
+            raise GridError(f"learner.{key}: expected an int >= 0, got {learner[key]!r}")
+    if "episode_steps" in learner:
+        _positive_int("learner.episode_steps", learner["episode_steps"])
+    if "divergence_threshold" in learner:
+        try:
+            ok = float(learner["divergence_threshold"]) > 0
+        except (TypeError, ValueError):
+            ok = False
+        if not ok:
+            raise GridError(
+                f"learner.divergence_threshold: expected a number > 0, got {learner['divergence_threshold']!r}"
+            )
+        learner["divergence_threshold"] = float(learner["divergence_threshold"])
+    if "policy_kwargs" in learner and not isinstance(learner["policy_kwargs"], dict):
+        raise GridError("learner.policy_kwargs: expected a mapping")
+
+
+def load_grid(path: str | Path, episodes: int | None = None, runs: int | None = None) -> Grid:
+    """Read and validate a grid file."""
+    try:
+        config = yaml.safe_load(Path(path).read_text())
+    except yaml.YAMLError as err:
+        raise GridError(f"{path}: not valid YAML: {err}") from None
+    return parse_grid(config, episodes=episodes, runs=runs)

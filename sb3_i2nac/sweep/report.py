@@ -1,0 +1,185 @@
+"""``i2nac-sweep report DIR``: Table 1, the learning-curve figures, the divergence breakdown, the best sets.
+
+Counting as in the paper (section 5): a hyperparameter set is divergent if any of its runs diverged; its
+learning curve is the mean over runs of the average reward per step, truncated at the first episode in
+which any run diverged.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+from collections import Counter, defaultdict
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from sb3_i2nac.sweep.engine import QUANTITIES
+from sb3_i2nac.sweep.grid import Grid, parse_grid
+from sb3_i2nac.sweep.run import load_results
+
+
+def set_summaries(grid: Grid, results: dict[str, Any]) -> list[dict[str, Any]]:
+    """One row per hyperparameter set with all its runs finished."""
+    by_set: dict[int, list[int]] = defaultdict(list)
+    for row, run in enumerate(results["runs"]):
+        by_set[int(run) // grid.runs].append(row)
+    rows = []
+    for set_index, members in sorted(by_set.items()):
+        if len(members) < grid.runs:
+            continue  # a set split across a finished and an unfinished shard
+        hs = grid.sets[set_index]
+        ep = results["diverged_episode"][members]
+        quantity = results["diverged_quantity"][members]
+        diverged = ep >= 0
+        curves = results["rewards"][members]
+        cut = int(ep[diverged].min()) if diverged.any() else grid.episodes
+        curve = curves[:, :cut].mean(axis=0) if cut > 0 else np.zeros(0)
+        tail = max(1, grid.episodes // 10)
+        first_q = Counter(QUANTITIES[q] for q in quantity[diverged])
+        rows.append(
+            {
+                "set": set_index,
+                "algorithm": hs.algorithm,
+                "beta_rule": hs.beta_rule,
+                "alpha": hs.alpha,
+                "alpha_v": hs.alpha_v,
+                "alpha_theta": hs.alpha_theta,
+                "beta": hs.beta,
+                "divergent": bool(diverged.any()),
+                "diverged_runs": int(diverged.sum()),
+                "first_diverged_episode": cut if diverged.any() else -1,
+                "diverged_quantities": dict(first_q),
+                "final_reward": float(curve[-tail:].mean()) if not diverged.any() else float("nan"),
+                "curve": curve,
+            }
+        )
+    return rows
+
+
+def _group_key(row: dict[str, Any]) -> str:
+    return row["algorithm"] if row["beta"] == 0 else f"{row['algorithm']} beta={row['beta_rule']}"
+
+
+def table1(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
+    """Rate of divergent sets per algorithm and beta rule, and per algorithm overall."""
+    groups: dict[str, list[dict[str, Any]]] = defaultdict(list)
+    for row in rows:
+        groups[_group_key(row)].append(row)
+        if row["beta"] != 0:
+            groups[f"{row['algorithm']} (all beta)"].append(row)
+    table = []
+    for name, members in groups.items():
+        divergent = sum(r["divergent"] for r in members)
+        table.append(
+            {"group": name, "sets": len(members), "divergent_sets": divergent, "rate": divergent / len(members)}
+        )
+    return table
+
+
+def divergence_breakdown(rows: list[dict[str, Any]]) -> dict[str, Any]:
+    """Which quantity diverged first (counted over runs), and the divergent-set rate per step-size value."""
+    out: dict[str, Any] = {}
+    for algorithm in sorted({r["algorithm"] for r in rows}):
+        members = [r for r in rows if r["algorithm"] == algorithm]
+        quantities: Counter = Counter()
+        for r in members:
+            quantities.update(r["diverged_quantities"])
+        per_value: dict[str, dict[str, float]] = {}
+        for key in ("alpha", "alpha_v", "alpha_theta"):
+            values = sorted({r[key] for r in members}, reverse=True)
+            per_value[key] = {
+                f"{v:g}": float(np.mean([r["divergent"] for r in members if r[key] == v])) for v in values
+            }
+        out[algorithm] = {"first_quantity_runs": dict(quantities), "divergent_rate_by_step_size": per_value}
+    return out
+
+
+def best_sets(rows: list[dict[str, Any]], top: int = 5) -> dict[str, list[dict[str, Any]]]:
+    groups: dict[str, list[dict[str, Any]]] = defaultdict(list)
+    for row in rows:
+        if not row["divergent"]:
+            groups[_group_key(row)].append(row)
+    keys = ("alpha", "alpha_v", "alpha_theta", "beta", "final_reward")
+    return {
+        name: [{k: r[k] for k in keys} for r in sorted(members, key=lambda r: -r["final_reward"])[:top]]
+        for name, members in groups.items()
+    }
+
+
+def plot_curves(rows: list[dict[str, Any]], out: Path) -> list[Path]:
+    """One PNG per algorithm and beta rule: every set's mean curve, truncated where the set diverged."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    groups: dict[str, list[dict[str, Any]]] = defaultdict(list)
+    for row in rows:
+        groups[_group_key(row)].append(row)
+    paths = []
+    for name, members in groups.items():
+        fig, ax = plt.subplots(figsize=(7, 4.2))
+        for r in members:
+            if len(r["curve"]):
+                ax.plot(np.arange(1, len(r["curve"]) + 1), r["curve"], lw=0.5, alpha=0.5)
+        divergent = sum(r["divergent"] for r in members)
+        ax.set_title(f"{name}: {len(members)} sets, {divergent} divergent ({100 * divergent / len(members):.1f}%)")
+        ax.set_xlabel("episode")
+        ax.set_ylabel("average reward per step")
+        ax.set_ylim(-1.1, 1.05)
+        fig.tight_layout()
+        slug = name.replace(" ", "_").replace("=", "-").replace("(", "").replace(")", "")
+        path = out / f"curves_{slug}.png"
+        fig.savefig(path, dpi=110)
+        plt.close(fig)
+        paths.append(path)
+    return paths
+
+
+def write_report(folder: str | Path) -> dict[str, Any]:
+    """Write ``table1.csv``, ``table1.md``, ``divergence.json``, ``best_sets.json`` and the figures."""
+    folder = Path(folder)
+    results = load_results(folder)
+    grid = parse_grid(results["config"])
+    rows = set_summaries(grid, results)
+    if not rows:
+        raise FileNotFoundError(f"{folder}: no hyperparameter set has all its runs finished yet")
+    table = table1(rows)
+    with open(folder / "table1.csv", "w", newline="") as fh:
+        writer = csv.DictWriter(fh, fieldnames=["group", "sets", "divergent_sets", "rate"])
+        writer.writeheader()
+        writer.writerows(table)
+    lines = [
+        f"# Table 1: rate of divergent sets ({grid.runs} runs per set, {grid.episodes} episodes per run)",
+        "",
+        f"Finished shards: {results['finished_shards']} of {results['num_shards']}.",
+        "",
+        "| algorithm | sets | divergent sets | rate |",
+        "|---|---:|---:|---:|",
+    ]
+    lines += [f"| {t['group']} | {t['sets']} | {t['divergent_sets']} | {100 * t['rate']:.1f} % |" for t in table]
+    breakdown = divergence_breakdown(rows)
+    lines += ["", "## Which quantity diverged first (runs)", ""]
+    for algorithm, info in breakdown.items():
+        lines.append(f"- {algorithm}: {json.dumps(info['first_quantity_runs'], sort_keys=True)}")
+    lines += ["", "## Divergent-set rate by step size", ""]
+    for algorithm, info in breakdown.items():
+        for key, per_value in info["divergent_rate_by_step_size"].items():
+            cells = ", ".join(f"{v}: {100 * r:.0f} %" for v, r in per_value.items())
+            lines.append(f"- {algorithm}, {key}: {cells}")
+    best = best_sets(rows)
+    lines += ["", "## Best sets (final average reward per step, mean of the last 10 % of episodes)", ""]
+    for name, members in best.items():
+        for m in members[:3]:
+            lines.append(
+                f"- {name}: alpha={m['alpha']:g}, alpha_v={m['alpha_v']:g}, alpha_theta={m['alpha_theta']:g}, "
+                f"beta={m['beta']:g}: {m['final_reward']:.3f}"
+            )
+    figures = plot_curves(rows, folder)
+    lines += ["", "## Figures", ""] + [f"![{p.stem}]({p.name})" for p in figures]
+    (folder / "table1.md").write_text("\n".join(lines) + "\n")
+    (folder / "divergence.json").write_text(json.dumps(breakdown, indent=2, sort_keys=True) + "\n")
+    (folder / "best_sets.json").write_text(json.dumps(best, indent=2) + "\n")
+    return {"table": table, "breakdown": breakdown, "best": best, "figures": [str(p) for p in figures]}

@@ -1,0 +1,180 @@
+"""Running a grid: shards through the population engine, into a resumable results store.
+
+The store is a folder::
+
+    DIR/manifest.json            the grid's config and fingerprint (a rerun must match it)
+    DIR/shards/shard_00000.npz   one file per finished shard, written atomically (temp file + rename)
+
+A shard file holds, for its runs (global run indices ``runs``): ``rewards`` (runs x episodes, average
+reward per step, nan after a divergence), ``diverged_episode`` (-1: never), ``diverged_quantity`` (index
+into :data:`~sb3_i2nac.sweep.engine.QUANTITIES`, -1: never). A killed run loses at most the shards in
+flight; rerun with the same arguments, it recomputes only the missing shards, and since a shard's
+random streams depend on the grid file alone, the results are bit-for-bit those of an uninterrupted run.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import tempfile
+import time
+from collections.abc import Callable, Iterable
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch as th
+
+from sb3_i2nac.sweep.engine import Population
+from sb3_i2nac.sweep.grid import Grid
+
+SHARD_KEYS = ("runs", "rewards", "diverged_episode", "diverged_quantity")
+
+
+class StoreMismatchError(ValueError):
+    """The output folder holds results of a different grid."""
+
+
+def shard_path(out: Path, shard: int) -> Path:
+    return Path(out) / "shards" / f"shard_{shard:05d}.npz"
+
+
+def run_shard(
+    grid: Grid, shard: int, device: str = "cpu", on_episode: Callable[[int], None] | None = None
+) -> dict[str, np.ndarray]:
+    """Run one shard to the end; returns its arrays (see the module doc). Pure function of (grid, shard)."""
+    runs = grid.shard_runs(shard)
+    hp = grid.hyperparameters(runs)
+    population = Population(
+        hp["alpha"], hp["alpha_v"], hp["alpha_theta"], hp["beta"], grid.learner_spec(), grid.shard_seed(shard), device
+    )
+    rewards = np.full((len(runs), grid.episodes), np.nan)
+    for episode in range(grid.episodes):
+        if not bool(population.active.any()):
+            break  # every learner is frozen: the remaining episodes stay nan
+        rewards[:, episode] = population.run_episode().cpu().numpy()
+        if on_episode is not None:
+            on_episode(len(runs))
+    return {
+        "runs": runs,
+        "rewards": rewards,
+        "diverged_episode": population.diverged_episode.cpu().numpy(),
+        "diverged_quantity": population.diverged_quantity.cpu().numpy(),
+    }
+
+
+def write_atomic(path: Path, arrays: dict[str, np.ndarray]) -> None:
+    """Write an ``.npz`` so that the file either does not exist or is complete."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=path.stem, suffix=".tmp")
+    try:
+        with os.fdopen(fd, "wb") as fh:
+            np.savez(fh, **arrays)
+            fh.flush()
+            os.fsync(fh.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+        raise
+
+
+def open_store(grid: Grid, out: Path) -> None:
+    """Create the store, or check that an existing one belongs to the same grid."""
+    out = Path(out)
+    manifest = out / "manifest.json"
+    record = {"fingerprint": grid.fingerprint(), "num_shards": grid.num_shards, "config": grid.config}
+    if manifest.exists():
+        old = json.loads(manifest.read_text())
+        if old.get("fingerprint") != record["fingerprint"]:
+            raise StoreMismatchError(
+                f"{out} holds results of a different grid (fingerprint {old.get('fingerprint')}, this grid "
+                f"{record['fingerprint']}); use another --out folder"
+            )
+        return
+    out.mkdir(parents=True, exist_ok=True)
+    tmp = manifest.with_suffix(".tmp")
+    tmp.write_text(json.dumps(record, indent=2) + "\n")  # keep the file order: it orders the runs
+    os.replace(tmp, manifest)
+
+
+def missing_shards(grid: Grid, out: Path) -> list[int]:
+    return [i for i in range(grid.num_shards) if not shard_path(out, i).exists()]
+
+
+def run_grid(
+    grid: Grid,
+    out: str | Path,
+    device: str = "cpu",
+    progress: bool = True,
+    shards: Iterable[int] | None = None,
+) -> list[int]:
+    """Run every missing shard (or the given ones) of the grid into ``out``; returns the shards run."""
+    out = Path(out)
+    open_store(grid, out)
+    todo = missing_shards(grid, out) if shards is None else [i for i in shards if not shard_path(out, i).exists()]
+    total = sum(len(grid.shard_runs(i)) for i in todo) * grid.episodes * grid.learner_spec().episode_steps
+    bar = _progress(total, progress)
+    steps_per_episode = grid.learner_spec().episode_steps
+    try:
+        for shard in todo:
+            result = run_shard(grid, shard, device, on_episode=lambda k: bar.update(k * steps_per_episode))
+            write_atomic(shard_path(out, shard), result)
+    finally:
+        bar.close()
+    return todo
+
+
+def load_results(out: str | Path, grid: Grid | None = None) -> dict[str, Any]:
+    """All finished shards of a store, concatenated in run order, with the manifest's config."""
+    out = Path(out)
+    manifest = json.loads((out / "manifest.json").read_text())
+    parts: dict[str, list[np.ndarray]] = {key: [] for key in SHARD_KEYS}
+    for i in range(manifest["num_shards"]):
+        path = shard_path(out, i)
+        if not path.exists():
+            continue
+        with np.load(path) as data:
+            for key in SHARD_KEYS:
+                parts[key].append(data[key])
+    if not parts["runs"]:
+        raise FileNotFoundError(f"{out} holds no finished shard yet")
+    arrays = {key: np.concatenate(value) for key, value in parts.items()}
+    arrays["config"] = manifest["config"]
+    arrays["num_shards"] = manifest["num_shards"]
+    arrays["finished_shards"] = len(parts["runs"])
+    return arrays
+
+
+class _Quiet:
+    def update(self, n: int) -> None:
+        pass
+
+    def close(self) -> None:
+        pass
+
+
+def _progress(total: int, enabled: bool) -> Any:
+    if not enabled:
+        return _Quiet()
+    from tqdm import tqdm
+
+    return tqdm(total=total, unit=" learner-steps", unit_scale=True, smoothing=0.1, mininterval=1.0)
+
+
+def measure_throughput(grid: Grid, num_learners: int, steps: int, device: str = "cpu") -> float:
+    """Learner-steps per second of the engine on the grid's first ``num_learners`` runs (for benchmarks)."""
+    runs = np.arange(num_learners) % grid.num_runs
+    hp = grid.hyperparameters(runs)
+    population = Population(hp["alpha"], hp["alpha_v"], hp["alpha_theta"], hp["beta"], grid.learner_spec(), 0, device)
+    population.reset_episode()
+    for _ in range(10):
+        population.step()
+    if population.device.type == "cuda":
+        th.cuda.synchronize()
+    start = time.perf_counter()
+    for _ in range(steps):
+        population.step()
+    if population.device.type == "cuda":
+        th.cuda.synchronize()
+    return num_learners * steps / (time.perf_counter() - start)

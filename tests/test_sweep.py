@@ -1,0 +1,271 @@
+"""The population engine, grid files, the resumable store and the report."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+import torch as th
+import yaml
+
+from envs.pendulum import PendulumParams, pendulum_step
+from sb3_i2nac import I2NAC
+from sb3_i2nac.sweep.engine import QUANTITIES, LearnerSpec, Population
+from sb3_i2nac.sweep.grid import GridError, load_grid, parse_grid
+from sb3_i2nac.sweep.report import write_report
+from sb3_i2nac.sweep.run import StoreMismatchError, load_results, run_grid, run_shard, shard_path
+
+TINY = {
+    "name": "tiny",
+    "episodes": 3,
+    "runs": 2,
+    "seed": 1,
+    "shard_size": 5,
+    "learner": {"warmup_episodes": 1, "episode_steps": 50},
+    "algorithms": {
+        "NTD": {"alpha": [1.0, 1e-2], "alpha_v": [1e-3], "alpha_theta": [1e-3]},
+        "I2NAC": {"alpha": [1.0, 1e-2], "alpha_v": [1e-3], "alpha_theta": [1e-3], "beta": ["alpha", 1]},
+    },
+}
+
+
+def _population(k=1, **kw):
+    spec = LearnerSpec(warmup_episodes=0, episode_steps=100, **kw)
+    return Population([1e-2] * k, [1e-3] * k, [1e-3] * k, [1e-2] * k, spec, seed=0)
+
+
+# --- the engine ------------------------------------------------------------------------------------------
+
+
+def test_engine_step_equals_updates_by_hand():
+    pop = _population(k=1)
+    pop.reset_episode()
+    for _ in range(5):
+        pop.step()
+    theta, w, v, e, z = (x.clone() for x in (pop.theta, pop.w, pop.v, pop.e, pop.z))
+    q, qdot = pop.q.clone(), pop.qdot.clone()
+    noise = th.tensor([[0.3]], dtype=th.float64)
+    pop.step(noise)
+
+    # the same step, written out with the public pieces
+    spec, policy = pop.spec, pop.policy
+    obs = th.stack([q, qdot], -1)
+    action, psi, _ = policy.sample_and_psi(theta, obs, noise)
+    q2, qd2, r = pendulum_step(q, qdot, action[..., 0], PendulumParams())
+    phi = policy.value_basis.features(obs)
+    phi2 = policy.value_basis.features(th.stack([q2, qd2], -1))
+    delta = r + spec.gamma * (phi2 * v).sum(-1) - (phi * v).sum(-1)
+    z = spec.gamma * spec.trace_lambda * z + phi
+    e = spec.gamma * spec.trace_lambda * e + psi
+    v = v + 1e-3 * delta[:, None] * z
+    eta = 1.0 / (1.0 + 1e-2 * (e * e).sum(-1))
+    w = w + 1e-2 * eta[:, None] * (delta - (w * psi).sum(-1))[:, None] * e  # eq. 9
+    theta = theta + 1e-3 * w
+    for name, expected in (("theta", theta), ("w", w), ("v", v), ("e", e), ("z", z), ("q", q2), ("qdot", qd2)):
+        th.testing.assert_close(getattr(pop, name), expected, rtol=1e-12, atol=1e-14, msg=name)
+
+
+def test_learners_do_not_interact():
+    """Learner i of a population equals the same learner run alone with the same noise."""
+    k, steps = 3, 30
+    big = Population(
+        [1e-2, 0.5, 1e-3], [1e-3, 1e-2, 1e-4], [1e-3, 1e-4, 1e-5], [1e-2, 0.0, 1.0], LearnerSpec(warmup_episodes=0)
+    )
+    big.reset_episode()
+    noise = th.randn(steps, k, 1, dtype=th.float64, generator=th.Generator().manual_seed(5))
+    start = {name: getattr(big, name).clone() for name in ("theta", "q", "qdot")}
+    for t in range(steps):
+        big.step(noise[t])
+    for i in range(k):
+        small = Population(
+            big.alpha[i : i + 1], big.alpha_v[i : i + 1], big.alpha_theta[i : i + 1], big.beta[i : i + 1], big.spec
+        )
+        small.reset_episode()
+        small.theta = start["theta"][i : i + 1].clone()
+        small.q, small.qdot = start["q"][i : i + 1].clone(), start["qdot"][i : i + 1].clone()
+        for t in range(steps):
+            small.step(noise[t, i : i + 1])
+        th.testing.assert_close(small.theta[0], big.theta[i], rtol=1e-12, atol=1e-14)
+        th.testing.assert_close(small.w[0], big.w[i], rtol=1e-12, atol=1e-14)
+
+
+def test_engine_step_agrees_with_sb3_i2nac():
+    """One SB3 I2NAC step and one engine step from the same state, observation and noise give the same update."""
+    model = I2NAC("MlpPolicy", "PendulumSwingUp-v0", seed=3, warmup_episodes=0, n_steps=1)
+    model.learn(50)  # some non-trivial state
+    theta, v = model.policy.theta.detach().clone(), model.policy.value_weights.detach().clone()
+    w, e, z = (th.as_tensor(x).clone() for x in (model.npg_estimate, model.actor_trace, model.critic_trace))
+    obs = th.as_tensor(np.asarray(model._last_obs, dtype=np.float64))  # float32 observation, as the driver sees it
+    rng_copy = np.random.default_rng()
+    rng_copy.bit_generator.state = model.action_rng.bit_generator.state
+    noise = th.as_tensor(rng_copy.standard_normal((1, 1)))
+    model.learn(1, reset_num_timesteps=False)
+
+    spec = LearnerSpec(warmup_episodes=0, gamma=model.gamma, trace_lambda=model.trace_lambda)
+    pop = Population([model.npg_learning_rate], [model.critic_learning_rate], [model.learning_rate], [model.beta], spec)
+    pop.reset_episode()
+    pop.theta, pop.v, pop.w, pop.e, pop.z = theta[None], v[None], w[None].clone(), e.clone(), z.clone()
+    pop.q, pop.qdot = obs[:, 0].clone(), obs[:, 1].clone()
+    pop.step(noise)
+    # the engine integrates from the float32-rounded observation in float64, the env from its float64 state
+    th.testing.assert_close(pop.w[0], th.as_tensor(model.npg_estimate), rtol=1e-4, atol=1e-7)
+    th.testing.assert_close(pop.v[0], model.policy.value_weights.detach(), rtol=1e-4, atol=1e-7)
+    th.testing.assert_close(pop.theta[0], model.policy.theta.detach(), rtol=1e-6, atol=1e-9)
+
+
+def test_divergence_freezes_the_learner_and_records_it():
+    spec = LearnerSpec(warmup_episodes=10**6, episode_steps=500, divergence_threshold=1e6)
+    pop = Population([5.0, 1e-2], [1e-3, 1e-3], [1e-4, 1e-4], [0.0, 1e-2], spec, seed=0)  # NTD alpha=5 vs I2NAC
+    rewards = [pop.run_episode() for _ in range(4)]
+    assert not bool(pop.active[0]) and bool(pop.active[1])
+    assert QUANTITIES[int(pop.diverged_quantity[0])] == "w"
+    ep = int(pop.diverged_episode[0])
+    assert 0 <= ep < 4 and int(pop.diverged_episode[1]) == -1 and int(pop.diverged_quantity[1]) == -1
+    assert all(th.isnan(r[0]) for r in rewards[ep:]) and not any(th.isnan(r[1]) for r in rewards)
+    assert th.isfinite(pop.w[0]).all() and float(th.linalg.norm(pop.w[0])) <= 1e6  # last finite values kept
+    frozen = pop.w[0].clone()
+    pop.run_episode()
+    assert th.equal(pop.w[0], frozen)
+
+
+# --- grid files ------------------------------------------------------------------------------------------
+
+
+def test_paper_grid_file():
+    grid = load_grid(Path(__file__).resolve().parents[1] / "zoo_configs" / "paper_grid.yml")
+    assert grid.runs == 10 and grid.num_runs == 17_150
+    ntd = [s for s in grid.sets if s.algorithm == "NTD"]
+    i2nac = [s for s in grid.sets if s.algorithm == "I2NAC"]
+    assert len(ntd) == 343 and len(i2nac) == 1372 and all(s.beta == 0 for s in ntd)
+    assert {s.beta_rule for s in i2nac} == {"alpha", "2alpha", "10alpha", "1"}
+    assert all(
+        s.beta == pytest.approx({"alpha": 1, "2alpha": 2, "10alpha": 10}[s.beta_rule] * s.alpha)
+        for s in i2nac
+        if s.beta_rule != "1"
+    )
+    assert {s.alpha_theta for s in grid.sets} == {1e-4, 5e-5, 1e-5, 5e-6, 1e-6, 5e-7, 1e-7}
+    spec = grid.learner_spec()
+    assert (spec.gamma, spec.trace_lambda, spec.warmup_episodes, spec.fourier_order) == (0.98, 0.9, 100, 7)
+
+
+@pytest.mark.parametrize(
+    "mutate, key",
+    [
+        (lambda c: c.update(bogus=1), "bogus"),
+        (lambda c: c["algorithms"]["NTD"].update(gamma=0.9), "gamma"),
+        (lambda c: c["learner"].update(lamda=0.9), "lamda"),
+        (lambda c: c["algorithms"]["NTD"].update(alpha=[]), "algorithms.NTD.alpha"),
+        (lambda c: c["algorithms"]["NTD"].update(alpha_v=[-1e-3]), "algorithms.NTD.alpha_v"),
+        (lambda c: c["algorithms"]["I2NAC"].update(beta=["halfalpha"]), "algorithms.I2NAC.beta"),
+        (lambda c: c.update(algorithms={}), "algorithms"),
+        (lambda c: c.update(runs=0), "runs"),
+        (lambda c: c.pop("episodes"), "episodes"),
+        (lambda c: c["learner"].update(gamma=1.5), "learner.gamma"),
+    ],
+)
+def test_bad_grid_fails_before_compute(mutate, key):
+    config = yaml.safe_load(yaml.safe_dump(TINY))
+    mutate(config)
+    with pytest.raises(GridError, match=key.replace(".", r"\.")):
+        parse_grid(config)
+
+
+def test_shards_depend_on_the_file_only():
+    grid = parse_grid(TINY)
+    assert grid.num_runs == 12 and grid.num_shards == 3
+    assert [len(grid.shard_runs(i)) for i in range(3)] == [5, 5, 2]
+    assert len({grid.shard_seed(i) for i in range(3)}) == 3
+    assert parse_grid(TINY).shard_seed(2) == grid.shard_seed(2)
+    a, b = run_shard(grid, 1), run_shard(parse_grid(TINY), 1)
+    for key in a:
+        np.testing.assert_array_equal(a[key], b[key])
+
+
+# --- store, resume, CLI, report --------------------------------------------------------------------------
+
+
+def _write_tiny(tmp_path: Path, **changes) -> Path:
+    config = yaml.safe_load(yaml.safe_dump(TINY))
+    config.update(changes)
+    path = tmp_path / "grid.yml"
+    path.write_text(yaml.safe_dump(config))
+    return path
+
+
+def test_killed_run_resumes_to_identical_results(tmp_path):
+    # a grid whose shards take a noticeable time, so the run can be killed between shard files
+    path = _write_tiny(tmp_path, episodes=4, shard_size=3, learner={"warmup_episodes": 1, "episode_steps": 400})
+    straight = tmp_path / "straight"
+    run_grid(load_grid(path), straight, progress=False)
+
+    resumed = tmp_path / "resumed"
+    cmd = [sys.executable, "-m", "sb3_i2nac.sweep.cli", "run", str(path), "--out", str(resumed), "--no-progress"]
+    proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    deadline = time.time() + 120
+    while not shard_path(resumed, 0).exists() and time.time() < deadline:
+        time.sleep(0.05)
+    proc.kill()
+    proc.wait()
+    finished = sorted(p.name for p in (resumed / "shards").glob("*.npz"))
+    assert 1 <= len(finished) < 4, finished  # killed mid-run
+    assert not list((resumed / "shards").glob("*.tmp"))  # no partial file left behind, or only a temp one
+    mtimes = {p.name: p.stat().st_mtime_ns for p in (resumed / "shards").glob("*.npz")}
+
+    out = subprocess.run(cmd, capture_output=True, text=True, timeout=300)
+    assert out.returncode == 0, out.stderr
+    assert f'"shards_run": {4 - len(finished)}' in out.stdout  # only the unfinished work is recomputed
+    for name, mtime in mtimes.items():
+        assert (resumed / "shards" / name).stat().st_mtime_ns == mtime
+    a, b = load_results(straight), load_results(resumed)
+    for key in ("runs", "rewards", "diverged_episode", "diverged_quantity"):
+        np.testing.assert_array_equal(a[key], b[key])
+
+
+def test_rerun_into_a_folder_of_another_grid_fails(tmp_path):
+    run_grid(parse_grid(TINY), tmp_path / "out", progress=False, shards=[0])
+    with pytest.raises(StoreMismatchError, match="different grid"):
+        run_grid(parse_grid(TINY, episodes=5), tmp_path / "out", progress=False)
+
+
+def test_cli_rejects_bad_config_before_compute(tmp_path):
+    config = yaml.safe_load(yaml.safe_dump(TINY))
+    config["algorithms"]["NTD"]["alpha"] = [-0.1]
+    path = tmp_path / "bad.yml"
+    path.write_text(yaml.safe_dump(config))
+    res = subprocess.run(
+        [sys.executable, "-m", "sb3_i2nac.sweep.cli", "run", str(path), "--out", str(tmp_path / "o")],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
+    assert res.returncode == 2 and "algorithms.NTD.alpha" in res.stderr
+    assert not (tmp_path / "o").exists()
+
+
+def test_report_on_a_tiny_grid(tmp_path):
+    grid = parse_grid(TINY)
+    run_grid(grid, tmp_path, progress=False)
+    result = write_report(tmp_path)
+    raw = load_results(tmp_path)
+    # recount divergent sets from the raw arrays
+    per_set = raw["diverged_episode"].reshape(len(grid.sets), grid.runs)
+    divergent = (per_set >= 0).any(axis=1)
+    rows = {t["group"]: t for t in result["table"]}
+    ntd = [i for i, s in enumerate(grid.sets) if s.algorithm == "NTD"]
+    i2nac = [i for i, s in enumerate(grid.sets) if s.algorithm == "I2NAC"]
+    assert rows["NTD"]["sets"] == 2 and rows["NTD"]["divergent_sets"] == int(divergent[ntd].sum())
+    assert rows["I2NAC (all beta)"]["sets"] == 4 and rows["I2NAC (all beta)"]["divergent_sets"] == int(
+        divergent[i2nac].sum()
+    )
+    for name in ("table1.csv", "table1.md", "divergence.json", "best_sets.json"):
+        assert (tmp_path / name).stat().st_size > 0
+    assert {Path(p).name for p in result["figures"]} == {
+        "curves_NTD.png",
+        "curves_I2NAC_beta-alpha.png",
+        "curves_I2NAC_beta-1.png",
+    }
+    assert "| NTD | 2 |" in (tmp_path / "table1.md").read_text()

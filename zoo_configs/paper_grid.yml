@@ -1,0 +1,32 @@
+# The paper's experiment (section 5, Table 1, Figs 1-5): NTD on every (alpha, alpha_v, alpha_theta),
+# I2NAC on every (alpha, alpha_v, alpha_theta, beta); 10 runs per set; 343 + 1372 sets, 17,150 runs.
+# Run:    i2nac-sweep run zoo_configs/paper_grid.yml --out results/paper [--episodes E] [--runs N]
+# Report: i2nac-sweep report results/paper
+name: paper
+# Episodes per run: the paper does not say. 1000 episodes (1M steps per run) is a provisional choice:
+# see the issue notes for what the engine's runs showed about when the best sets plateau.
+episodes: 1000
+runs: 10
+seed: 0
+shard_size: 1024
+learner:
+  gamma: 0.98
+  trace_lambda: 0.9
+  warmup_episodes: 100          # no policy update in the first 100 episodes
+  fourier_order: 7              # 64 Fourier features over (q, qdot)
+  divergence_threshold: 1.0e+8  # ||w||, ||theta|| or ||v|| above this (or non-finite) = diverged
+  episode_steps: 1000
+  policy_kwargs:                # the paper's network: (cos q, sin q, qdot) -> 10 sigmoid -> tanh mean, sigmoid+0.01 std
+    net_arch: [10]
+    activation_fn: sigmoid
+    sigma0: 0.01
+algorithms:
+  NTD:
+    alpha:       [1.0e-1, 5.0e-2, 1.0e-2, 5.0e-3, 1.0e-3, 5.0e-4, 1.0e-4]
+    alpha_v:     [1.0e-1, 5.0e-2, 1.0e-2, 5.0e-3, 1.0e-3, 5.0e-4, 1.0e-4]
+    alpha_theta: [1.0e-4, 5.0e-5, 1.0e-5, 5.0e-6, 1.0e-6, 5.0e-7, 1.0e-7]
+  I2NAC:
+    alpha:       [1.0e-1, 5.0e-2, 1.0e-2, 5.0e-3, 1.0e-3, 5.0e-4, 1.0e-4]
+    alpha_v:     [1.0e-1, 5.0e-2, 1.0e-2, 5.0e-3, 1.0e-3, 5.0e-4, 1.0e-4]
+    alpha_theta: [1.0e-4, 5.0e-5, 1.0e-5, 5.0e-6, 1.0e-6, 5.0e-7, 1.0e-7]
+    beta:        [alpha, 2alpha, 10alpha, 1]

@@ -145,6 +145,7 @@ class FourierBasis(nn.Module):
         self.register_buffer("count", th.zeros((), dtype=th.float64))
         self.register_buffer("mean", th.zeros(dim, dtype=th.float64))
         self.register_buffer("m2", th.zeros(dim, dtype=th.float64))
+        self._has_unbounded = not bool(finite.all())  # fixed at construction (a plain bool: no sync, compiles)
 
     @property
     def num_features(self) -> int:
@@ -152,7 +153,7 @@ class FourierBasis(nn.Module):
 
     @property
     def has_unbounded(self) -> bool:
-        return not bool(self.bounded.all())
+        return self._has_unbounded
 
     def _numpy_views(self) -> dict[str, np.ndarray]:
         """numpy arrays sharing memory with the (CPU) buffers, cached: the fast path of the SB3 driver."""
@@ -160,7 +161,6 @@ class FourierBasis(nn.Module):
         if views is None:
             names = ("coefficients", "low", "inv_width", "bounded", "count", "mean", "m2")
             views = {name: getattr(self, name).numpy() for name in names}
-            views["has_unbounded"] = not bool(views["bounded"].all())
             self.__dict__["_np_views"] = views
         return views
 
@@ -170,9 +170,9 @@ class FourierBasis(nn.Module):
 
     def update_statistics(self, obs: np.ndarray) -> None:
         """Welford update of the running mean/variance with a batch of observations ``(n, d)`` (numpy)."""
-        views = self._numpy_views()
-        if not views["has_unbounded"]:
+        if not self._has_unbounded:
             return
+        views = self._numpy_views()
         count, mean, m2 = views["count"], views["mean"], views["m2"]
         for row in np.atleast_2d(obs):
             count += 1.0
@@ -186,18 +186,15 @@ class FourierBasis(nn.Module):
         if xp.name == "numpy":
             views = self._numpy_views()
             low, inv_width, bounded = views["low"], views["inv_width"], views["bounded"]
-            count, mean, m2, has_unbounded = (
-                float(views["count"]),
-                views["mean"],
-                views["m2"],
-                views["has_unbounded"],
-            )
         else:
             low, inv_width, bounded = self.low, self.inv_width, self.bounded
-            count, mean, m2, has_unbounded = float(self.count), self.mean, self.m2, self.has_unbounded
         linear = xp.clip((obs - low) * inv_width, 0.0, 1.0)
-        if not has_unbounded:
+        if not self._has_unbounded:  # a plain bool: the bounded path never reads the statistics
             return linear
+        if xp.name == "numpy":
+            count, mean, m2 = float(views["count"]), views["mean"], views["m2"]
+        else:
+            count, mean, m2 = float(self.count), self.mean, self.m2
         std = xp.sqrt(m2 / count + 1e-8) if count > 1 else 1.0 + 0.0 * mean
         squashed = 0.5 * (1.0 + xp.tanh((obs - mean) / (2.0 * std)))
         return xp.where(bounded, linear, squashed)

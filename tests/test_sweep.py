@@ -86,7 +86,7 @@ def test_learners_do_not_interact():
         )
         small.reset_episode()
         small.theta = start["theta"][i : i + 1].clone()
-        small.q, small.qdot = start["q"][i : i + 1].clone(), start["qdot"][i : i + 1].clone()
+        small.set_pendulum_state(start["q"][i : i + 1].clone(), start["qdot"][i : i + 1].clone())
         for t in range(steps):
             small.step(noise[t, i : i + 1])
         th.testing.assert_close(small.theta[0], big.theta[i], rtol=1e-12, atol=1e-14)
@@ -109,7 +109,7 @@ def test_engine_step_agrees_with_sb3_i2nac():
     pop = Population([model.npg_learning_rate], [model.critic_learning_rate], [model.learning_rate], [model.beta], spec)
     pop.reset_episode()
     pop.theta, pop.v, pop.w, pop.e, pop.z = theta[None], v[None], w[None].clone(), e.clone(), z.clone()
-    pop.q, pop.qdot = obs[:, 0].clone(), obs[:, 1].clone()
+    pop.set_pendulum_state(obs[:, 0].clone(), obs[:, 1].clone())
     pop.step(noise)
     # the engine integrates from the float32-rounded observation in float64, the env from its float64 state
     th.testing.assert_close(pop.w[0], th.as_tensor(model.npg_estimate), rtol=1e-4, atol=1e-7)
@@ -269,3 +269,12 @@ def test_report_on_a_tiny_grid(tmp_path):
         "curves_I2NAC_beta-1.png",
     }
     assert "| NTD | 2 |" in (tmp_path / "table1.md").read_text()
+
+
+def test_parallel_workers_give_the_same_results(tmp_path):
+    grid = parse_grid(TINY)
+    run_grid(grid, tmp_path / "one", progress=False)
+    run_grid(grid, tmp_path / "two", progress=False, workers=2)
+    a, b = load_results(tmp_path / "one"), load_results(tmp_path / "two")
+    for key in ("runs", "rewards", "diverged_episode", "diverged_quantity"):
+        np.testing.assert_array_equal(a[key], b[key])

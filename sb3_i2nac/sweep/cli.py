@@ -22,6 +22,8 @@ def main(argv: list[str] | None = None) -> int:
     run.add_argument("--episodes", type=int, default=None, help="override the file's episodes per run")
     run.add_argument("--runs", type=int, default=None, help="override the file's runs per set")
     run.add_argument("--device", default="cpu", choices=["cpu", "cuda"])
+    run.add_argument("--workers", type=int, default=1, help="shards run at once in worker processes (CPU)")
+    run.add_argument("--compile", action="store_true", help="fuse the engine step with torch.compile")
     run.add_argument("--no-progress", action="store_true", help="no progress bar")
     report = sub.add_parser("report", help="write Table 1, figures and breakdowns into the results folder")
     report.add_argument("folder")
@@ -46,7 +48,14 @@ def main(argv: list[str] | None = None) -> int:
             file=sys.stderr,
         )
         try:
-            done = run_grid(grid, args.out, device=args.device, progress=not args.no_progress)
+            done = run_grid(
+                grid,
+                args.out,
+                device=args.device,
+                progress=not args.no_progress,
+                workers=args.workers,
+                compile=args.compile,
+            )
         except StoreMismatchError as err:
             print(f"i2nac-sweep: {err}", file=sys.stderr)
             return 2

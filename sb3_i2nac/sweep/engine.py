@@ -65,6 +65,8 @@ class Population:
     :param spec: the shared settings
     :param seed: seed of the population's random stream (initial parameters, initial states, action noise)
     :param device: "cpu" or "cuda"
+    :param compile: fuse the step with ``torch.compile`` (same results up to floating-point reassociation;
+        the first steps pay the compilation)
     """
 
     def __init__(
@@ -76,6 +78,7 @@ class Population:
         spec: LearnerSpec | None = None,
         seed: int = 0,
         device: str | th.device = "cpu",
+        compile: bool = False,
     ) -> None:
         self.spec = spec or LearnerSpec()
         self.device = th.device(device)
@@ -108,58 +111,77 @@ class Population:
         self.active = th.ones(k, dtype=th.bool, device=self.device)
         self.diverged_episode = th.full((k,), -1, dtype=th.int64, device=self.device)
         self.diverged_quantity = th.full((k,), -1, dtype=th.int64, device=self.device)
-        self._phi: th.Tensor | None = None
+        self._phi = th.zeros(k, n_features, **f64)
+        self._transition = th.compile(self._transition_eager, dynamic=False) if compile else self._transition_eager
 
     # -----------------------------------------------------------------------------------------------------
 
     def reset_episode(self) -> None:
         """Start an episode: ``q0 ~ U[-pi, pi]``, ``qdot0 = 0``, traces zero."""
         u = th.rand(self.num_learners, dtype=th.float64, generator=self.generator, device=self.device)
-        self.q, self.qdot = pendulum_reset(u)
-        self.e.zero_()
-        self.z.zero_()
-        self._phi = None  # Fourier features of the current state, carried over from the previous step
+        self.e = th.zeros_like(self.e)
+        self.z = th.zeros_like(self.z)
+        self.set_pendulum_state(*pendulum_reset(u))
+
+    def set_pendulum_state(self, q: th.Tensor, qdot: th.Tensor) -> None:
+        """Put the pendulums in state ``(q, qdot)`` (each (K,))."""
+        self.q, self.qdot = q, qdot
+        # Fourier features of the current state; each step hands on those of the next state
+        self._phi = self.policy.value_basis.features(th.stack([self.q, self.qdot], dim=-1))
 
     def step(self, noise: th.Tensor | None = None) -> th.Tensor:
         """One env step and one update of every active learner; returns the rewards (K,).
 
         ``noise``: the standard-normal action noise (K, 1); drawn from the population's stream if omitted.
         """
-        spec = self.spec
         if noise is None:
             noise = th.randn(self.num_learners, 1, dtype=th.float64, generator=self.generator, device=self.device)
-        obs = th.stack([self.q, self.qdot], dim=-1)
-        action, psi, _ = self.policy.sample_and_psi(self.theta, obs, noise)
-        q_next, qdot_next, reward = pendulum_step(self.q, self.qdot, action[..., 0], spec.env_params)
-        obs_next = th.stack([q_next, qdot_next], dim=-1)
-
-        basis = self.policy.value_basis
-        phi = basis.features(obs) if self._phi is None else self._phi
-        phi_next = basis.features(obs_next)
-        # never terminated: time-limit truncation bootstraps from the true next state
-        delta = U.td_error(reward, U.dot(phi_next, self.v), U.dot(phi, self.v), spec.gamma, 1.0)
-        z = U.trace_update(self.z, phi, spec.gamma, spec.trace_lambda)
-        e = U.trace_update(self.e, psi, spec.gamma, spec.trace_lambda)
-        v_new = U.td_lambda_update(self.v, z, delta, self.alpha_v)
-        w_new = U.npg_update(self.w, e, psi, delta, self.alpha, self.beta)
-        warm = 1.0 if self.episode >= spec.warmup_episodes else 0.0
-        theta_new = self.theta + (warm * self.alpha_theta)[:, None] * w_new
-
-        # divergence: the first offending quantity, in the order of QUANTITIES
-        bad = th.stack([U.diverged(x, spec.divergence_threshold) for x in (w_new, theta_new, v_new)], dim=-1)
-        newly = self.active & bad.any(-1)
-        if bool(newly.any()):
-            self.diverged_episode = th.where(newly, self.episode, self.diverged_episode)
-            self.diverged_quantity = th.where(newly, bad.to(th.int64).argmax(-1), self.diverged_quantity)
-            self.active = self.active & ~newly
-        keep = self.active[:, None]
-        self.w = th.where(keep, w_new, self.w)
-        self.v = th.where(keep, v_new, self.v)
-        self.theta = th.where(keep, theta_new, self.theta)
-        self.e, self.z = e, z
-        self.q, self.qdot = q_next, qdot_next
-        self._phi = phi_next
+        warm = th.as_tensor(1.0 if self.episode >= self.spec.warmup_episodes else 0.0, dtype=th.float64)
+        episode = th.as_tensor(self.episode, dtype=th.int64)
+        state = (self.theta, self.w, self.v, self.e, self.z, self.q, self.qdot, self._phi)
+        book = (self.active, self.diverged_episode, self.diverged_quantity)
+        new_state, new_book, reward = self._transition(
+            state, book, noise, warm.to(self.device), episode.to(self.device)
+        )
+        self.theta, self.w, self.v, self.e, self.z, self.q, self.qdot, self._phi = new_state
+        self.active, self.diverged_episode, self.diverged_quantity = new_book
         return reward
+
+    def _transition_eager(self, state: tuple, book: tuple, noise: th.Tensor, warm: th.Tensor, episode: th.Tensor):
+        """The step as a pure function of tensors (what ``torch.compile`` fuses when ``compile=True``)."""
+        spec = self.spec
+        theta, w, v, e, z, q, qdot, phi = state
+        active, diverged_episode, diverged_quantity = book
+        obs = th.stack([q, qdot], dim=-1)
+        action, psi, _ = self.policy.sample_and_psi(theta, obs, noise)
+        q_next, qdot_next, reward = pendulum_step(q, qdot, action[..., 0], spec.env_params)
+        phi_next = self.policy.value_basis.features(th.stack([q_next, qdot_next], dim=-1))
+        # never terminated: time-limit truncation bootstraps from the true next state
+        delta = U.td_error(reward, U.dot(phi_next, v), U.dot(phi, v), spec.gamma, 1.0)
+        z = U.trace_update(z, phi, spec.gamma, spec.trace_lambda)
+        e = U.trace_update(e, psi, spec.gamma, spec.trace_lambda)
+        v_new = U.td_lambda_update(v, z, delta, self.alpha_v)
+        w_new = U.npg_update(w, e, psi, delta, self.alpha, self.beta)
+        theta_new = theta + (warm * self.alpha_theta)[:, None] * w_new
+
+        # divergence: freeze the learner before the offending update; record the first quantity (QUANTITIES order)
+        bad = th.stack([U.diverged(x, spec.divergence_threshold) for x in (w_new, theta_new, v_new)], dim=-1)
+        newly = active & bad.any(-1)
+        diverged_episode = th.where(newly, episode, diverged_episode)
+        diverged_quantity = th.where(newly, bad.to(th.int64).argmax(-1), diverged_quantity)
+        active = active & ~newly
+        keep = active[:, None]
+        new_state = (
+            th.where(keep, theta_new, theta),
+            th.where(keep, w_new, w),
+            th.where(keep, v_new, v),
+            e,
+            z,
+            q_next,
+            qdot_next,
+            phi_next,
+        )
+        return new_state, (active, diverged_episode, diverged_quantity), reward
 
     def run_episode(self) -> th.Tensor:
         """Run one episode; returns each learner's average reward per step (nan for frozen learners)."""

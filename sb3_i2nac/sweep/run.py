@@ -26,7 +26,7 @@ import numpy as np
 import torch as th
 
 from sb3_i2nac.sweep.engine import Population
-from sb3_i2nac.sweep.grid import Grid
+from sb3_i2nac.sweep.grid import Grid, parse_grid
 
 SHARD_KEYS = ("runs", "rewards", "diverged_episode", "diverged_quantity")
 
@@ -40,13 +40,24 @@ def shard_path(out: Path, shard: int) -> Path:
 
 
 def run_shard(
-    grid: Grid, shard: int, device: str = "cpu", on_episode: Callable[[int], None] | None = None
+    grid: Grid,
+    shard: int,
+    device: str = "cpu",
+    on_episode: Callable[[int], None] | None = None,
+    compile: bool = False,
 ) -> dict[str, np.ndarray]:
     """Run one shard to the end; returns its arrays (see the module doc). Pure function of (grid, shard)."""
     runs = grid.shard_runs(shard)
     hp = grid.hyperparameters(runs)
     population = Population(
-        hp["alpha"], hp["alpha_v"], hp["alpha_theta"], hp["beta"], grid.learner_spec(), grid.shard_seed(shard), device
+        hp["alpha"],
+        hp["alpha_v"],
+        hp["alpha_theta"],
+        hp["beta"],
+        grid.learner_spec(),
+        grid.shard_seed(shard),
+        device,
+        compile=compile,
     )
     rewards = np.full((len(runs), grid.episodes), np.nan)
     for episode in range(grid.episodes):
@@ -108,21 +119,49 @@ def run_grid(
     device: str = "cpu",
     progress: bool = True,
     shards: Iterable[int] | None = None,
+    workers: int = 1,
+    compile: bool = False,
 ) -> list[int]:
-    """Run every missing shard (or the given ones) of the grid into ``out``; returns the shards run."""
+    """Run every missing shard (or the given ones) of the grid into ``out``; returns the shards run.
+
+    ``workers > 1`` runs that many shards at once in worker processes (one torch thread each); a shard's
+    result does not depend on where it ran.
+    """
     out = Path(out)
     open_store(grid, out)
     todo = missing_shards(grid, out) if shards is None else [i for i in shards if not shard_path(out, i).exists()]
-    total = sum(len(grid.shard_runs(i)) for i in todo) * grid.episodes * grid.learner_spec().episode_steps
-    bar = _progress(total, progress)
     steps_per_episode = grid.learner_spec().episode_steps
+    total = sum(len(grid.shard_runs(i)) for i in todo) * grid.episodes * steps_per_episode
+    bar = _progress(total, progress)
     try:
-        for shard in todo:
-            result = run_shard(grid, shard, device, on_episode=lambda k: bar.update(k * steps_per_episode))
-            write_atomic(shard_path(out, shard), result)
+        if workers <= 1:
+            for shard in todo:
+                result = run_shard(grid, shard, device, lambda k: bar.update(k * steps_per_episode), compile)
+                write_atomic(shard_path(out, shard), result)
+        else:
+            _run_parallel(grid, out, todo, device, workers, compile, bar)
     finally:
         bar.close()
     return todo
+
+
+def _worker(args: tuple) -> int:
+    config, out, shard, device, compile = args
+    th.set_num_threads(1)
+    grid = parse_grid(config)
+    write_atomic(shard_path(out, shard), run_shard(grid, shard, device, compile=compile))
+    return shard
+
+
+def _run_parallel(grid: Grid, out: Path, todo: list[int], device: str, workers: int, compile: bool, bar: Any) -> None:
+    import multiprocessing as mp
+
+    steps = grid.episodes * grid.learner_spec().episode_steps
+    ctx = mp.get_context("spawn")
+    with ctx.Pool(workers) as pool:
+        jobs = [(grid.config, out, shard, device, compile) for shard in todo]
+        for shard in pool.imap_unordered(_worker, jobs):
+            bar.update(len(grid.shard_runs(shard)) * steps)
 
 
 def load_results(out: str | Path, grid: Grid | None = None) -> dict[str, Any]:
@@ -162,11 +201,12 @@ def _progress(total: int, enabled: bool) -> Any:
     return tqdm(total=total, unit=" learner-steps", unit_scale=True, smoothing=0.1, mininterval=1.0)
 
 
-def measure_throughput(grid: Grid, num_learners: int, steps: int, device: str = "cpu") -> float:
+def measure_throughput(grid: Grid, num_learners: int, steps: int, device: str = "cpu", compile: bool = False) -> float:
     """Learner-steps per second of the engine on the grid's first ``num_learners`` runs (for benchmarks)."""
     runs = np.arange(num_learners) % grid.num_runs
     hp = grid.hyperparameters(runs)
-    population = Population(hp["alpha"], hp["alpha_v"], hp["alpha_theta"], hp["beta"], grid.learner_spec(), 0, device)
+    spec = grid.learner_spec()
+    population = Population(hp["alpha"], hp["alpha_v"], hp["alpha_theta"], hp["beta"], spec, 0, device, compile=compile)
     population.reset_episode()
     for _ in range(10):
         population.step()

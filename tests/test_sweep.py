@@ -278,3 +278,10 @@ def test_parallel_workers_give_the_same_results(tmp_path):
     a, b = load_results(tmp_path / "one"), load_results(tmp_path / "two")
     for key in ("runs", "rewards", "diverged_episode", "diverged_quantity"):
         np.testing.assert_array_equal(a[key], b[key])
+
+
+def test_beta_rule_slice():
+    grid = load_grid(Path(__file__).resolve().parents[1] / "zoo_configs" / "paper_grid.yml", beta_rules=["alpha"])
+    assert len(grid.sets) == 343 + 343 and {s.beta_rule for s in grid.sets if s.algorithm == "I2NAC"} == {"alpha"}
+    with pytest.raises(GridError, match="3alpha"):
+        parse_grid(TINY, beta_rules=["3alpha"])

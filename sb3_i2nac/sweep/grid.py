@@ -147,8 +147,18 @@ def _beta_values(where: str, rules: Any, alpha: float) -> list[tuple[str, float]
     return out
 
 
-def parse_grid(config: dict[str, Any], episodes: int | None = None, runs: int | None = None) -> Grid:
-    """Validate a grid mapping (before any compute) and expand its sets; overrides replace the file's counts."""
+def parse_grid(
+    config: dict[str, Any],
+    episodes: int | None = None,
+    runs: int | None = None,
+    beta_rules: list[str] | None = None,
+) -> Grid:
+    """Validate a grid mapping (before any compute) and expand its sets.
+
+    Overrides replace the file's counts; ``beta_rules`` keeps only those beta entries (as written in the
+    file, e.g. ``["alpha"]`` for the paper's beta = alpha slice). The overrides become part of the config
+    (and of its fingerprint and shards).
+    """
     if not isinstance(config, dict):
         raise GridError(f"a grid file must hold a mapping, got {type(config).__name__}")
     unknown = set(config) - TOP_KEYS
@@ -164,6 +174,8 @@ def parse_grid(config: dict[str, Any], episodes: int | None = None, runs: int | 
         config["episodes"] = episodes
     if runs is not None:
         config["runs"] = runs
+    if beta_rules is not None:
+        config["algorithms"] = _select_beta_rules(config.get("algorithms"), beta_rules)
     _positive_int("episodes", config["episodes"])
     _positive_int("runs", config["runs"])
     _positive_int("shard_size", config["shard_size"])
@@ -212,6 +224,25 @@ def parse_grid(config: dict[str, Any], episodes: int | None = None, runs: int | 
     return Grid(config, sets)
 
 
+def _select_beta_rules(algorithms: Any, keep: list[str]) -> dict[str, Any]:
+    if not isinstance(algorithms, dict):
+        raise GridError("algorithms: expected a mapping")
+    wanted = {str(rule).replace(" ", "") for rule in keep}
+    out, found = {}, set()
+    for name, spec in algorithms.items():
+        if isinstance(spec, dict) and spec.get("beta") is not None:
+            kept = [rule for rule in spec["beta"] if str(rule).replace(" ", "") in wanted]
+            found.update(str(rule).replace(" ", "") for rule in kept)
+            spec = {**spec, "beta": kept}
+            if not kept:
+                raise GridError(f"algorithms.{name}.beta: none of {sorted(wanted)} is in {spec.get('beta')}")
+        out[name] = spec
+    missing = wanted - found
+    if missing:
+        raise GridError(f"--beta-rules: {sorted(missing)} not in any algorithm's beta list")
+    return out
+
+
 def _validate_learner(learner: dict[str, Any]) -> None:
     for key in ("gamma", "trace_lambda"):
         if key in learner and not (isinstance(learner[key], (int, float)) and 0 <= learner[key] <= 1):
@@ -235,10 +266,12 @@ def _validate_learner(learner: dict[str, Any]) -> None:
         raise GridError("learner.policy_kwargs: expected a mapping")
 
 
-def load_grid(path: str | Path, episodes: int | None = None, runs: int | None = None) -> Grid:
-    """Read and validate a grid file."""
+def load_grid(
+    path: str | Path, episodes: int | None = None, runs: int | None = None, beta_rules: list[str] | None = None
+) -> Grid:
+    """Read and validate a grid file (overrides as in :func:`parse_grid`)."""
     try:
         config = yaml.safe_load(Path(path).read_text())
     except yaml.YAMLError as err:
         raise GridError(f"{path}: not valid YAML: {err}") from None
-    return parse_grid(config, episodes=episodes, runs=runs)
+    return parse_grid(config, episodes=episodes, runs=runs, beta_rules=beta_rules)

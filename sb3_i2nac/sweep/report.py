@@ -121,12 +121,16 @@ def plot_curves(rows: list[dict[str, Any]], out: Path) -> list[Path]:
     paths = []
     for name, members in groups.items():
         fig, ax = plt.subplots(figsize=(7, 4.2))
+        longest = max(len(r["curve"]) for r in members)
+        window = max(1, longest // 30)  # moving average: one episode's reward depends much on q0
         for r in members:
-            if len(r["curve"]):
-                ax.plot(np.arange(1, len(r["curve"]) + 1), r["curve"], lw=0.5, alpha=0.5)
+            curve = r["curve"]
+            if len(curve) >= window:
+                smooth = np.convolve(curve, np.ones(window) / window, mode="valid")
+                ax.plot(np.arange(window, len(curve) + 1), smooth, lw=0.5, alpha=0.5)
         divergent = sum(r["divergent"] for r in members)
         ax.set_title(f"{name}: {len(members)} sets, {divergent} divergent ({100 * divergent / len(members):.1f}%)")
-        ax.set_xlabel("episode")
+        ax.set_xlabel(f"episode (moving average over {window})")
         ax.set_ylabel("average reward per step")
         ax.set_ylim(-1.1, 1.05)
         fig.tight_layout()

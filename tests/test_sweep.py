@@ -285,3 +285,12 @@ def test_beta_rule_slice():
     assert len(grid.sets) == 343 + 343 and {s.beta_rule for s in grid.sets if s.algorithm == "I2NAC"} == {"alpha"}
     with pytest.raises(GridError, match="3alpha"):
         parse_grid(TINY, beta_rules=["3alpha"])
+
+
+def test_compacting_frozen_learners_changes_no_result():
+    grid = parse_grid(TINY, episodes=4)
+    a = run_shard(grid, 0, compact=False)
+    b = run_shard(grid, 0, compact=True)
+    assert (a["diverged_episode"] >= 0).any()  # something to compact
+    for key in a:
+        np.testing.assert_array_equal(a[key], b[key])

@@ -108,6 +108,11 @@ class Population:
         self.q = th.zeros(k, **f64)
         self.qdot = th.zeros(k, **f64)
         self.episode = 0
+        # learners still computed: all K, until compact() drops frozen ones (members = their original indices)
+        self.stream_size = k
+        self.members = th.arange(k, device=self.device)
+        self._final_episode = th.full((k,), -1, dtype=th.int64, device=self.device)
+        self._final_quantity = th.full((k,), -1, dtype=th.int64, device=self.device)
         self.active = th.ones(k, dtype=th.bool, device=self.device)
         self.diverged_episode = th.full((k,), -1, dtype=th.int64, device=self.device)
         self.diverged_quantity = th.full((k,), -1, dtype=th.int64, device=self.device)
@@ -118,7 +123,8 @@ class Population:
 
     def reset_episode(self) -> None:
         """Start an episode: ``q0 ~ U[-pi, pi]``, ``qdot0 = 0``, traces zero."""
-        u = th.rand(self.num_learners, dtype=th.float64, generator=self.generator, device=self.device)
+        # the stream is always drawn for all K learners, so that compact() does not change any result
+        u = th.rand(self.stream_size, dtype=th.float64, generator=self.generator, device=self.device)[self.members]
         self.e = th.zeros_like(self.e)
         self.z = th.zeros_like(self.z)
         self.set_pendulum_state(*pendulum_reset(u))
@@ -135,7 +141,8 @@ class Population:
         ``noise``: the standard-normal action noise (K, 1); drawn from the population's stream if omitted.
         """
         if noise is None:
-            noise = th.randn(self.num_learners, 1, dtype=th.float64, generator=self.generator, device=self.device)
+            noise = th.randn(self.stream_size, 1, dtype=th.float64, generator=self.generator, device=self.device)
+            noise = noise[self.members]
         warm = th.as_tensor(1.0 if self.episode >= self.spec.warmup_episodes else 0.0, dtype=th.float64)
         episode = th.as_tensor(self.episode, dtype=th.int64)
         state = (self.theta, self.w, self.v, self.e, self.z, self.q, self.qdot, self._phi)
@@ -184,12 +191,38 @@ class Population:
         return new_state, (active, diverged_episode, diverged_quantity), reward
 
     def run_episode(self) -> th.Tensor:
-        """Run one episode; returns each learner's average reward per step (nan for frozen learners)."""
+        """Run one episode; returns every learner's average reward per step, shape (K,) of the original
+        population (nan for frozen learners)."""
         self.reset_episode()
         total = th.zeros(self.num_learners, dtype=th.float64, device=self.device)
         for _ in range(self.spec.episode_steps):
             total += self.step()
         # a learner frozen during this episode has no reward for it
-        result = th.where(self.active, total / self.spec.episode_steps, th.nan)
+        result = th.full((self.stream_size,), th.nan, dtype=th.float64, device=self.device)
+        result[self.members] = th.where(self.active, total / self.spec.episode_steps, th.nan)
         self.episode += 1
         return result
+
+    def compact(self) -> None:
+        """Stop computing frozen learners: keep only the active ones in every per-learner tensor.
+
+        Results do not change (the random stream is still drawn for all K learners and indexed); the
+        bookkeeping of the dropped learners is kept for :meth:`divergence_record`.
+        """
+        keep = self.active
+        self._final_episode[self.members] = self.diverged_episode
+        self._final_quantity[self.members] = self.diverged_quantity
+        self.members = self.members[keep]
+        for name in ("alpha", "alpha_v", "alpha_theta", "beta", "theta", "w", "v", "e", "z", "q", "qdot", "_phi"):
+            setattr(self, name, getattr(self, name)[keep])
+        self.active = self.active[keep]
+        self.diverged_episode = self.diverged_episode[keep]
+        self.diverged_quantity = self.diverged_quantity[keep]
+        self.num_learners = int(self.members.shape[0])
+
+    def divergence_record(self) -> tuple[th.Tensor, th.Tensor]:
+        """``(diverged_episode, diverged_quantity)`` of all K original learners (-1: did not diverge)."""
+        episode, quantity = self._final_episode.clone(), self._final_quantity.clone()
+        episode[self.members] = self.diverged_episode
+        quantity[self.members] = self.diverged_quantity
+        return episode, quantity

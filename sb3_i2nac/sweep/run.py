@@ -29,6 +29,8 @@ from sb3_i2nac.sweep.engine import Population
 from sb3_i2nac.sweep.grid import Grid, parse_grid
 
 SHARD_KEYS = ("runs", "rewards", "diverged_episode", "diverged_quantity")
+#: drop frozen learners from a shard's computation once at most this fraction of the computed ones is active
+COMPACT_BELOW = 0.9
 
 
 class StoreMismatchError(ValueError):
@@ -45,6 +47,7 @@ def run_shard(
     device: str = "cpu",
     on_episode: Callable[[int], None] | None = None,
     compile: bool = False,
+    compact: bool = True,
 ) -> dict[str, np.ndarray]:
     """Run one shard to the end; returns its arrays (see the module doc). Pure function of (grid, shard)."""
     runs = grid.shard_runs(shard)
@@ -61,16 +64,19 @@ def run_shard(
     )
     rewards = np.full((len(runs), grid.episodes), np.nan)
     for episode in range(grid.episodes):
-        if not bool(population.active.any()):
+        if population.num_learners == 0:
             break  # every learner is frozen: the remaining episodes stay nan
         rewards[:, episode] = population.run_episode().cpu().numpy()
+        if compact and int(population.active.sum()) <= COMPACT_BELOW * population.num_learners:
+            population.compact()  # frozen learners cost nothing from here on (results unchanged)
         if on_episode is not None:
             on_episode(len(runs))
+    diverged_episode, diverged_quantity = population.divergence_record()
     return {
         "runs": runs,
         "rewards": rewards,
-        "diverged_episode": population.diverged_episode.cpu().numpy(),
-        "diverged_quantity": population.diverged_quantity.cpu().numpy(),
+        "diverged_episode": diverged_episode.cpu().numpy(),
+        "diverged_quantity": diverged_quantity.cpu().numpy(),
     }
 
 

@@ -311,7 +311,7 @@ class I2NAC(OnPolicyAlgorithm):
                         nonterminal[i] = 0.0
             basis.update_statistics(obs)
             phi_both = basis.features(np.concatenate([obs, next_obs]))
-            phi, phi_next = phi_both[:n_envs], phi_both[n_envs:]
+            phi = phi_both[:n_envs]
             values = phi_both @ v
             delta = U.td_error(
                 np.asarray(rewards, dtype=np.float64), values[n_envs:], values[:n_envs], gamma, nonterminal

@@ -208,6 +208,13 @@ class I2NAC(OnPolicyAlgorithm):
 
     def _setup_model(self) -> None:
         """Build the policy and (unless restored by ``load``) zero the NPG estimate and the traces."""
+        # SB3's load(path, **kwargs) sets attributes without the constructor: check them again here
+        if not callable(self.learning_rate):
+            self.learning_rate = _nonnegative("learning_rate", self.learning_rate)
+        for name in ("npg_learning_rate", "critic_learning_rate", "beta"):
+            setattr(self, name, _nonnegative(name, getattr(self, name)))
+        for name in ("gamma", "trace_lambda"):
+            setattr(self, name, _unit_interval(name, getattr(self, name)))
         self._setup_lr_schedule()
         self.set_random_seed(self.seed)
         check_spaces(self.observation_space, self.action_space)

@@ -116,3 +116,11 @@ def test_corrupt_file_raises(tmp_path):
     path.write_bytes(b"this is not a zip archive")
     with pytest.raises(ValueError):
         I2NAC.load(path)
+
+
+def test_load_kwargs_are_checked_like_constructor_arguments(tmp_path):
+    I2NAC("MlpPolicy", PAPER_ENV, seed=0).save(tmp_path / "model")
+    loaded = I2NAC.load(tmp_path / "model", npg_learning_rate="1e-3", learning_rate="5e-5")
+    assert loaded.npg_learning_rate == 1e-3 and loaded.learning_rate == 5e-5
+    with pytest.raises(ValueError, match="critic_learning_rate"):
+        I2NAC.load(tmp_path / "model", critic_learning_rate=-1.0)

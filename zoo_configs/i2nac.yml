@@ -1,0 +1,82 @@
+# rl-zoo3 hyperparameters for I2NAC (sb3_i2nac.I2NAC), one entry per gymnasium id:
+#
+#   i2nac-zoo train --algo i2nac --env CartPole-v1 -conf zoo_configs/i2nac.yml
+#
+# learning_rate = alpha_theta (policy step; the zoo also reads "lin_<value>" as a linear schedule),
+# npg_learning_rate = alpha, critic_learning_rate = alpha_v, beta = beta (>= alpha, Theorem 1).
+# Write numbers so that YAML reads floats: 1.0e-3 or 0.001 (PyYAML reads 1e-3 as the string "1e-3").
+# The library accepts numeric strings for the step sizes, but the zoo converts only learning_rate (a string
+# there must be "lin_<value>"), and continuing training (-i model.zip) passes strings on unconverted.
+# Anything below can be overridden on the command line: -params learning_rate:1.0e-3 warmup_episodes:5
+
+# The paper's settings (section 5) = sb3_i2nac.DEFAULTS. Faster on short budgets:
+#   -params warmup_episodes:5 learning_rate:1.0e-3 critic_learning_rate:5.0e-3
+PendulumSwingUp-v0:
+  n_timesteps: !!float 5e5
+  policy: 'MlpPolicy'
+  learning_rate: 1.0e-4
+  npg_learning_rate: 1.0e-2
+  critic_learning_rate: 1.0e-3
+  beta: 1.0e-2
+  gamma: 0.98
+  trace_lambda: 0.9
+  warmup_episodes: 100
+  fourier_order: 7
+  n_steps: 1000
+
+# Tuned (-optimize, 48 trials of 50k steps, then checked on 3 seeds at 200k)
+Pendulum-v1:
+  n_timesteps: !!float 2e5
+  policy: 'MlpPolicy'
+  learning_rate: 1.0e-4
+  npg_learning_rate: 1.3e-2
+  critic_learning_rate: 1.7e-3
+  beta: 1.3e-2
+  gamma: 0.95
+  trace_lambda: 0.95
+  warmup_episodes: 10
+  fourier_order: 7
+  n_steps: 200
+
+# Tuned (-optimize, 24 trials of 50k steps)
+CartPole-v1:
+  n_timesteps: !!float 5e4
+  policy: 'MlpPolicy'
+  learning_rate: 1.0e-3
+  npg_learning_rate: 2.5e-3
+  critic_learning_rate: 7.5e-3
+  beta: 5.0e-3
+  gamma: 0.9985
+  trace_lambda: 0.5
+  warmup_episodes: 10
+  fourier_order: 3
+  n_steps: 500
+
+Acrobot-v1:
+  n_timesteps: !!float 5e4
+  policy: 'MlpPolicy'
+  learning_rate: 1.0e-3
+  npg_learning_rate: 1.0e-2
+  critic_learning_rate: 1.0e-3
+  beta: 1.0e-2
+  gamma: 0.98
+  trace_lambda: 0.9
+  warmup_episodes: 10
+  fourier_order: 7
+  n_steps: 500
+
+# Exploration is the problem here: with the default sigma0 = 0.01 every run settles on "do nothing"
+# (return 0). sigma0 = 1 (standard deviation in [1, 2] before clipping) and lambda = 0.99 reach the goal.
+MountainCarContinuous-v0:
+  n_timesteps: !!float 2e5
+  policy: 'MlpPolicy'
+  learning_rate: 1.0e-4
+  npg_learning_rate: 1.0e-2
+  critic_learning_rate: 1.0e-3
+  beta: 1.0e-2
+  gamma: 0.99
+  trace_lambda: 0.99
+  warmup_episodes: 5
+  fourier_order: 7
+  n_steps: 999
+  policy_kwargs: "dict(sigma0=1.0)"

@@ -1,0 +1,75 @@
+# rl-zoo3 hyperparameters for INAC (sb3_i2nac.INAC: the explicit NTD update, I2NAC with beta = 0),
+# one entry per gymnasium id:
+#
+#   i2nac-zoo train --algo inac --env CartPole-v1 -conf zoo_configs/inac.yml
+#
+# learning_rate = alpha_theta (policy step; the zoo also reads "lin_<value>" as a linear schedule),
+# npg_learning_rate = alpha, critic_learning_rate = alpha_v. INAC takes no beta.
+# Write numbers so that YAML reads floats: 1.0e-3 or 0.001 (PyYAML reads 1e-3 as the string "1e-3").
+# The library accepts numeric strings for the step sizes, but the zoo converts only learning_rate (a string
+# there must be "lin_<value>"), and continuing training (-i model.zip) passes strings on unconverted.
+#
+# Every entry is zoo_configs/i2nac.yml's without beta (tuned for I2NAC, not for INAC), so that the two
+# files compare the explicit and the implicit update at equal step sizes, as the paper does.
+
+# The paper's settings (section 5) = sb3_i2nac.DEFAULTS.
+PendulumSwingUp-v0:
+  n_timesteps: !!float 5e5
+  policy: 'MlpPolicy'
+  learning_rate: 1.0e-4
+  npg_learning_rate: 1.0e-2
+  critic_learning_rate: 1.0e-3
+  gamma: 0.98
+  trace_lambda: 0.9
+  warmup_episodes: 100
+  fourier_order: 7
+  n_steps: 1000
+
+Pendulum-v1:
+  n_timesteps: !!float 2e5
+  policy: 'MlpPolicy'
+  learning_rate: 1.0e-4
+  npg_learning_rate: 1.3e-2
+  critic_learning_rate: 1.7e-3
+  gamma: 0.95
+  trace_lambda: 0.95
+  warmup_episodes: 10
+  fourier_order: 7
+  n_steps: 200
+
+CartPole-v1:
+  n_timesteps: !!float 5e4
+  policy: 'MlpPolicy'
+  learning_rate: 1.0e-3
+  npg_learning_rate: 2.5e-3
+  critic_learning_rate: 7.5e-3
+  gamma: 0.9985
+  trace_lambda: 0.5
+  warmup_episodes: 10
+  fourier_order: 3
+  n_steps: 500
+
+Acrobot-v1:
+  n_timesteps: !!float 5e4
+  policy: 'MlpPolicy'
+  learning_rate: 1.0e-3
+  npg_learning_rate: 1.0e-2
+  critic_learning_rate: 1.0e-3
+  gamma: 0.98
+  trace_lambda: 0.9
+  warmup_episodes: 10
+  fourier_order: 7
+  n_steps: 500
+
+MountainCarContinuous-v0:
+  n_timesteps: !!float 2e5
+  policy: 'MlpPolicy'
+  learning_rate: 1.0e-4
+  npg_learning_rate: 1.0e-2
+  critic_learning_rate: 1.0e-3
+  gamma: 0.99
+  trace_lambda: 0.99
+  warmup_episodes: 5
+  fourier_order: 7
+  n_steps: 999
+  policy_kwargs: "dict(sigma0=1.0)"

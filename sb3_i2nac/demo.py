@@ -64,7 +64,7 @@ def main(argv: list[str] | None = None) -> dict:
     env = make_vec_env("PendulumSwingUp-v0", n_envs=1, seed=args.seed, monitor_dir=str(out))
     model = I2NAC("MlpPolicy", env, tensorboard_log=str(out / "tensorboard"), verbose=1, seed=args.seed)
     start = time.time()
-    model.learn(args.timesteps, progress_bar=True)
+    model.learn(args.timesteps, progress_bar=True, log_interval=10)  # a log table every 10 episodes
     train_s = time.time() - start
     model_path = out / "i2nac_pendulum.zip"
     model.save(model_path)

@@ -27,8 +27,10 @@ import numpy as np
 import torch as th
 from gymnasium import spaces
 
+from envs import MAX_EPISODE_STEPS
 from envs.pendulum import PendulumParams, pendulum_reset, pendulum_step
 from sb3_i2nac import updates as U
+from sb3_i2nac.i2nac import DEFAULTS
 from sb3_i2nac.policies import I2NACPolicy
 
 #: codes of the quantity that diverged first (``diverged_quantity``); -1: did not diverge
@@ -45,12 +47,12 @@ def paper_spaces(params: PendulumParams) -> tuple[spaces.Box, spaces.Box]:
 class LearnerSpec:
     """Hyperparameters shared by the population (per-learner step sizes are given to the engine)."""
 
-    gamma: float = 0.98
-    trace_lambda: float = 0.9
-    warmup_episodes: int = 100
-    fourier_order: int = 7
-    divergence_threshold: float = 1e8
-    episode_steps: int = 1000
+    gamma: float = DEFAULTS["gamma"]
+    trace_lambda: float = DEFAULTS["trace_lambda"]
+    warmup_episodes: int = DEFAULTS["warmup_episodes"]
+    fourier_order: int = DEFAULTS["fourier_order"]
+    divergence_threshold: float = DEFAULTS["divergence_threshold"]
+    episode_steps: int = MAX_EPISODE_STEPS
     policy_kwargs: dict[str, Any] = field(default_factory=dict)
     env_params: PendulumParams = field(default_factory=PendulumParams)
 

@@ -320,9 +320,7 @@ class I2NAC(OnPolicyAlgorithm):
             phi_both = basis.features(np.concatenate([obs, next_obs]))
             phi = phi_both[:n_envs]
             values = phi_both @ v
-            delta = U.td_error(
-                np.asarray(rewards, dtype=np.float64), values[n_envs:], values[:n_envs], gamma, nonterminal
-            )
+            delta = U.td_error(rewards, values[n_envs:], values[:n_envs], gamma, nonterminal)
 
             # critic, actor trace, NPG estimate (eq. 9, or eq. 6 when beta = 0), policy
             z = U.trace_update(z, phi, gamma, lam)

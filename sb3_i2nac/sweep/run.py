@@ -41,6 +41,14 @@ def shard_path(out: Path, shard: int) -> Path:
     return Path(out) / "shards" / f"shard_{shard:05d}.npz"
 
 
+def population_for(grid: Grid, runs: np.ndarray, seed: int, device: str = "cpu", compile: bool = False) -> Population:
+    """The population engine for the given global runs of the grid (their step sizes, the grid's settings)."""
+    hp = grid.hyperparameters(runs)
+    return Population(
+        hp["alpha"], hp["alpha_v"], hp["alpha_theta"], hp["beta"], grid.learner_spec(), seed, device, compile=compile
+    )
+
+
 def run_shard(
     grid: Grid,
     shard: int,
@@ -51,17 +59,7 @@ def run_shard(
 ) -> dict[str, np.ndarray]:
     """Run one shard to the end; returns its arrays (see the module doc). Pure function of (grid, shard)."""
     runs = grid.shard_runs(shard)
-    hp = grid.hyperparameters(runs)
-    population = Population(
-        hp["alpha"],
-        hp["alpha_v"],
-        hp["alpha_theta"],
-        hp["beta"],
-        grid.learner_spec(),
-        grid.shard_seed(shard),
-        device,
-        compile=compile,
-    )
+    population = population_for(grid, runs, grid.shard_seed(shard), device, compile)
     rewards = np.full((len(runs), grid.episodes), np.nan)
     for episode in range(grid.episodes):
         if population.num_learners == 0:
@@ -209,10 +207,7 @@ def _progress(total: int, enabled: bool) -> Any:
 
 def measure_throughput(grid: Grid, num_learners: int, steps: int, device: str = "cpu", compile: bool = False) -> float:
     """Learner-steps per second of the engine on the grid's first ``num_learners`` runs (for benchmarks)."""
-    runs = np.arange(num_learners) % grid.num_runs
-    hp = grid.hyperparameters(runs)
-    spec = grid.learner_spec()
-    population = Population(hp["alpha"], hp["alpha_v"], hp["alpha_theta"], hp["beta"], spec, 0, device, compile=compile)
+    population = population_for(grid, np.arange(num_learners) % grid.num_runs, 0, device, compile)
     population.reset_episode()
     for _ in range(10):
         population.step()

@@ -4,7 +4,8 @@ Paper: "Implicit Incremental Natural Actor Critic" (I2NAC). Unlike A2C/PPO, noth
 rollout buffer: every environment step does, in the rollout loop (see :meth:`I2NAC.collect_rollouts`),
 
 1. the critic: ``delta = r + gamma (1 - terminated) V(s') - V(s)``, ``z = gamma lambda z + phi(s)``,
-   ``v += alpha_v delta z`` (TD(lambda) over a Fourier basis);
+   ``v += alpha_v delta z`` (TD(lambda) over a Fourier basis; ``critic="implicit"`` or ``"normalized"``
+   rescale that step, see :data:`sb3_i2nac.updates.CRITICS`);
 2. the actor trace ``e = gamma lambda e + psi`` with ``psi = grad_theta log pi(a|s)``;
 3. the NPG estimate: eq. (9) (I2NAC, ``beta > 0``) or eq. (6) (INAC/NTD, ``beta = 0``);
 4. after ``warmup_episodes`` completed episodes, the policy: ``theta += alpha_theta w``.
@@ -44,6 +45,7 @@ DEFAULTS: dict[str, Any] = {
     "fourier_order": 7,
     "divergence_threshold": 1e8,
     "n_steps": 1000,
+    "critic": "td",  # TD(lambda); "implicit" / "normalized": sb3_i2nac.updates.CRITICS
 }
 
 
@@ -65,6 +67,12 @@ def _unit_interval(name: str, value: Any) -> float:
     return number
 
 
+def _critic(value: Any) -> str:
+    if value not in U.CRITICS:
+        raise ValueError(f"critic must be one of {', '.join(map(repr, U.CRITICS))}, got {value!r}")
+    return str(value)
+
+
 def _mean_over_envs(x: np.ndarray) -> np.ndarray:
     """Combine the envs' new values of a shared parameter: their mean (the row itself for one env)."""
     return x[0] if x.shape[0] == 1 else x.mean(0)
@@ -82,6 +90,10 @@ class I2NAC(OnPolicyAlgorithm):
         schedule of the remaining progress (read once every ``n_steps`` steps)
     :param npg_learning_rate: alpha, the step size of the NPG estimate ``w`` (eqs. 6-9)
     :param critic_learning_rate: alpha_v, the TD(lambda) step size of the critic weights ``v``
+    :param critic: the critic's step: "td" (TD(lambda), ``v += alpha_v delta z``), "implicit" (implicit
+        TD(lambda), :func:`sb3_i2nac.updates.implicit_td_lambda_update`: step ``alpha_v / max(1, 1 + alpha_v
+        phi^T z)``) or "normalized" (:func:`sb3_i2nac.updates.normalized_td_lambda_update`: step
+        ``alpha_v / (1 + alpha_v ||z||^2)``)
     :param beta: beta >= 0, the implicit regulariser of eq. (7); Theorem 1 bounds the update for beta >= alpha.
         ``beta = 0`` is the explicit NTD update (that is :class:`INAC`)
     :param gamma: discount factor gamma in [0, 1] (paper: 0.98)
@@ -120,6 +132,7 @@ class I2NAC(OnPolicyAlgorithm):
         fourier_order: int = DEFAULTS["fourier_order"],
         divergence_threshold: float = DEFAULTS["divergence_threshold"],
         n_steps: int = DEFAULTS["n_steps"],
+        critic: str = DEFAULTS["critic"],
         stats_window_size: int = 100,
         tensorboard_log: str | None = None,
         monitor_wrapper: bool = True,
@@ -148,6 +161,7 @@ class I2NAC(OnPolicyAlgorithm):
             raise ValueError(f"divergence_threshold must be > 0 (inf allowed), got {divergence_threshold!r}")
         if isinstance(n_steps, bool) or int(n_steps) != n_steps or n_steps < 1:
             raise ValueError(f"n_steps must be an int >= 1, got {n_steps!r}")
+        critic = _critic(critic)
         if 0 < beta < npg_learning_rate:
             warnings.warn(
                 f"beta={beta} < npg_learning_rate={npg_learning_rate}: Theorem 1 bounds the implicit update "
@@ -194,6 +208,7 @@ class I2NAC(OnPolicyAlgorithm):
         self.warmup_episodes = int(warmup_episodes)
         self.fourier_order = int(fourier_order)
         self.divergence_threshold = threshold
+        self.critic = critic
         # learner state beyond the policy's parameters (theta, v and the Fourier normaliser live in the policy)
         self.npg_estimate: np.ndarray | None = None  # w
         self.actor_trace: np.ndarray | None = None  # e, one row per env
@@ -215,6 +230,7 @@ class I2NAC(OnPolicyAlgorithm):
             setattr(self, name, _nonnegative(name, getattr(self, name)))
         for name in ("gamma", "trace_lambda"):
             setattr(self, name, _unit_interval(name, getattr(self, name)))
+        self.critic = _critic(self.critic)
         self._setup_lr_schedule()
         self.set_random_seed(self.seed)
         check_spaces(self.observation_space, self.action_space)
@@ -278,13 +294,14 @@ class I2NAC(OnPolicyAlgorithm):
         w, e, z = self.npg_estimate, self.actor_trace, self.critic_trace
         gamma, lam = self.gamma, self.trace_lambda
         alpha, alpha_v, beta = self.npg_learning_rate, self.critic_learning_rate, self.beta
+        critic = self.critic
         alpha_theta = float(self.lr_schedule(self._current_progress_remaining))
         threshold = self.divergence_threshold
         rng = self.action_rng
         noise_shape = (n_envs,) if policy.is_discrete else (n_envs, policy.action_dim)
         obs = np.asarray(self._last_obs, dtype=np.float64).reshape(n_envs, -1)
         self._check_obs(obs, "reset")
-        sum_delta = sum_delta2 = sum_eta = sum_std = 0.0
+        sum_delta = sum_delta2 = sum_eta = sum_std = sum_critic_scale = 0.0
 
         callback.on_rollout_start()
         n_steps = 0
@@ -322,10 +339,16 @@ class I2NAC(OnPolicyAlgorithm):
             values = phi_both @ v
             delta = U.td_error(rewards, values[n_envs:], values[:n_envs], gamma, nonterminal)
 
-            # critic, actor trace, NPG estimate (eq. 9, or eq. 6 when beta = 0), policy
+            # critic (TD(lambda), implicit or normalised), actor trace, NPG estimate (eq. 9, or eq. 6), policy
             z = U.trace_update(z, phi, gamma, lam)
             e = U.trace_update(e, psi, gamma, lam)
-            v_new = _mean_over_envs(U.td_lambda_update(v, z, delta, alpha_v))
+            if critic == "td":
+                v_new = _mean_over_envs(U.td_lambda_update(v, z, delta, alpha_v))
+                sum_critic_scale += alpha_v * n_envs
+            else:
+                critic_scale = U.critic_step_scale(critic, z, phi, alpha_v)  # = the updates.py function's step
+                v_new = _mean_over_envs(U.td_lambda_update(v, z, delta, critic_scale))
+                sum_critic_scale += float(critic_scale.sum())
             w_new = _mean_over_envs(U.npg_update(w, e, psi, delta, alpha, beta))
             update_policy = self.warmup_done and alpha_theta > 0
             theta_new = theta + alpha_theta * w_new if update_policy else theta
@@ -362,6 +385,7 @@ class I2NAC(OnPolicyAlgorithm):
         rec("train/policy_param_norm", float(U.l2_norm(theta)))
         rec("train/value_param_norm", float(U.l2_norm(v)))
         rec("train/eta_mean", sum_eta / count)
+        rec("train/critic_step_scale", sum_critic_scale / count)
         if not policy.is_discrete:
             rec("train/policy_std", sum_std / count)
         rec("train/theorem1_norm", float((norms.implicit if beta > 0 else norms.explicit).max()))
@@ -392,6 +416,11 @@ class I2NAC(OnPolicyAlgorithm):
                 if self.verbose >= 1:
                     print(err, file=sys.stderr)
                 raise err
+
+    def _setup_learn(self, *args: Any, **kwargs: Any) -> tuple[int, BaseCallback]:
+        result = super()._setup_learn(*args, **kwargs)
+        self.logger.record("config/critic", self.critic)  # a string: TensorBoard text, once per learn()
+        return result
 
     def train(self) -> None:
         """Nothing to do: every update happens per step inside :meth:`collect_rollouts`."""

@@ -9,11 +9,13 @@ and torch tensors with any leading batch shape: vectors have shape ``(*batch, n)
 Symbols (paper -> argument): alpha -> ``alpha`` (NPG-estimate step size), beta -> ``beta`` (implicit
 regulariser, beta >= alpha), alpha_v -> ``alpha_v``, gamma -> ``gamma``, lambda -> ``lam``,
 e_t -> ``e`` (actor trace), z_t -> ``z`` (critic trace), psi_t -> ``psi`` (compatible features
-grad log pi), delta_t -> ``delta``, w_t -> ``w`` (NPG estimate), v -> ``v`` (critic weights).
+grad log pi), delta_t -> ``delta``, w_t -> ``w`` (NPG estimate), v -> ``v`` (critic weights),
+phi_t -> ``phi`` (critic features phi(s_t)).
 """
 
 from __future__ import annotations
 
+import math
 from typing import Any, NamedTuple
 
 from sb3_i2nac._array import col, ops
@@ -70,6 +72,84 @@ def td_error(reward: Array, value_next: Array, value: Array, gamma: Any, nonterm
 def td_lambda_update(v: Array, z: Array, delta: Array, alpha_v: Any) -> Array:
     """Linear TD(lambda) critic step: ``v_{t+1} = v_t + alpha_v * delta_t * z_t``."""
     return v + col(alpha_v) * col(delta) * z
+
+
+#: the critic steps by name: ``I2NAC(critic=...)``, grid files' ``critic:``; the engine's codes index this tuple
+CRITICS = ("td", "implicit", "normalized")
+
+
+def implicit_td_scale(z: Array, phi: Array, alpha_v: Any) -> Array:
+    """The step size of implicit TD(lambda): ``alpha_v / max(1 + alpha_v phi_t^T z_t, 1)``, shape ``batch``.
+
+    See :func:`implicit_td_lambda_update` for the derivation and for why the denominator is kept >= 1.
+    """
+    return alpha_v / ops(z, phi).clip(1.0 + alpha_v * dot(phi, z), 1.0, math.inf)
+
+
+def implicit_td_lambda_update(v: Array, z: Array, phi: Array, delta: Array, alpha_v: Any) -> Array:
+    """Implicit TD(lambda) critic step (Tamar, Toulis, Mannor, Airoldi 2014, the paper's ref. [21]).
+
+    The V(s_t) term of the TD error is taken at the new weights, the bootstrap target at the old ones:
+    ``v_{t+1} = v_t + alpha_v (r_t + gamma nonterminal v_t^T phi(s_{t+1}) - v_{t+1}^T phi_t) z_t``, i.e.
+    ``(I + alpha_v z_t phi_t^T) v_{t+1} = v_t + alpha_v (r_t + gamma nonterminal v_t^T phi(s_{t+1})) z_t``.
+    Solution in O(n): with ``c = r_t + gamma nonterminal v_t^T phi(s_{t+1})`` (the target) and
+    ``delta_t = c - v_t^T phi_t`` (:func:`td_error` at ``v_t``, nonterminal flag included), the inner product
+    of the equation with ``phi_t`` gives ``phi^T v' (1 + alpha_v phi^T z) = phi^T v + alpha_v c phi^T z``, so the
+    TD error at the new weights is ``c - phi^T v' = delta_t / (1 + alpha_v phi^T z)``; put back,
+    ``v_{t+1} = v_t + alpha_v delta_t / (1 + alpha_v phi_t^T z_t) * z_t`` — Sherman-Morrison,
+    ``(I + a z phi^T)^{-1} = I - a z phi^T / (1 + a phi^T z)``, gives the same. For lambda = 0 (``z = phi``)
+    this is Tamar et al.'s implicit TD(0), with denominator ``1 + alpha_v ||phi||^2 >= 1``.
+
+    Well defined iff ``1 + alpha_v phi_t^T z_t != 0`` (the determinant of ``I + alpha_v z phi^T``). With an
+    accumulating trace ``z_t = phi_t + gamma lambda z_{t-1}`` and features of both signs (Fourier: cosines),
+    ``phi_t^T z_t`` can be negative: then the exact solution scales the step by ``1/(1 + alpha_v phi^T z) > 1``,
+    without bound as the system becomes singular (where it has no solution unless delta_t = 0), and reverses
+    it beyond. What implicit TD is for — a step never larger than the explicit one, and a TD error at the new
+    weights ``delta_t / (1 + alpha_v phi^T z)`` of the same sign and no larger magnitude (no overshoot of
+    V(s_t)) — holds exactly when ``phi_t^T z_t >= 0``. So the denominator is clipped to ``>= 1``: the exact
+    implicit solution where ``phi_t^T z_t >= 0`` (always for lambda = 0, or for non-negative features), the
+    explicit TD(lambda) step (:func:`td_lambda_update`) where ``phi_t^T z_t < 0``. The step is continuous in
+    ``phi^T z`` (both give ``alpha_v`` at 0), always in ``(0, alpha_v]``, finite for finite inputs, and zero
+    when ``delta_t = 0``.
+
+    :param v: critic weights v_t, shape ``(*batch, n)``
+    :param z: critic trace z_t (already including phi_t), shape ``(*batch, n)``
+    :param phi: features phi_t = phi(s_t), shape ``(*batch, n)``
+    :param delta: TD error delta_t at ``v_t`` (:func:`td_error`), shape ``batch``
+    :param alpha_v: step size (float or shape ``batch``), alpha_v >= 0
+    """
+    return td_lambda_update(v, z, delta, implicit_td_scale(z, phi, alpha_v))
+
+
+def normalized_td_scale(z: Array, alpha_v: Any) -> Array:
+    """The step size of normalised TD(lambda): ``alpha_v / (1 + alpha_v ||z_t||^2)``, shape ``batch``."""
+    return alpha_v * implicit_eta(z, alpha_v)
+
+
+def normalized_td_lambda_update(v: Array, z: Array, delta: Array, alpha_v: Any) -> Array:
+    """Normalised TD(lambda) critic step: ``v_{t+1} = v_t + alpha_v delta_t z_t / (1 + alpha_v ||z_t||^2)``.
+
+    The critic's analogue of I2NAC's eqs. (7)-(9) with beta = alpha = alpha_v: the solution of the implicit
+    (proximal) equation ``(I + alpha_v z z^T) v_{t+1} = (I + alpha_v z z^T) v_t + alpha_v delta_t z_t``, whose
+    matrix is positive definite (always well defined). Its step is in ``(0, alpha_v]`` and shrinks as the
+    trace grows; ``delta_t`` is :func:`td_error` at ``v_t``.
+    """
+    return td_lambda_update(v, z, delta, normalized_td_scale(z, alpha_v))
+
+
+def critic_step_scale(critic: str, z: Array, phi: Array, alpha_v: Any) -> Any:
+    """The effective step size of the critic step ``critic`` (one of :data:`CRITICS`).
+
+    Every critic step is ``td_lambda_update(v, z, delta, critic_step_scale(critic, z, phi, alpha_v))``;
+    "td" returns ``alpha_v`` itself (a float stays a float), the others shape ``batch``.
+    """
+    if critic == "td":
+        return alpha_v
+    if critic == "implicit":
+        return implicit_td_scale(z, phi, alpha_v)
+    if critic == "normalized":
+        return normalized_td_scale(z, alpha_v)
+    raise ValueError(f"critic must be one of {CRITICS}, got {critic!r}")
 
 
 def implicit_eta(e: Array, beta: Any) -> Array:

@@ -47,16 +47,24 @@ def test_defaults_and_paper_network():
     assert INAC("MlpPolicy", PAPER_ENV).beta == 0.0
 
 
-def test_n_envs_updates_are_averaged():
+CRITIC_UPDATES = {
+    "td": lambda v, z, phi, delta, alpha_v: U.td_lambda_update(v, z, delta, alpha_v),
+    "implicit": U.implicit_td_lambda_update,
+    "normalized": lambda v, z, phi, delta, alpha_v: U.normalized_td_lambda_update(v, z, delta, alpha_v),
+}
+
+
+@pytest.mark.parametrize("critic", U.CRITICS)
+def test_n_envs_updates_are_averaged(critic):
     """With n_envs = 2 each env keeps its own traces; the step's update is the mean of the envs' updates."""
     env = make_vec_env(PAPER_ENV, n_envs=2, seed=3)
-    model = I2NAC("MlpPolicy", env, seed=0, warmup_episodes=0, n_steps=5)
+    model = I2NAC("MlpPolicy", env, seed=0, warmup_episodes=0, n_steps=5, critic=critic)
     seen = {}
 
     class Grab(BaseCallback):
         def _on_step(self) -> bool:
             if "first" not in seen:
-                seen["first"] = {k: np.copy(self.locals[k]) for k in ("e", "z", "psi", "delta", "theta", "v")}
+                seen["first"] = {k: np.copy(self.locals[k]) for k in ("e", "z", "phi", "psi", "delta", "theta", "v")}
                 seen["w0"] = np.zeros_like(seen["first"]["e"][0])
             return True
 
@@ -72,9 +80,73 @@ def test_n_envs_updates_are_averaged():
         for i in range(2)
     ]
     w1 = np.mean(per_env_w, axis=0)
-    per_env_v = [U.td_lambda_update(v0, first["z"][i], first["delta"][i], model.critic_learning_rate) for i in range(2)]
+    update = CRITIC_UPDATES[critic]
+    alpha_v = model.critic_learning_rate
+    per_env_v = [update(v0, first["z"][i], first["phi"][i], first["delta"][i], alpha_v) for i in range(2)]
     np.testing.assert_allclose(first["v"], np.mean(per_env_v, axis=0), rtol=1e-12)
     np.testing.assert_allclose(first["theta"], theta0 + model.learning_rate * w1, rtol=1e-12)
+
+
+@pytest.mark.parametrize("critic", U.CRITICS)
+def test_critic_step_equals_updates_py(critic):
+    """Every step's critic update is the updates.py function of ``critic``, from the step's z, phi and delta."""
+    alpha_v = 0.05  # large enough that the three critics' steps differ clearly
+    model = I2NAC("MlpPolicy", PAPER_ENV, seed=0, warmup_episodes=0, n_steps=60, critic=critic)
+    model.critic_learning_rate = alpha_v
+    steps = []
+
+    class Grab(BaseCallback):
+        def _on_step(self) -> bool:
+            steps.append({k: np.copy(self.locals[k]) for k in ("z", "phi", "delta", "v")})
+            return True
+
+    v_prev = model.policy.value_weights.detach().numpy().copy()
+    model.learn(60, callback=Grab())
+    explicit_differs = 0
+    for step in steps:
+        z, phi, delta = step["z"][0], step["phi"][0], step["delta"][0]
+        np.testing.assert_array_equal(step["v"], CRITIC_UPDATES[critic](v_prev, z, phi, delta, alpha_v))
+        td = U.td_lambda_update(v_prev, z, delta, alpha_v)
+        explicit_differs += not np.allclose(step["v"], td, rtol=1e-3, atol=0)
+        v_prev = step["v"]
+    assert explicit_differs == (0 if critic == "td" else len(steps))
+
+
+@pytest.mark.parametrize("critic", U.CRITICS)
+def test_each_critic_trains_on_the_paper_pendulum(critic):
+    scales = []
+
+    class Scale(BaseCallback):
+        def _on_step(self) -> bool:
+            return True
+
+        def _on_rollout_end(self) -> None:
+            scales.append(self.model.logger.name_to_value["train/critic_step_scale"])
+
+    model = I2NAC("MlpPolicy", PAPER_ENV, seed=0, warmup_episodes=0, n_steps=100, critic=critic)
+    v0 = model.policy.value_weights.detach().clone()
+    model.learn(300, callback=Scale())
+    assert model.critic == critic and model.num_timesteps == 300
+    v = model.policy.value_weights.detach()
+    assert th.isfinite(v).all() and not th.equal(v, v0)
+    assert th.isfinite(model.policy.theta).all() and np.isfinite(model.npg_estimate).all()
+    alpha_v = model.critic_learning_rate
+    assert len(scales) == 3
+    if critic == "td":
+        assert scales == [pytest.approx(alpha_v, rel=1e-12)] * 3
+    else:
+        assert all(0 < s < alpha_v for s in scales)  # the implicit/normalised step is smaller
+
+
+def test_inac_passes_critic_through():
+    assert INAC("MlpPolicy", PAPER_ENV, critic="normalized").critic == "normalized"
+    assert I2NAC("MlpPolicy", PAPER_ENV).critic == DEFAULTS["critic"] == "td"
+
+
+def test_bad_critic_names_the_allowed_values():
+    for bad in ("lstd", "TD", None, 1):
+        with pytest.raises(ValueError, match=r"critic must be one of 'td', 'implicit', 'normalized'"):
+            I2NAC("MlpPolicy", PAPER_ENV, critic=bad)
 
 
 def test_callback_every_step_and_locals():
@@ -193,6 +265,7 @@ def test_tensorboard_keys(tmp_path):
         "train/policy_param_norm",
         "train/value_param_norm",
         "train/eta_mean",
+        "train/critic_step_scale",
         "train/policy_std",
         "train/theorem1_norm",
         "train/warmup_done",
@@ -202,6 +275,12 @@ def test_tensorboard_keys(tmp_path):
     assert warm == [0.0, 1.0, 1.0]  # logged after each 1000-step episode; 2 episodes of warm-up
     npg = acc.Scalars("train/npg_norm")[-1].value
     assert npg == pytest.approx(float(np.linalg.norm(model.npg_estimate)), rel=1e-6)
+    scales = [ev.value for ev in acc.Scalars("train/critic_step_scale")]
+    assert scales == [pytest.approx(model.critic_learning_rate, rel=1e-6)] * 3  # TD(lambda): alpha_v itself
+    # the critic's name, once, as TensorBoard text
+    assert "config/critic/text_summary" in acc.Tags()["tensors"]
+    (event,) = acc.Tensors("config/critic/text_summary")
+    assert event.tensor_proto.string_val == [b"td"]
 
 
 # --- divergence: Remark 1 made visible -------------------------------------------------------------------
@@ -265,6 +344,7 @@ def test_divergence_of_theta_is_named():
         (dict(n_steps=0), "n_steps"),
         (dict(divergence_threshold=0.0), "divergence_threshold"),
         (dict(npg_learning_rate="fast"), "npg_learning_rate"),
+        (dict(critic="lstd"), "critic"),
         (dict(policy_kwargs=dict(sigma0=0.0)), "sigma0"),
         (dict(policy_kwargs=dict(fourier_order=3)), "fourier_order"),
     ],

@@ -19,7 +19,10 @@ def test_hyperparameter_table_matches_defaults():
     table = {name: value.strip() for name, value in rows if name in DEFAULTS}
     assert set(table) == set(DEFAULTS)
     for name, value in table.items():
-        assert float(value) == float(DEFAULTS[name]), name
+        if isinstance(DEFAULTS[name], str):
+            assert value == f"`{DEFAULTS[name]}`", name
+        else:
+            assert float(value) == float(DEFAULTS[name]), name
 
 
 def test_example_runs(tmp_path, monkeypatch):
@@ -36,3 +39,4 @@ def test_update_rules_example_runs():
     namespace: dict = {}
     exec(compile(block, "README update rules", "exec"), namespace)
     assert namespace["w"].shape == (4,) and namespace["norms"].implicit >= 1.0
+    assert namespace["v_implicit"].shape == namespace["v_normalized"].shape == (8,)

@@ -2,6 +2,9 @@
 
 from __future__ import annotations
 
+import json
+import zipfile
+
 import numpy as np
 import pytest
 import torch as th
@@ -58,6 +61,7 @@ def test_save_load_without_env(tmp_path, model_class, env_id):
         "gamma",
         "trace_lambda",
         "warmup_episodes",
+        "critic",
     ):
         assert getattr(loaded, name) == getattr(model, name), name
 
@@ -81,6 +85,45 @@ def test_load_and_continue_equals_continuing_in_memory(tmp_path, model_class):
 
     assert loaded.num_timesteps == model.num_timesteps == 3000
     _assert_same_state(_state(model), _state(loaded))
+
+
+@pytest.mark.parametrize("critic", ["implicit", "normalized"])
+def test_critic_survives_save_load_and_is_used(tmp_path, critic):
+    """The critic is saved, restored, and a loaded model continues with it exactly as the original."""
+    model = I2NAC("MlpPolicy", PAPER_ENV, seed=0, warmup_episodes=0, n_steps=250, critic=critic)
+    model.learn(500)
+    model.save(tmp_path / "model")
+    assert I2NAC.load(tmp_path / "model").critic == critic
+
+    model.set_env(make_vec_env(PAPER_ENV, n_envs=1))
+    model.env.seed(7)
+    model.learn(500, reset_num_timesteps=False)
+    loaded = I2NAC.load(tmp_path / "model", env=make_vec_env(PAPER_ENV, n_envs=1))
+    loaded.env.seed(7)
+    loaded.learn(500, reset_num_timesteps=False)
+    _assert_same_state(_state(model), _state(loaded))
+    # and differently from a TD(lambda) critic from the same file
+    other = I2NAC.load(tmp_path / "model", env=make_vec_env(PAPER_ENV, n_envs=1), critic="td")
+    other.env.seed(7)
+    other.learn(500, reset_num_timesteps=False)
+    assert other.critic == "td"
+    assert not np.array_equal(_state(other)["v"], _state(loaded)["v"])
+
+
+def test_load_checks_critic_and_defaults_it_for_old_files(tmp_path):
+    I2NAC("MlpPolicy", PAPER_ENV, seed=0, critic="normalized").save(tmp_path / "model")
+    with pytest.raises(ValueError, match="critic must be one of"):
+        I2NAC.load(tmp_path / "model", critic="lstd")
+    # a file saved before the critic argument existed loads with the TD(lambda) critic
+    with zipfile.ZipFile(tmp_path / "model.zip") as src, zipfile.ZipFile(tmp_path / "old.zip", "w") as dst:
+        for item in src.infolist():
+            payload = src.read(item.filename)
+            if item.filename == "data":
+                data = json.loads(payload)
+                assert data.pop("critic") == "normalized"
+                payload = json.dumps(data).encode()
+            dst.writestr(item, payload)
+    assert I2NAC.load(tmp_path / "old.zip").critic == "td"
 
 
 def test_get_set_parameters_round_trip():

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import copy
+import json
 import subprocess
 import sys
 import time
@@ -14,9 +16,9 @@ import yaml
 
 from envs.pendulum import PendulumParams, pendulum_step
 from sb3_i2nac import I2NAC
-from sb3_i2nac.sweep.engine import QUANTITIES, LearnerSpec, Population
+from sb3_i2nac.sweep.engine import CRITICS, QUANTITIES, LearnerSpec, Population
 from sb3_i2nac.sweep.grid import GridError, load_grid, parse_grid
-from sb3_i2nac.sweep.report import write_report
+from sb3_i2nac.sweep.report import algorithm_labels, write_report
 from sb3_i2nac.sweep.run import StoreMismatchError, load_results, run_grid, run_shard, shard_path
 
 TINY = {
@@ -33,16 +35,18 @@ TINY = {
 }
 
 
-def _population(k=1, **kw):
+def _population(k=1, critic="td", alpha_v=1e-3, **kw):
     spec = LearnerSpec(warmup_episodes=0, episode_steps=100, **kw)
-    return Population([1e-2] * k, [1e-3] * k, [1e-3] * k, [1e-2] * k, spec, seed=0)
+    return Population([1e-2] * k, [alpha_v] * k, [1e-3] * k, [1e-2] * k, spec, seed=0, critic=critic)
 
 
 # --- the engine ------------------------------------------------------------------------------------------
 
 
-def test_engine_step_equals_updates_by_hand():
-    pop = _population(k=1)
+@pytest.mark.parametrize("critic", CRITICS)
+def test_engine_step_equals_updates_by_hand(critic):
+    alpha_v = 0.05  # large enough that the three critic steps differ clearly
+    pop = _population(k=1, critic=critic, alpha_v=alpha_v)
     pop.reset_episode()
     for _ in range(5):
         pop.step()
@@ -61,7 +65,16 @@ def test_engine_step_equals_updates_by_hand():
     delta = r + spec.gamma * (phi2 * v).sum(-1) - (phi * v).sum(-1)
     z = spec.gamma * spec.trace_lambda * z + phi
     e = spec.gamma * spec.trace_lambda * e + psi
-    v = v + 1e-3 * delta[:, None] * z
+    phi_z, z_z = (phi * z).sum(-1), (z * z).sum(-1)
+    assert float(phi_z) > 0  # the exact implicit solution, not its clipped branch
+    scale = {
+        "td": alpha_v,
+        "implicit": alpha_v / (1.0 + alpha_v * phi_z),  # implicit TD(lambda), Sherman-Morrison
+        "normalized": alpha_v / (1.0 + alpha_v * z_z),
+    }[critic]
+    v_td = v + alpha_v * delta[:, None] * z
+    v = v + scale * delta[:, None] * z
+    assert critic == "td" or not th.allclose(v, v_td, rtol=1e-3, atol=0)
     eta = 1.0 / (1.0 + 1e-2 * (e * e).sum(-1))
     w = w + 1e-2 * eta[:, None] * (delta - (w * psi).sum(-1))[:, None] * e  # eq. 9
     theta = theta + 1e-3 * w
@@ -91,6 +104,61 @@ def test_learners_do_not_interact():
             small.step(noise[t, i : i + 1])
         th.testing.assert_close(small.theta[0], big.theta[i], rtol=1e-12, atol=1e-14)
         th.testing.assert_close(small.w[0], big.w[i], rtol=1e-12, atol=1e-14)
+
+
+def test_mixed_critics_equal_single_critic_populations():
+    """A population with every critic: each learner equals a population of its critic alone (bit for bit);
+    learners whose step is not TD(lambda)'s end elsewhere."""
+    k, steps = 6, 40
+    alpha_v = [0.05, 0.05, 0.05, 1e-3, 1e-3, 1e-3]
+    alphas = dict(alpha=[1e-2] * k, alpha_v=alpha_v, alpha_theta=[1e-3] * k, beta=[1e-2] * k)
+    spec = LearnerSpec(warmup_episodes=0)
+    noise = th.randn(steps, k, 1, dtype=th.float64, generator=th.Generator().manual_seed(6))
+    runs = {}
+    for critic in ["td", "implicit", "normalized", ["td", "implicit", "normalized"] * 2, [0, 1, 2] * 2]:
+        pop = Population(*alphas.values(), spec, seed=4, critic=critic)
+        pop.reset_episode()
+        for t in range(steps):
+            pop.step(noise[t])
+        runs[str(critic)] = pop
+    mixed = runs[str(["td", "implicit", "normalized"] * 2)]
+    assert mixed.critic.tolist() == [0, 1, 2, 0, 1, 2] and mixed._critics_present == (1, 2)
+    for i in range(k):
+        alone = runs[CRITICS[i % 3]]
+        for name in ("theta", "w", "v"):
+            assert th.equal(getattr(mixed, name)[i], getattr(alone, name)[i]), (i, name)
+            assert th.equal(getattr(runs[str([0, 1, 2] * 2)], name)[i], getattr(alone, name)[i])
+    for i in (0, 3):
+        for j in (1, 2):
+            assert not th.allclose(runs[CRITICS[j]].v[i], runs["td"].v[i], rtol=1e-3)
+    # the critic codes survive compaction
+    mixed.active = th.tensor([True, False, True, True, False, True])
+    mixed.compact()
+    assert mixed.critic.tolist() == [0, 2, 0, 2]
+
+
+@pytest.mark.slow
+def test_compiled_step_with_mixed_critics_equals_eager():
+    """``compile=True`` (about 15 s of compilation on the CPU) gives the eager step's numbers."""
+    k, steps = 6, 30
+    noise = th.randn(steps, k, 1, dtype=th.float64, generator=th.Generator().manual_seed(1))
+    pops = []
+    for compiled in (False, True):
+        critic = ["td", "implicit", "normalized"] * 2
+        spec = LearnerSpec(warmup_episodes=0)
+        pop = Population([1e-2] * k, [0.05] * k, [1e-3] * k, [1e-2] * k, spec, compile=compiled, critic=critic)
+        pop.reset_episode()
+        for t in range(steps):
+            pop.step(noise[t])
+        pops.append(pop)
+    for name in ("theta", "w", "v"):
+        th.testing.assert_close(getattr(pops[1], name), getattr(pops[0], name), rtol=1e-10, atol=1e-12)
+
+
+@pytest.mark.parametrize("critic", ["lstd", ["td"] * 2, [3], [True]])
+def test_bad_critic_codes_raise(critic):
+    with pytest.raises(ValueError, match="critic"):
+        Population([1e-2], [1e-3], [1e-3], [1e-2], critic=critic)
 
 
 def test_engine_step_agrees_with_sb3_i2nac():
@@ -152,6 +220,65 @@ def test_paper_grid_file():
     assert (spec.gamma, spec.trace_lambda, spec.warmup_episodes, spec.fourier_order) == (0.98, 0.9, 100, 7)
 
 
+def test_paper_grid_implicit_critic_file():
+    root = Path(__file__).resolve().parents[1]
+    grid = load_grid(root / "zoo_configs" / "paper_grid_implicit_critic.yml")
+    paper = load_grid(root / "zoo_configs" / "paper_grid.yml")
+    assert grid.runs == 10 and grid.num_runs == 34_300 and grid.learner_spec() == paper.learner_spec()
+    per_algorithm: dict[str, list] = {}
+    for s in grid.sets:
+        per_algorithm.setdefault(s.algorithm, []).append(s)
+    assert {name: len(sets) for name, sets in per_algorithm.items()} == {
+        "NTD": 343,
+        "I2NAC": 1372,
+        "NTD_implicit": 343,
+        "I2NAC_implicit": 1372,
+    }
+    assert {s.critic for s in per_algorithm["NTD"] + per_algorithm["I2NAC"]} == {"td"}
+    assert {s.critic for s in per_algorithm["NTD_implicit"] + per_algorithm["I2NAC_implicit"]} == {"implicit"}
+    assert all(s.beta == 0 for s in per_algorithm["NTD_implicit"])
+    assert {s.beta_rule for s in per_algorithm["I2NAC_implicit"]} == {"alpha", "2alpha", "10alpha", "1"}
+    # the implicit algorithms are the paper's sets, critic aside
+    strip = lambda s: (s.beta_rule, s.alpha, s.alpha_v, s.alpha_theta, s.beta)  # noqa: E731
+    assert [strip(s) for s in per_algorithm["I2NAC_implicit"]] == [strip(s) for s in per_algorithm["I2NAC"]]
+    assert algorithm_labels(grid) == {
+        "NTD": "NTD",
+        "I2NAC": "I2NAC",
+        "NTD_implicit": "NTD+implicit critic",
+        "I2NAC_implicit": "I2NAC+implicit critic",
+    }
+    codes = grid.hyperparameters(np.array([0, 17_149, 17_150, 34_299]))["critic"]
+    assert codes.tolist() == [0, 0, CRITICS.index("implicit"), CRITICS.index("implicit")]
+
+
+def test_algorithm_labels_stay_distinct():
+    config = copy.deepcopy(TINY)
+    config["algorithms"] = {
+        "NTD": {**TINY["algorithms"]["NTD"], "critic": "implicit"},
+        "NTD_implicit": {**TINY["algorithms"]["NTD"], "critic": "implicit"},
+        "I2NAC_implicit": {**TINY["algorithms"]["I2NAC"], "critic": "normalized"},
+    }
+    assert algorithm_labels(parse_grid(config)) == {
+        "NTD": "NTD+implicit critic",
+        "NTD_implicit": "NTD_implicit+implicit critic",  # "NTD+implicit critic" is taken
+        "I2NAC_implicit": "I2NAC_implicit+normalized critic",  # the suffix is not its critic's
+    }
+
+
+def test_grid_fingerprints_do_not_change_without_critic():
+    """Stored results are keyed by fingerprint: files that do not mention critic keep theirs."""
+    root = Path(__file__).resolve().parents[1]
+    assert load_grid(root / "zoo_configs" / "paper_grid.yml").fingerprint() == "340b9902c97cc56e"
+    for folder in ("quick_r1_e150", "slice_beta_alpha_r10_e150"):
+        manifest = json.loads((root / "docs" / "results" / folder / "manifest.json").read_text())
+        assert parse_grid(manifest["config"]).fingerprint() == manifest["fingerprint"], folder
+    # the critic's default spelled out is another file, hence another fingerprint
+    config = yaml.safe_load(yaml.safe_dump(TINY))
+    config["algorithms"]["NTD"]["critic"] = "td"
+    assert parse_grid(config).fingerprint() != parse_grid(TINY).fingerprint()
+    assert [s.critic for s in parse_grid(config).sets] == [s.critic for s in parse_grid(TINY).sets]
+
+
 @pytest.mark.parametrize(
     "mutate, key",
     [
@@ -165,6 +292,8 @@ def test_paper_grid_file():
         (lambda c: c.update(runs=0), "runs"),
         (lambda c: c.pop("episodes"), "episodes"),
         (lambda c: c["learner"].update(gamma=1.5), "learner.gamma"),
+        (lambda c: c["algorithms"]["NTD"].update(critic="lstd"), "algorithms.NTD.critic"),
+        (lambda c: c["algorithms"]["I2NAC"].update(critic=["implicit"]), "algorithms.I2NAC.critic"),
     ],
 )
 def test_bad_grid_fails_before_compute(mutate, key):
@@ -269,6 +398,39 @@ def test_report_on_a_tiny_grid(tmp_path):
         "curves_I2NAC_beta-1.png",
     }
     assert "| NTD | 2 |" in (tmp_path / "table1.md").read_text()
+
+
+def test_tiny_grid_with_critics_runs_and_reports(tmp_path):
+    base = copy.deepcopy(TINY)  # (a YAML round trip would sort the algorithms, and so reorder the runs)
+    base["episodes"], base["learner"]["episode_steps"] = 2, 30
+    config = copy.deepcopy(base)
+    config["algorithms"]["NTD_implicit"] = {**config["algorithms"]["NTD"], "critic": "implicit"}
+    config["algorithms"]["I2NAC_normalized"] = {**config["algorithms"]["I2NAC"], "critic": "normalized", "beta": [1]}
+    grid = parse_grid(config)
+    assert grid.num_runs == 20
+    critics = grid.hyperparameters(np.arange(20))["critic"]
+    assert critics.tolist() == [0] * 12 + [1] * 4 + [2] * 4
+    run_grid(grid, tmp_path, progress=False)
+    raw = load_results(tmp_path)
+    # the same step sizes, another critic: other rewards
+    ntd = [i for i, s in enumerate(grid.sets) if s.algorithm == "NTD"]
+    implicit = [i for i, s in enumerate(grid.sets) if s.algorithm == "NTD_implicit"]
+    rewards = raw["rewards"].reshape(len(grid.sets), grid.runs, grid.episodes)
+    assert not np.allclose(rewards[ntd], rewards[implicit], equal_nan=True)
+    # shards 0 and 1 (runs 0-9) are the same TD(lambda) runs with the same seeds as TINY's: same results
+    plain = [run_shard(parse_grid(base), shard) for shard in (0, 1)]
+    for key in ("rewards", "diverged_episode", "diverged_quantity"):
+        np.testing.assert_array_equal(raw[key][:10], np.concatenate([p[key] for p in plain]))
+    result = write_report(tmp_path)
+    rows = {t["group"]: t for t in result["table"]}
+    assert rows["NTD+implicit critic"]["sets"] == 2 and rows["NTD"]["sets"] == 2
+    assert rows["I2NAC+normalized critic (all beta)"]["sets"] == rows["I2NAC+normalized critic beta=1"]["sets"] == 2
+    assert {Path(p).name for p in result["figures"]} >= {
+        "curves_NTD_implicit_critic.png",
+        "curves_I2NAC_normalized_critic_beta-1.png",
+    }
+    assert set(result["breakdown"]) == {"NTD", "I2NAC", "NTD+implicit critic", "I2NAC+normalized critic"}
+    assert "| NTD+implicit critic | 2 |" in (tmp_path / "table1.md").read_text()
 
 
 def test_parallel_workers_give_the_same_results(tmp_path):

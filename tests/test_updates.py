@@ -7,9 +7,15 @@ import pytest
 import torch as th
 
 from sb3_i2nac.updates import (
+    CRITICS,
     DivergenceError,
+    critic_step_scale,
     diverged,
     implicit_eta,
+    implicit_td_lambda_update,
+    implicit_td_scale,
+    normalized_td_lambda_update,
+    normalized_td_scale,
     npg_update,
     td_error,
     td_lambda_update,
@@ -337,6 +343,260 @@ def test_td_lambda_episode_by_hand() -> None:
         v = td_lambda_update(v, z, delta, alpha_v)
     np.testing.assert_allclose(z, [0.25, 1.0], rtol=0, atol=1e-15)
     np.testing.assert_allclose(v, [0.75, 1.0], rtol=0, atol=1e-15)
+
+
+# --- implicit and normalised critics ----------------------------------------------------------------------
+
+
+def critic_problem(rng: np.random.Generator, n: int, phi_z_sign: float):
+    """v, z, phi, phi_next, r with sign(phi^T z) = phi_z_sign (z = phi + 0.8 z_prev, z_prev resampled)."""
+    while True:
+        v, phi, phi_next, z_prev = rng.normal(size=(4, n))
+        z = phi + 0.8 * z_prev
+        if np.sign(phi @ z) == phi_z_sign:
+            return v, z, phi, phi_next, float(rng.normal())
+
+
+@pytest.mark.parametrize("alpha_v", [0.01, 0.3, 2.0])
+@pytest.mark.parametrize("n", [1, 3, 8])
+@pytest.mark.parametrize("nonterminal", [1.0, 0.0])
+def test_implicit_td_equals_dense_solve(alpha_v: float, n: int, nonterminal: float) -> None:
+    rng = np.random.default_rng(100 * n + int(10 * alpha_v) + int(nonterminal))
+    gamma = 0.9
+    for _ in range(5):
+        v, z, phi, phi_next, r = critic_problem(rng, n, 1.0)
+        v_before = v.copy()
+        delta = td_error(r, phi_next @ v, phi @ v, gamma, nonterminal)
+        got = implicit_td_lambda_update(v, z, phi, delta, alpha_v)
+        np.testing.assert_array_equal(v, v_before)  # pure
+        target = r + gamma * nonterminal * (phi_next @ v)  # the bootstrap target, at the old weights
+        # (I + alpha_v z phi^T) v' = v + alpha_v target z
+        dense = np.linalg.solve(np.eye(n) + alpha_v * np.outer(z, phi), v + alpha_v * target * z)
+        np.testing.assert_allclose(got, dense, rtol=1e-12, atol=1e-12)
+        # the implicit equation holds literally: V(s_t) taken at the new weights
+        np.testing.assert_allclose(got, v + alpha_v * (target - got @ phi) * z, rtol=1e-12, atol=1e-12)
+        # the TD error at the new weights is delta / (1 + alpha_v phi^T z): same sign, smaller
+        new_delta = target - got @ phi
+        np.testing.assert_allclose(new_delta, delta / (1.0 + alpha_v * (phi @ z)), rtol=1e-10, atol=1e-12)
+        assert np.sign(new_delta) == np.sign(delta) and abs(new_delta) <= abs(delta)
+
+
+def test_implicit_td_hand_numbers() -> None:
+    # z = phi = (1, 2, 2): phi^T z = 9; alpha_v = 1/9 -> scale = (1/9) / 2; delta = 3
+    phi = np.array([1.0, 2.0, 2.0])
+    assert float(implicit_td_scale(phi, phi, 1.0 / 9.0)) == pytest.approx(1.0 / 18.0, rel=1e-15)
+    np.testing.assert_allclose(implicit_td_lambda_update(np.zeros(3), phi, phi, 3.0, 1.0 / 9.0), phi / 6.0, rtol=1e-15)
+    # phi^T z = -1 < 0: the explicit step, scale alpha_v
+    z = np.array([1.0, -1.0, 0.0])  # phi^T z = 1 - 2 = -1
+    assert float(implicit_td_scale(z, phi, 0.5)) == 0.5
+    np.testing.assert_array_equal(implicit_td_lambda_update(np.ones(3), z, phi, 2.0, 0.5), [2.0, 0.0, 1.0])
+
+
+@pytest.mark.parametrize("alpha_v", [0.1, 1.0])
+def test_implicit_td_negative_and_singular_denominator(alpha_v: float) -> None:
+    """phi^T z < 0: the exact implicit solution amplifies, blows up, then reverses; the update is TD(lambda)'s."""
+    rng = np.random.default_rng(int(10 * alpha_v))
+    n = 4
+    v, z, phi, phi_next, r = critic_problem(rng, n, -1.0)
+    gamma = 0.9
+    delta = td_error(r, phi_next @ v, phi @ v, gamma, 1.0)
+    target = r + gamma * (phi_next @ v)
+    for denominator in (0.5, 1e-6, 0.0, -1e-6, -0.5):  # 1 + alpha_v phi^T z
+        zd = z * (denominator - 1.0) / (alpha_v * (phi @ z))  # rescaled trace with that denominator
+        np.testing.assert_allclose(1.0 + alpha_v * (phi @ zd), denominator, rtol=0, atol=1e-12)
+        got = implicit_td_lambda_update(v, zd, phi, delta, alpha_v)
+        np.testing.assert_array_equal(got, td_lambda_update(v, zd, delta, alpha_v))
+        assert np.isfinite(got).all()
+        assert float(implicit_td_scale(zd, phi, alpha_v)) == alpha_v
+        m = np.eye(n) + alpha_v * np.outer(zd, phi)
+        if denominator == 0.0:
+            assert np.linalg.matrix_rank(m) == n - 1  # singular: no exact solution unless delta = 0
+        else:
+            exact = np.linalg.solve(m, v + alpha_v * target * zd)
+            step = np.linalg.norm(exact - v) / np.linalg.norm(got - v)
+            np.testing.assert_allclose(step, 1.0 / abs(denominator), rtol=1e-6)  # what the clip avoids
+            assert np.sign(target - exact @ phi) == np.sign(delta) * np.sign(denominator)
+    # continuous at phi^T z = 0, where both formulas give alpha_v
+    for eps in (1e-12, -1e-12):
+        zd = z * eps / (phi @ z)
+        assert float(implicit_td_scale(zd, phi, alpha_v)) == pytest.approx(alpha_v, rel=1e-11)
+
+
+def test_implicit_td_negative_phi_z_with_fourier_features() -> None:
+    """An accumulating trace over cosine features: phi_t^T z_t < 0 after a jump to a state whose features are
+    negatively correlated with the recent ones."""
+    coefficients = np.arange(8)
+    features = lambda x: np.cos(np.pi * coefficients * x)  # noqa: E731  (the 1-D Fourier basis, order 7)
+    z = np.zeros(8)
+    for x in [0.0] * 20 + [0.19]:  # 0.19: near the minimum of phi(x)^T phi(0), the Dirichlet kernel
+        z = trace_update(z, features(x), 0.98, 0.9)
+    phi = features(0.19)
+    assert phi @ z < -1.0
+    # with alpha_v = 1 the exact denominator 1 + phi^T z is negative; the update is TD(lambda)'s
+    assert 1.0 + phi @ z < 0.0
+    np.testing.assert_array_equal(implicit_td_lambda_update(np.zeros(8), z, phi, 1.0, 1.0), z)
+
+
+@pytest.mark.parametrize("alpha_v", [0.01, 0.3, 2.0])
+@pytest.mark.parametrize("n", [1, 3, 8])
+def test_normalized_td_equals_dense_solve(alpha_v: float, n: int) -> None:
+    rng = np.random.default_rng(200 * n + int(10 * alpha_v))
+    for _ in range(5):
+        v, z = rng.normal(size=(2, n)) * rng.uniform(0.1, 10.0)
+        delta = float(rng.normal())
+        got = normalized_td_lambda_update(v, z, delta, alpha_v)
+        m = np.eye(n) + alpha_v * np.outer(z, z)
+        # the implicit (proximal) equation (I + alpha_v z z^T) v' = (I + alpha_v z z^T) v + alpha_v delta z
+        np.testing.assert_allclose(got, np.linalg.solve(m, m @ v + alpha_v * delta * z), rtol=1e-12, atol=1e-12)
+        np.testing.assert_allclose(got, v + alpha_v * delta * z / (1.0 + alpha_v * z @ z), rtol=1e-13, atol=1e-14)
+    # hand numbers: z = (1, 2, 2), ||z||^2 = 9, alpha_v = 1/9 -> scale 1/18
+    z = np.array([1.0, 2.0, 2.0])
+    assert float(normalized_td_scale(z, 1.0 / 9.0)) == pytest.approx(1.0 / 18.0, rel=1e-15)
+    np.testing.assert_allclose(normalized_td_lambda_update(np.zeros(3), z, 3.0, 1.0 / 9.0), z / 6.0, rtol=1e-15)
+
+
+@pytest.mark.parametrize("batch", [(6,), (2, 3)])
+def test_critic_updates_batched_numpy_and_torch(batch: tuple[int, ...]) -> None:
+    rng = np.random.default_rng(13)
+    n = 5
+    v, z, phi = rng.normal(size=(3, *batch, n))
+    delta = rng.normal(size=batch)
+    alpha_v = rng.uniform(0.01, 2.0, size=batch)
+    signs = np.sign((phi * z).sum(-1))
+    assert (signs > 0).any() and (signs < 0).any()  # both branches of the implicit step
+    updates = {
+        "td": lambda v, z, phi, d, a: td_lambda_update(v, z, d, a),
+        "implicit": implicit_td_lambda_update,
+        "normalized": lambda v, z, phi, d, a: normalized_td_lambda_update(v, z, d, a),
+    }
+    assert tuple(updates) == CRITICS
+    t = [th.as_tensor(x) for x in (v, z, phi, delta, alpha_v)]
+    for name, update in updates.items():
+        got = update(v, z, phi, delta, alpha_v)
+        assert got.shape == (*batch, n)
+        for idx in np.ndindex(*batch):
+            one = update(v[idx], z[idx], phi[idx], float(delta[idx]), float(alpha_v[idx]))
+            np.testing.assert_allclose(got[idx], one, rtol=1e-13, atol=1e-14)
+        # every critic step is TD(lambda)'s with the critic's step size
+        np.testing.assert_array_equal(got, td_lambda_update(v, z, delta, critic_step_scale(name, z, phi, alpha_v)))
+        got_t = update(*t)
+        assert isinstance(got_t, th.Tensor) and got_t.dtype == th.float64
+        np.testing.assert_allclose(got_t.numpy(), got, rtol=1e-13, atol=1e-14)
+        scale_t = critic_step_scale(name, t[1], t[2], t[4])
+        np.testing.assert_allclose(scale_t.numpy(), critic_step_scale(name, z, phi, alpha_v), rtol=1e-14)
+        # a scalar alpha_v broadcasts over the batch
+        got_s = update(v, z, phi, delta, 0.3)
+        for idx in np.ndindex(*batch):
+            np.testing.assert_allclose(got_s[idx], update(v[idx], z[idx], phi[idx], float(delta[idx]), 0.3), rtol=1e-13)
+    assert critic_step_scale("td", z, phi, 0.3) == 0.3
+    with pytest.raises(ValueError, match="critic must be one of"):
+        critic_step_scale("lstd", z, phi, 0.3)
+
+
+def test_critic_steps_vanish_at_delta_zero() -> None:
+    rng = np.random.default_rng(14)
+    for sign in (1.0, -1.0):
+        v, z, phi, _, _ = critic_problem(rng, 6, sign)
+        for alpha_v in (0.01, 1.0, 100.0):
+            np.testing.assert_array_equal(td_lambda_update(v, z, 0.0, alpha_v), v)
+            np.testing.assert_array_equal(implicit_td_lambda_update(v, z, phi, 0.0, alpha_v), v)
+            np.testing.assert_array_equal(normalized_td_lambda_update(v, z, 0.0, alpha_v), v)
+
+
+class _MRP:
+    """A random 6-state Markov reward process with 3 features of both signs; TD(lambda) in closed form."""
+
+    def __init__(self, seed: int = 3, gamma: float = 0.9, lam: float = 0.7, steps: int = 20_000) -> None:
+        rng = np.random.default_rng(seed)
+        ns, n = 6, 3
+        p = rng.uniform(size=(ns, ns)) ** 3
+        p /= p.sum(1, keepdims=True)
+        eigval, eigvec = np.linalg.eig(p.T)
+        d = np.real(eigvec[:, np.argmin(np.abs(eigval - 1.0))])
+        d /= d.sum()  # stationary distribution
+        self.p, self.d, self.gamma, self.lam = p, d, gamma, lam
+        self.features = rng.normal(size=(ns, n))
+        self.rewards = rng.normal(size=(ns, ns))  # r(s, s'): not realizable by the features
+        # stationary accumulating trace z_t = sum_k (gamma lam)^k phi(s_{t-k}):
+        # E[z phi^T] = Phi^T D M Phi, E[z phi'^T] = Phi^T D M P Phi, E[z r] = Phi^T D M rbar, M = (I - gamma lam P)^-1
+        phi_d = self.features.T @ np.diag(d)
+        m = np.linalg.inv(np.eye(ns) - gamma * lam * p)
+        self.c = phi_d @ m @ self.features
+        self.g = phi_d @ m @ p @ self.features
+        self.b = phi_d @ m @ (p * self.rewards).sum(1)
+        self.a = self.c - gamma * self.g  # TD(lambda)'s A: the fixed point solves A v = b
+        self.zz = (self.c + self.c.T - phi_d @ self.features) / (1.0 - (gamma * lam) ** 2)  # E[z z^T]
+        # one long trajectory
+        s = np.empty(steps + 1, dtype=int)
+        s[0] = rng.choice(ns, p=d)
+        cumulative = p.cumsum(1)
+        for t, u in enumerate(rng.uniform(size=steps)):
+            s[t + 1] = min(int(np.searchsorted(cumulative[s[t]], u)), ns - 1)
+        self.states = s
+        self.phi, self.phi_next = self.features[s[:-1]], self.features[s[1:]]
+        self.z = np.empty_like(self.phi)
+        z = np.zeros(n)
+        for t in range(steps):
+            z = trace_update(z, self.phi[t], gamma, lam)
+            self.z[t] = z
+
+    def sample_fixed_point(self, critic: str, alpha_v: float, rewards: np.ndarray) -> np.ndarray:
+        """Fixed point of the critic's per-sample update averaged over the trajectory: E[scale delta z] = 0."""
+        scale = critic_step_scale(critic, self.z, self.phi, alpha_v) * np.ones(len(self.z))
+        weighted = scale[:, None] * self.z
+        a = weighted.T @ (self.phi - self.gamma * self.phi_next)
+        return np.linalg.solve(a, weighted.T @ rewards)
+
+
+def test_critic_expected_updates_share_the_td_lambda_fixed_point() -> None:
+    """On the MRP, TD(lambda), implicit TD and normalised TD in expectation all converge to A^-1 b."""
+    mrp = _MRP()
+    v_star = np.linalg.solve(mrp.a, mrp.b)
+    assert np.linalg.norm(v_star) > 0.5
+    # the closed forms agree with the trajectory's averages (a check of the MRP algebra)
+    steps = len(mrp.z)
+    np.testing.assert_allclose(mrp.z.T @ mrp.phi / steps, mrp.c, atol=0.03 * np.abs(mrp.c).max())
+    np.testing.assert_allclose(mrp.z.T @ mrp.z / steps, mrp.zz, atol=0.03 * np.abs(mrp.zz).max())
+    n, alpha_v, gamma = len(v_star), 0.1, mrp.gamma
+    v_td = v_imp = v_norm = np.zeros(n)
+    for _ in range(3000):
+        v_td = v_td + alpha_v * (mrp.b - mrp.a @ v_td)
+        # implicit: (I + alpha_v E[z phi^T]) v' = v + alpha_v E[(r + gamma phi'^T v) z]
+        v_imp = np.linalg.solve(np.eye(n) + alpha_v * mrp.c, v_imp + alpha_v * (mrp.b + gamma * mrp.g @ v_imp))
+        # normalised: (I + alpha_v E[z z^T]) (v' - v) = alpha_v E[delta z]
+        v_norm = v_norm + alpha_v * np.linalg.solve(np.eye(n) + alpha_v * mrp.zz, mrp.b - mrp.a @ v_norm)
+    for v in (v_td, v_imp, v_norm):
+        np.testing.assert_allclose(v, v_star, rtol=0, atol=1e-10)
+
+
+def test_critic_sample_updates_fixed_points() -> None:
+    """Per sample, implicit and normalised TD reweight the samples by their step size: realizable values are
+    still the fixed point of all three; otherwise their fixed point moves away from TD(lambda)'s by O(alpha_v)."""
+    mrp = _MRP()
+    assert ((mrp.phi * mrp.z).sum(-1) < 0).any()  # the implicit step's explicit branch is exercised
+    # realizable: r = phi^T v_true - gamma phi'^T v_true, so delta = 0 at v_true on every transition
+    v_true = np.array([0.5, -1.0, 2.0])
+    realizable = mrp.phi @ v_true - mrp.gamma * mrp.phi_next @ v_true
+    for critic in CRITICS:
+        np.testing.assert_allclose(mrp.sample_fixed_point(critic, 0.1, realizable), v_true, rtol=0, atol=1e-12)
+    # and the stochastic iteration gets there
+    v = {critic: np.zeros(3) for critic in CRITICS}
+    for t in range(5000):
+        for critic in CRITICS:
+            delta = td_error(realizable[t], mrp.phi_next[t] @ v[critic], mrp.phi[t] @ v[critic], mrp.gamma, 1.0)
+            scale = critic_step_scale(critic, mrp.z[t], mrp.phi[t], 0.05)
+            v[critic] = td_lambda_update(v[critic], mrp.z[t], delta, scale)
+    for critic in CRITICS:
+        np.testing.assert_allclose(v[critic], v_true, rtol=0, atol=1e-9, err_msg=critic)
+
+    # not realizable: a bias of order alpha_v
+    rewards = mrp.rewards[mrp.states[:-1], mrp.states[1:]]
+    v_td = mrp.sample_fixed_point("td", 0.1, rewards)
+    np.testing.assert_allclose(mrp.sample_fixed_point("td", 1e-3, rewards), v_td, rtol=1e-12)  # TD: no bias
+    for critic in ("implicit", "normalized"):
+        bias = {a: np.linalg.norm(mrp.sample_fixed_point(critic, a, rewards) - v_td) for a in (0.1, 1e-2, 1e-3)}
+        assert bias[0.1] > 0.5 * np.linalg.norm(v_td)
+        assert 8.0 < bias[1e-2] / bias[1e-3] < 12.0  # linear in alpha_v
 
 
 # --- eta, divergence ---------------------------------------------------------------------------------------

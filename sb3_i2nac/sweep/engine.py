@@ -3,8 +3,8 @@
 Every quantity carries a leading learner axis ``K`` (PureJaxRL style): parameters ``theta`` (K, P),
 NPG estimates ``w`` (K, P), critic weights ``v`` (K, F), traces ``e`` (K, P) and ``z`` (K, F), pendulum
 states ``q``, ``qdot`` (K,), and per-learner hyperparameters ``alpha``, ``alpha_v``, ``alpha_theta``,
-``beta`` (K,). One step of all learners is a handful of batched tensor operations — no per-learner Python
-loop — on the CPU or on CUDA.
+``beta`` (K,) and ``critic`` (K,), the critic step's code (index into :data:`CRITICS`). One step of all
+learners is a handful of batched tensor operations — no per-learner Python loop — on the CPU or on CUDA.
 
 No equation is written here: the step calls the same functions as the SB3 driver (:mod:`sb3_i2nac.i2nac`):
 the policy's :meth:`~sb3_i2nac.policies.I2NACPolicy.sample_and_psi` (network, Gaussian head, hand-derived
@@ -35,6 +35,28 @@ from sb3_i2nac.policies import I2NACPolicy
 
 #: codes of the quantity that diverged first (``diverged_quantity``); -1: did not diverge
 QUANTITIES = ("w", "theta", "v")
+#: codes of the critic steps (``Population(critic=...)``): TD(lambda), implicit TD(lambda), normalised TD(lambda)
+CRITICS = U.CRITICS
+
+
+def critic_codes(critic: Any, k: int) -> np.ndarray:
+    """Per-learner critic codes (int64, shape (K,)) from one name, or K names or codes (see :data:`CRITICS`)."""
+    if isinstance(critic, str):
+        critic = [critic] * k
+    if isinstance(critic, th.Tensor):
+        critic = critic.tolist()
+    items = list(np.asarray(critic, dtype=object).reshape(-1))
+    if len(items) != k:
+        raise ValueError(f"critic has {len(items)} entries, alpha has {k}")
+    codes = []
+    for item in items:
+        if isinstance(item, str) and item in CRITICS:
+            codes.append(CRITICS.index(item))
+        elif isinstance(item, (int, np.integer)) and not isinstance(item, bool) and 0 <= item < len(CRITICS):
+            codes.append(int(item))
+        else:
+            raise ValueError(f"critic must hold names {CRITICS} or their codes 0..{len(CRITICS) - 1}, got {item!r}")
+    return np.array(codes, dtype=np.int64)
 
 
 def paper_spaces(params: PendulumParams) -> tuple[spaces.Box, spaces.Box]:
@@ -69,6 +91,9 @@ class Population:
     :param device: "cpu" or "cuda"
     :param compile: fuse the step with ``torch.compile`` (same results up to floating-point reassociation;
         the first steps pay the compilation)
+    :param critic: the critic step per learner: a name of :data:`CRITICS` for all, or K names or codes.
+        Only the steps present are computed; a population of "td" learners computes exactly what it did
+        before the option existed
     """
 
     def __init__(
@@ -81,6 +106,7 @@ class Population:
         seed: int = 0,
         device: str | th.device = "cpu",
         compile: bool = False,
+        critic: Any = "td",
     ) -> None:
         self.spec = spec or LearnerSpec()
         self.device = th.device(device)
@@ -94,6 +120,10 @@ class Population:
             if getattr(self, name).shape[0] != k:
                 raise ValueError(f"{name} has {getattr(self, name).shape[0]} entries, alpha has {k}")
         self.num_learners = k
+        codes = critic_codes(critic, k)
+        self.critic = th.as_tensor(codes, device=self.device)
+        # the non-TD critic steps computed at all (fixed at construction, so the compiled step stays valid)
+        self._critics_present = tuple(sorted({int(c) for c in codes} - {0}))
         obs_space, act_space = paper_spaces(self.spec.env_params)
         policy_kwargs = dict(self.spec.policy_kwargs)
         self.policy = I2NACPolicy(obs_space, act_space, fourier_order=self.spec.fourier_order, **policy_kwargs)
@@ -169,7 +199,11 @@ class Population:
         delta = U.td_error(reward, U.dot(phi_next, v), U.dot(phi, v), spec.gamma, 1.0)
         z = U.trace_update(z, phi, spec.gamma, spec.trace_lambda)
         e = U.trace_update(e, psi, spec.gamma, spec.trace_lambda)
-        v_new = U.td_lambda_update(v, z, delta, self.alpha_v)
+        # the critic step: TD(lambda)'s with each learner's step size (alpha_v for "td"; updates.py's scales)
+        scale = self.alpha_v
+        for code in self._critics_present:
+            scale = th.where(self.critic == code, U.critic_step_scale(CRITICS[code], z, phi, self.alpha_v), scale)
+        v_new = U.td_lambda_update(v, z, delta, scale)
         w_new = U.npg_update(w, e, psi, delta, self.alpha, self.beta)
         theta_new = theta + (warm * self.alpha_theta)[:, None] * w_new
 
@@ -215,7 +249,8 @@ class Population:
         self._final_episode[self.members] = self.diverged_episode
         self._final_quantity[self.members] = self.diverged_quantity
         self.members = self.members[keep]
-        for name in ("alpha", "alpha_v", "alpha_theta", "beta", "theta", "w", "v", "e", "z", "q", "qdot", "_phi"):
+        names = ("alpha", "alpha_v", "alpha_theta", "beta", "critic", "theta", "w", "v", "e", "z", "q", "qdot", "_phi")
+        for name in names:
             setattr(self, name, getattr(self, name)[keep])
         self.active = self.active[keep]
         self.diverged_episode = self.diverged_episode[keep]

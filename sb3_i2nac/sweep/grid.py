@@ -13,10 +13,13 @@ A grid file (YAML; see ``zoo_configs/paper_grid.yml``) holds::
       NTD:   {alpha: [...], alpha_v: [...], alpha_theta: [...]}             # beta = 0 (eq. 6)
       I2NAC: {alpha: [...], alpha_v: [...], alpha_theta: [...],
               beta: ["alpha", "2alpha", "10alpha", 1]}                       # beta rules (eq. 9)
+      I2NAC_implicit: {..., critic: implicit}        # optional critic step: td (default), implicit, normalized
 
 ``beta`` entries are numbers or rules ``"<c>alpha"`` (``beta = c * alpha``). An algorithm without ``beta``
-is explicit (NTD). The runs are enumerated in a fixed order (algorithm in file order, then beta rule,
-alpha, alpha_v, alpha_theta, run) and cut into consecutive shards of ``shard_size``; shard ``i`` draws
+is explicit (NTD). ``critic`` picks the critic's step (:data:`~sb3_i2nac.sweep.engine.CRITICS`); an entry
+without it is TD(lambda), and a file that does not mention it keeps its fingerprint.
+The runs are enumerated in a fixed order (algorithm in file order, then beta rule, alpha, alpha_v,
+alpha_theta, run) and cut into consecutive shards of ``shard_size``; shard ``i`` draws
 its random numbers from ``seed`` and ``i`` alone. So the shards, and their results, depend on the file
 only — never on how many workers ran them, or in which order, or whether a run was resumed.
 """
@@ -35,10 +38,10 @@ from typing import Any
 import numpy as np
 import yaml
 
-from sb3_i2nac.sweep.engine import LearnerSpec
+from sb3_i2nac.sweep.engine import CRITICS, LearnerSpec
 
 TOP_KEYS = {"name", "episodes", "runs", "seed", "shard_size", "learner", "algorithms"}
-ALGO_KEYS = {"alpha", "alpha_v", "alpha_theta", "beta"}
+ALGO_KEYS = {"alpha", "alpha_v", "alpha_theta", "beta", "critic"}
 STEP_KEYS = ("alpha", "alpha_v", "alpha_theta")
 LEARNER_KEYS = {f.name for f in fields(LearnerSpec)} - {"env_params"}
 _RULE = re.compile(r"^\s*([0-9.eE+-]*)\s*alpha\s*$")
@@ -58,6 +61,7 @@ class HyperSet:
     alpha_v: float
     alpha_theta: float
     beta: float
+    critic: str = "td"  # one of CRITICS
 
 
 @dataclass
@@ -105,9 +109,11 @@ class Grid:
         return int.from_bytes(digest[:8], "little") & (2**63 - 1)
 
     def hyperparameters(self, runs: np.ndarray) -> dict[str, np.ndarray]:
-        """Per-run step sizes (alpha, alpha_v, alpha_theta, beta) for the given global run indices."""
+        """Per-run step sizes (alpha, alpha_v, alpha_theta, beta) and critic codes (index into CRITICS)."""
         sets = [self.sets[int(r) // self.runs] for r in runs]
-        return {key: np.array([getattr(s, key) for s in sets]) for key in ("alpha", "alpha_v", "alpha_theta", "beta")}
+        out = {key: np.array([getattr(s, key) for s in sets]) for key in ("alpha", "alpha_v", "alpha_theta", "beta")}
+        out["critic"] = np.array([CRITICS.index(s.critic) for s in sets], dtype=np.int64)
+        return out
 
     def fingerprint(self) -> str:
         """Hash of everything that determines the results (the run/episode counts may be overridden)."""
@@ -206,6 +212,9 @@ def parse_grid(
             if not isinstance(values, list) or not values:
                 raise GridError(f"algorithms.{name}.{key}: expected a non-empty list of step sizes")
             lists[key] = [_positive_number(f"algorithms.{name}.{key}", x) for x in values]
+        critic = spec.get("critic", "td")
+        if critic not in CRITICS:
+            raise GridError(f"algorithms.{name}.critic: expected one of {list(CRITICS)}, got {critic!r}")
         beta_rules = spec.get("beta")
         if beta_rules is not None:
             # validate the rules once, with alpha = 1
@@ -218,7 +227,7 @@ def parse_grid(
                     rule, beta = "0", 0.0
                 else:
                     rule, beta = _beta_values(f"algorithms.{name}.beta", beta_rules, alpha)[rule_index]
-                sets.append(HyperSet(str(name), rule, alpha, alpha_v, alpha_theta, beta))
+                sets.append(HyperSet(str(name), rule, alpha, alpha_v, alpha_theta, beta, critic))
     if not sets:
         raise GridError("the grid is empty")
     return Grid(config, sets)

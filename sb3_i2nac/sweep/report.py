@@ -20,8 +20,26 @@ from sb3_i2nac.sweep.grid import Grid, parse_grid
 from sb3_i2nac.sweep.run import load_results
 
 
+def algorithm_labels(grid: Grid) -> dict[str, str]:
+    """The name each algorithm of the grid is shown under: its own with a TD(lambda) critic, otherwise
+    ``"<name>+<critic> critic"`` with a trailing ``"_<critic>"`` of the name dropped (``NTD_implicit`` with
+    ``critic: implicit`` -> ``"NTD+implicit critic"``); the name is kept whole where dropping the suffix would
+    give two algorithms the same label."""
+    critics = {hs.algorithm: hs.critic for hs in grid.sets}
+    labels = {}
+    for name, critic in critics.items():
+        base = name.removesuffix(f"_{critic}") if critic != "td" else name
+        labels[name] = name if critic == "td" else f"{base}+{critic} critic"
+    taken = Counter(labels.values())
+    for name, critic in critics.items():
+        if taken[labels[name]] > 1 and critic != "td":
+            labels[name] = f"{name}+{critic} critic"
+    return labels
+
+
 def set_summaries(grid: Grid, results: dict[str, Any]) -> list[dict[str, Any]]:
     """One row per hyperparameter set with all its runs finished."""
+    labels = algorithm_labels(grid)
     by_set: dict[int, list[int]] = defaultdict(list)
     for row, run in enumerate(results["runs"]):
         by_set[int(run) // grid.runs].append(row)
@@ -42,6 +60,8 @@ def set_summaries(grid: Grid, results: dict[str, Any]) -> list[dict[str, Any]]:
             {
                 "set": set_index,
                 "algorithm": hs.algorithm,
+                "label": labels[hs.algorithm],
+                "critic": hs.critic,
                 "beta_rule": hs.beta_rule,
                 "alpha": hs.alpha,
                 "alpha_v": hs.alpha_v,
@@ -59,7 +79,7 @@ def set_summaries(grid: Grid, results: dict[str, Any]) -> list[dict[str, Any]]:
 
 
 def _group_key(row: dict[str, Any]) -> str:
-    return row["algorithm"] if row["beta"] == 0 else f"{row['algorithm']} beta={row['beta_rule']}"
+    return row["label"] if row["beta"] == 0 else f"{row['label']} beta={row['beta_rule']}"
 
 
 def table1(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
@@ -68,7 +88,7 @@ def table1(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
     for row in rows:
         groups[_group_key(row)].append(row)
         if row["beta"] != 0:
-            groups[f"{row['algorithm']} (all beta)"].append(row)
+            groups[f"{row['label']} (all beta)"].append(row)
     table = []
     for name, members in groups.items():
         divergent = sum(r["divergent"] for r in members)
@@ -81,8 +101,8 @@ def table1(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
 def divergence_breakdown(rows: list[dict[str, Any]]) -> dict[str, Any]:
     """Which quantity diverged first (counted over runs), and the divergent-set rate per step-size value."""
     out: dict[str, Any] = {}
-    for algorithm in sorted({r["algorithm"] for r in rows}):
-        members = [r for r in rows if r["algorithm"] == algorithm]
+    for algorithm in sorted({r["label"] for r in rows}):
+        members = [r for r in rows if r["label"] == algorithm]
         quantities: Counter = Counter()
         for r in members:
             quantities.update(r["diverged_quantities"])
@@ -134,7 +154,7 @@ def plot_curves(rows: list[dict[str, Any]], out: Path) -> list[Path]:
         ax.set_ylabel("average reward per step")
         ax.set_ylim(-1.1, 1.05)
         fig.tight_layout()
-        slug = name.replace(" ", "_").replace("=", "-").replace("(", "").replace(")", "")
+        slug = name.replace(" ", "_").replace("+", "_").replace("=", "-").replace("(", "").replace(")", "")
         path = out / f"curves_{slug}.png"
         fig.savefig(path, dpi=110)
         plt.close(fig)

@@ -42,10 +42,19 @@ def shard_path(out: Path, shard: int) -> Path:
 
 
 def population_for(grid: Grid, runs: np.ndarray, seed: int, device: str = "cpu", compile: bool = False) -> Population:
-    """The population engine for the given global runs of the grid (their step sizes, the grid's settings)."""
+    """The population engine for the given global runs of the grid (their step sizes and critics, the grid's
+    settings)."""
     hp = grid.hyperparameters(runs)
     return Population(
-        hp["alpha"], hp["alpha_v"], hp["alpha_theta"], hp["beta"], grid.learner_spec(), seed, device, compile=compile
+        hp["alpha"],
+        hp["alpha_v"],
+        hp["alpha_theta"],
+        hp["beta"],
+        grid.learner_spec(),
+        seed,
+        device,
+        compile=compile,
+        critic=hp["critic"],
     )
 
 

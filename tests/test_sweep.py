@@ -456,3 +456,22 @@ def test_compacting_frozen_learners_changes_no_result():
     assert (a["diverged_episode"] >= 0).any()  # something to compact
     for key in a:
         np.testing.assert_array_equal(a[key], b[key])
+
+
+def test_block_means_and_plateau():
+    from sb3_i2nac.sweep.report import best_sets, block_means, plateau_block
+
+    curve = np.repeat([-0.4, -0.1, 0.095, 0.1, 0.11], 20)  # 100 episodes, 5 levels of 20
+    means = block_means(curve)
+    assert means.shape == (10,)
+    np.testing.assert_allclose(means, np.repeat([-0.4, -0.1, 0.095, 0.1, 0.11], 2))
+    assert plateau_block(means) == 4  # from the block of 0.095: every later block within 0.02 of 0.11
+    assert plateau_block(np.array([0.0, 0.1, 0.2, 0.3])) == 3  # still rising: the last block
+    assert plateau_block(np.array([0.5, 0.5, 0.5])) == 0
+    row = {"divergent": False, "beta": 0.0, "label": "NTD", "beta_rule": None, "alpha": 1e-2, "alpha_v": 1e-3}
+    rising = {**row, "alpha_theta": 1e-4, "final_reward": 0.3, "curve": np.linspace(0, 0.3, 100)}
+    flat = {**row, "alpha_theta": 1e-5, "final_reward": 0.11, "curve": curve}
+    best = best_sets([rising, flat])["NTD"]
+    assert [b["alpha_theta"] for b in best] == [1e-4, 1e-5]
+    assert best[0]["plateau_episode"] is None and best[1]["plateau_episode"] == 40
+    assert best[1]["block_means"][0] == -0.4

@@ -116,16 +116,53 @@ def divergence_breakdown(rows: list[dict[str, Any]]) -> dict[str, Any]:
     return out
 
 
+#: a curve has plateaued from the first block after which every block mean stays this close to the last one
+PLATEAU_TOLERANCE = 0.02
+PLATEAU_BLOCKS = 10
+
+
+def block_means(curve: np.ndarray, blocks: int = PLATEAU_BLOCKS) -> np.ndarray:
+    """Means of ``curve`` over ``blocks`` consecutive blocks of equal length (a shorter curve: one per episode)."""
+    blocks = min(blocks, len(curve))
+    size = len(curve) // blocks
+    return np.asarray(curve[: blocks * size]).reshape(blocks, size).mean(axis=1)
+
+
+def plateau_block(means: np.ndarray, tolerance: float = PLATEAU_TOLERANCE) -> int:
+    """Index of the first block from which every block mean is within ``tolerance`` of the last block's.
+
+    The last index means "not plateaued before the end": the curve was still moving in its last block.
+    """
+    close = np.abs(np.asarray(means) - means[-1]) <= tolerance
+    first = len(close) - 1
+    while first > 0 and close[first - 1]:
+        first -= 1
+    return int(first)
+
+
 def best_sets(rows: list[dict[str, Any]], top: int = 5) -> dict[str, list[dict[str, Any]]]:
+    """The ``top`` non-divergent sets of each group by final reward, with their block means and plateau.
+
+    ``plateau_episode``: the first episode of :func:`plateau_block`'s block (``None``: still moving in the
+    last block, i.e. not plateaued within the run).
+    """
     groups: dict[str, list[dict[str, Any]]] = defaultdict(list)
     for row in rows:
         if not row["divergent"]:
             groups[_group_key(row)].append(row)
     keys = ("alpha", "alpha_v", "alpha_theta", "beta", "final_reward")
-    return {
-        name: [{k: r[k] for k in keys} for r in sorted(members, key=lambda r: -r["final_reward"])[:top]]
-        for name, members in groups.items()
-    }
+    out: dict[str, list[dict[str, Any]]] = {}
+    for name, members in groups.items():
+        out[name] = []
+        for r in sorted(members, key=lambda r: -r["final_reward"])[:top]:
+            means = block_means(r["curve"])
+            first = plateau_block(means)
+            size = len(r["curve"]) // len(means)
+            entry = {k: r[k] for k in keys}
+            entry["block_means"] = [round(float(m), 4) for m in means]
+            entry["plateau_episode"] = None if first == len(means) - 1 else first * size
+            out[name].append(entry)
+    return out
 
 
 def plot_curves(rows: list[dict[str, Any]], out: Path) -> list[Path]:
@@ -201,6 +238,24 @@ def write_report(folder: str | Path) -> dict[str, Any]:
                 f"- {name}: alpha={m['alpha']:g}, alpha_v={m['alpha_v']:g}, alpha_theta={m['alpha_theta']:g}, "
                 f"beta={m['beta']:g}: {m['final_reward']:.3f}"
             )
+    size = grid.episodes // min(PLATEAU_BLOCKS, grid.episodes)
+    lines += [
+        "",
+        f"## Have the best sets plateaued? Mean reward per block of {size} episodes",
+        "",
+        f"Plateau: the first episode after which every block mean stays within {PLATEAU_TOLERANCE} of the last"
+        ' block\'s ("no": still moving in the last block).',
+        "",
+        "| set | "
+        + " | ".join(f"{i * size + 1}-{(i + 1) * size}" for i in range(min(PLATEAU_BLOCKS, grid.episodes)))
+        + " | plateau |",
+        "|---|" + "---:|" * (min(PLATEAU_BLOCKS, grid.episodes) + 1),
+    ]
+    for name, members in best.items():
+        for m in members[:3]:
+            label = f"{name} ({m['alpha']:g}, {m['alpha_v']:g}, {m['alpha_theta']:g})"
+            plateau = "no" if m["plateau_episode"] is None else str(m["plateau_episode"] + 1)
+            lines.append(f"| {label} | " + " | ".join(f"{b:.3f}" for b in m["block_means"]) + f" | {plateau} |")
     figures = plot_curves(rows, folder)
     lines += ["", "## Figures", ""] + [f"![{p.stem}]({p.name})" for p in figures]
     (folder / "table1.md").write_text("\n".join(lines) + "\n")

@@ -10,7 +10,7 @@ STAMP := $(VENV)/.installed
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
 	$(PY) -m pip install "torch==2.13.0"
-	$(PY) -m pip install -e ".[dev,zoo]"
+	$(PY) -m pip install -e ".[dev,zoo,sweep,ray]"
 	touch $(STAMP)
 
 setup: $(STAMP)

@@ -341,7 +341,10 @@ def test_killed_run_resumes_to_identical_results(tmp_path):
     proc.wait()
     finished = sorted(p.name for p in (resumed / "shards").glob("*.npz"))
     assert 1 <= len(finished) < 4, finished  # killed mid-run
-    assert not list((resumed / "shards").glob("*.tmp"))  # no partial file left behind, or only a temp one
+    # a kill during a write leaves at most a temp file, never a partial .npz; the rerun removes temp files
+    for p in (resumed / "shards").glob("*.npz"):
+        with np.load(p) as data:
+            assert data["rewards"].shape[1] == 4
     mtimes = {p.name: p.stat().st_mtime_ns for p in (resumed / "shards").glob("*.npz")}
 
     out = subprocess.run(cmd, capture_output=True, text=True, timeout=300)
@@ -349,6 +352,7 @@ def test_killed_run_resumes_to_identical_results(tmp_path):
     assert f'"shards_run": {4 - len(finished)}' in out.stdout  # only the unfinished work is recomputed
     for name, mtime in mtimes.items():
         assert (resumed / "shards" / name).stat().st_mtime_ns == mtime
+    assert not list((resumed / "shards").glob("*.tmp"))
     a, b = load_results(straight), load_results(resumed)
     for key in ("runs", "rewards", "diverged_episode", "diverged_quantity"):
         np.testing.assert_array_equal(a[key], b[key])
@@ -475,3 +479,13 @@ def test_block_means_and_plateau():
     assert [b["alpha_theta"] for b in best] == [1e-4, 1e-5]
     assert best[0]["plateau_episode"] is None and best[1]["plateau_episode"] == 40
     assert best[1]["block_means"][0] == -0.4
+
+
+def test_stale_temp_files_of_a_killed_write_are_removed(tmp_path):
+    grid = parse_grid(TINY)
+    run_grid(grid, tmp_path, progress=False, shards=[0])
+    stale = tmp_path / "shards" / "shard_00001abc.tmp"
+    stale.write_bytes(b"half a zip")
+    run_grid(grid, tmp_path, progress=False, shards=[1])
+    assert not stale.exists()
+    assert sorted(p.name for p in (tmp_path / "shards").iterdir()) == ["shard_00000.npz", "shard_00001.npz"]

@@ -1,6 +1,7 @@
 """``i2nac-sweep``: run a step-size grid with the population engine, and report it.
 
 i2nac-sweep run CONFIG --out DIR [--episodes E] [--runs N] [--device cpu|cuda] [--no-progress]
+                [--executor local|ray] [--address auto|HOST:PORT] [--shards-per-worker N] [--ray-num-cpus N]
 i2nac-sweep report DIR
 """
 
@@ -23,14 +24,49 @@ def main(argv: list[str] | None = None) -> int:
     run.add_argument("--runs", type=int, default=None, help="override the file's runs per set")
     run.add_argument("--beta-rules", nargs="+", default=None, help="keep only these beta entries, e.g. alpha")
     run.add_argument("--device", default="cpu", choices=["cpu", "cuda"])
-    run.add_argument("--workers", type=int, default=1, help="shards run at once in worker processes (CPU)")
+    run.add_argument("--workers", type=int, default=None, help="shards run at once in worker processes (CPU)")
     run.add_argument("--compile", action="store_true", help="fuse the engine step with torch.compile")
     run.add_argument("--no-progress", action="store_true", help="no progress bar")
+    ray_opts = run.add_argument_group("Ray executor (--executor ray; pip install 'sb3-i2nac[ray]')")
+    ray_opts.add_argument("--executor", choices=["local", "ray"], default="local", help="where the shards run")
+    ray_opts.add_argument("--address", default=None, help="Ray cluster to join (auto, HOST:PORT); default: a local one")
+    ray_opts.add_argument("--ray-num-cpus", type=int, default=None, help="CPUs of the local Ray runtime (default all)")
+    ray_opts.add_argument(
+        "--shards-per-worker", type=int, default=None, help="shards per Ray task, run in one worker process (default 1)"
+    )
+    ray_opts.add_argument("--ray-gpus-per-shard", type=float, default=None, help="GPUs per task with --device cuda")
+    ray_opts.add_argument("--ray-max-retries", type=int, default=None, help="reruns of a task whose worker died (3)")
     report = sub.add_parser("report", help="write Table 1, figures and breakdowns into the results folder")
     report.add_argument("folder")
     args = parser.parse_args(argv)
 
     if args.command == "run":
+        ray_flags = {
+            "--address": args.address,
+            "--ray-num-cpus": args.ray_num_cpus,
+            "--shards-per-worker": args.shards_per_worker,
+            "--ray-gpus-per-shard": args.ray_gpus_per_shard,
+            "--ray-max-retries": args.ray_max_retries,
+        }
+        given = [flag for flag, value in ray_flags.items() if value is not None]
+        if args.executor != "ray" and given:
+            parser.error(f"{', '.join(given)} need(s) --executor ray")
+        if args.executor == "ray" and args.workers is not None:
+            parser.error("--workers is for the local executor; the Ray runtime's CPUs set the parallelism")
+        if args.address is not None and args.ray_num_cpus is not None:
+            parser.error("--ray-num-cpus sizes a local Ray runtime; a cluster (--address) has its own CPUs")
+        if args.ray_gpus_per_shard is not None and args.device != "cuda":
+            parser.error("--ray-gpus-per-shard needs --device cuda")
+        for flag, value, low in (
+            ("--shards-per-worker", args.shards_per_worker, 1),
+            ("--ray-num-cpus", args.ray_num_cpus, 1),
+            ("--ray-max-retries", args.ray_max_retries, -1),
+            ("--workers", args.workers, 1),
+        ):
+            if value is not None and value < low:
+                parser.error(f"{flag} must be >= {low}, got {value}")
+        if args.ray_gpus_per_shard is not None and not args.ray_gpus_per_shard > 0:
+            parser.error(f"--ray-gpus-per-shard must be > 0, got {args.ray_gpus_per_shard}")
         import torch as th
 
         try:
@@ -38,9 +74,19 @@ def main(argv: list[str] | None = None) -> int:
         except (GridError, OSError) as err:
             print(f"i2nac-sweep: {args.config}: {err}", file=sys.stderr)
             return 2
-        if args.device == "cuda" and not th.cuda.is_available():
+        if (
+            args.device == "cuda" and args.address is None and not th.cuda.is_available()
+        ):  # a cluster's GPUs: its nodes'
             print("i2nac-sweep: --device cuda, but torch sees no CUDA device", file=sys.stderr)
             return 2
+        if args.executor == "ray":
+            from sb3_i2nac.sweep.ray_executor import RayNotInstalledError, require_ray
+
+            try:
+                require_ray()
+            except RayNotInstalledError as err:
+                print(f"i2nac-sweep: {err}", file=sys.stderr)
+                return 1
         from sb3_i2nac.sweep.run import StoreMismatchError, run_grid
 
         print(
@@ -49,14 +95,34 @@ def main(argv: list[str] | None = None) -> int:
             file=sys.stderr,
         )
         try:
-            done = run_grid(
-                grid,
-                args.out,
-                device=args.device,
-                progress=not args.no_progress,
-                workers=args.workers,
-                compile=args.compile,
-            )
+            if args.executor == "ray":
+                from sb3_i2nac.sweep.ray_executor import ShardsFailedError, run_grid_ray
+
+                try:
+                    done = run_grid_ray(
+                        grid,
+                        args.out,
+                        device=args.device,
+                        progress=not args.no_progress,
+                        compile=args.compile,
+                        address=args.address,
+                        shards_per_task=args.shards_per_worker or 1,
+                        num_cpus=args.ray_num_cpus,
+                        num_gpus_per_shard=args.ray_gpus_per_shard,
+                        max_retries=3 if args.ray_max_retries is None else args.ray_max_retries,
+                    )
+                except (ShardsFailedError, ConnectionError) as err:  # ConnectionError: no cluster at --address
+                    print(f"i2nac-sweep: {err}", file=sys.stderr)
+                    return 1
+            else:
+                done = run_grid(
+                    grid,
+                    args.out,
+                    device=args.device,
+                    progress=not args.no_progress,
+                    workers=args.workers or 1,
+                    compile=args.compile,
+                )
         except StoreMismatchError as err:
             print(f"i2nac-sweep: {err}", file=sys.stderr)
             return 2

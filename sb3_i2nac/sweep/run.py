@@ -104,9 +104,14 @@ def write_atomic(path: Path, arrays: dict[str, np.ndarray]) -> None:
 
 
 def open_store(grid: Grid, out: Path) -> None:
-    """Create the store, or check that an existing one belongs to the same grid."""
+    """Create the store, or check that an existing one belongs to the same grid.
+
+    Temp files left by a run killed while writing a shard are removed (one driver per store at a time).
+    """
     out = Path(out)
     manifest = out / "manifest.json"
+    for stale in (out / "shards").glob("*.tmp"):
+        stale.unlink(missing_ok=True)
     record = {"fingerprint": grid.fingerprint(), "num_shards": grid.num_shards, "config": grid.config}
     if manifest.exists():
         old = json.loads(manifest.read_text())

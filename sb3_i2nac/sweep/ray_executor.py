@@ -1,0 +1,282 @@
+"""Running a grid's shards as Ray tasks, on a local runtime or on a cluster.
+
+Each batch of ``shards_per_task`` shards (default 1) is one Ray task; the task computes its shards with
+:func:`~sb3_i2nac.sweep.run.run_shard` (a pure function of the grid and the shard index) and *returns*
+their arrays. The driver — the process that runs :func:`run_grid_ray` — checks each result against the
+grid and writes it into the store with :func:`~sb3_i2nac.sweep.run.write_atomic` as soon as its task is
+done. So the driver's store is the one source of truth, the cluster needs no shared filesystem, and a
+shard is written at most once per run, however often its task was retried.
+
+Failures:
+
+* A worker process or node that dies (SIGKILL, out-of-memory kill, preempted node) is a *system* failure:
+  Ray reruns the task, up to ``max_retries`` times. A shard's result depends on the grid file alone, so a
+  retried shard gives the same arrays.
+* An exception raised by our code is *not* retried (``retry_exceptions=False``): the computation is
+  deterministic, a rerun would raise again. It is reported at once; the other tasks go on and are stored,
+  and the run ends with :class:`ShardsFailedError` naming the failed shards.
+* A killed driver loses the shards in flight (Ray ends a job's tasks with its driver); rerun the same
+  command and only the shards missing from the store are computed.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import os
+import socket
+import sys
+import time
+from collections.abc import Callable, Iterable
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from sb3_i2nac.sweep.grid import Grid, parse_grid
+from sb3_i2nac.sweep.run import SHARD_KEYS, _progress, missing_shards, open_store, run_shard, shard_path, write_atomic
+
+INSTALL_HINT = "pip install 'sb3-i2nac[ray]'"
+
+
+class RayNotInstalledError(ImportError):
+    """``--executor ray`` without Ray installed."""
+
+
+class ShardsFailedError(RuntimeError):
+    """Some shards failed for good (an error in a task, or a worker lost more often than ``max_retries``)."""
+
+    def __init__(self, failures: dict[int, str]):
+        self.failures = dict(sorted(failures.items()))
+        lines = "\n".join(f"  shard {shard}: {why}" for shard, why in self.failures.items())
+        super().__init__(
+            f"{len(failures)} shard(s) failed; the finished ones are stored, a rerun computes only the missing "
+            f"ones:\n{lines}"
+        )
+
+
+def require_ray() -> Any:
+    """The ``ray`` module, or :class:`RayNotInstalledError` with the install command."""
+    try:
+        import ray
+    except ImportError as err:
+        raise RayNotInstalledError(f"the Ray executor needs Ray: {INSTALL_HINT} ({err})") from None
+    return ray
+
+
+def code_fingerprint() -> str:
+    """Hash of the code a shard's result depends on: our sources, torch and numpy versions.
+
+    A cluster node with another version of the package would compute other numbers; a task refuses to
+    run there (shards of a store must all come from the same code).
+    """
+    import torch
+
+    import envs
+    import sb3_i2nac
+
+    digest = hashlib.sha256(f"torch {torch.__version__} numpy {np.__version__}".encode())
+    for package in (sb3_i2nac, envs):
+        root = Path(package.__file__).parent
+        for path in sorted(root.rglob("*.py")):
+            digest.update(str(path.relative_to(root)).encode() + b"\0" + path.read_bytes() + b"\0")
+    return digest.hexdigest()[:16]
+
+
+def run_shards_task(
+    config: dict[str, Any], shards: list[int], device: str, compile: bool, fingerprint: str
+) -> list[tuple[int, dict[str, np.ndarray], dict[str, Any]]]:
+    """The Ray task: run the shards one after another; returns (shard, arrays, where it ran) for each."""
+    import torch as th
+
+    here = code_fingerprint()
+    if here != fingerprint:
+        raise RuntimeError(
+            f"this worker ({socket.gethostname()}) runs other code than the driver (code fingerprint {here}, "
+            f"driver {fingerprint}): install the same sb3-i2nac, torch and numpy on every node"
+        )
+    th.set_num_threads(1)  # one Ray CPU, one thread (as the local --workers processes)
+    grid = parse_grid(config)
+    out = []
+    for shard in shards:
+        start = time.perf_counter()
+        arrays = run_shard(grid, shard, device, compile=compile)
+        info = {"node": socket.gethostname(), "pid": os.getpid(), "seconds": time.perf_counter() - start}
+        out.append((shard, arrays, info))
+    return out
+
+
+def check_result(grid: Grid, shard: int, arrays: dict[str, np.ndarray]) -> None:
+    """Refuse to store a result that does not have the shape of this grid's shard."""
+    if set(arrays) != set(SHARD_KEYS):
+        raise ValueError(f"shard {shard}: result has keys {sorted(arrays)}, expected {sorted(SHARD_KEYS)}")
+    runs = grid.shard_runs(shard)
+    if not np.array_equal(arrays["runs"], runs):
+        raise ValueError(f"shard {shard}: result holds runs {arrays['runs'][:3]}..., expected {runs[:3]}...")
+    shapes = {
+        "rewards": (len(runs), grid.episodes),
+        "diverged_episode": (len(runs),),
+        "diverged_quantity": (len(runs),),
+    }
+    for key, shape in shapes.items():
+        if arrays[key].shape != shape:
+            raise ValueError(f"shard {shard}: {key} has shape {arrays[key].shape}, expected {shape}")
+
+
+def run_grid_ray(
+    grid: Grid,
+    out: str | Path,
+    device: str = "cpu",
+    progress: bool = True,
+    shards: Iterable[int] | None = None,
+    compile: bool = False,
+    address: str | None = None,
+    shards_per_task: int = 1,
+    num_cpus: int | None = None,
+    num_gpus_per_shard: float | None = None,
+    max_retries: int = 3,
+    on_shard: Callable[[int, dict[str, Any]], None] | None = None,
+) -> list[int]:
+    """Run every missing shard (or the given ones) of the grid into ``out`` as Ray tasks; returns the shards run.
+
+    :param address: ``None`` starts a local Ray runtime for this run (``num_cpus`` CPUs, default all) and
+        stops it at the end; ``"auto"``, ``"HOST:PORT"`` or ``"ray://HOST:PORT"`` connects to a running
+        cluster (every node needs this package, torch and numpy in the driver's versions). If Ray is already
+        initialised in this process, that runtime is used and left running.
+    :param shards_per_task: shards one task runs one after another in the same worker process. More per task
+        amortises the worker's start-up — a GPU task gets a fresh process by default (Ray's ``max_calls=1``
+        for GPU tasks), so torch import, CUDA initialisation and ``--compile`` are paid once per task — at
+        the price of coarser fault tolerance: the results of a task reach the store when all its shards are
+        done, and a lost worker costs the task's whole batch (recomputed by the retry). Results per shard
+        are the same for any value.
+    :param num_gpus_per_shard: GPUs a task (so each running shard) holds with ``device="cuda"``; default 1,
+        fractions share a GPU between shards (e.g. 0.25: four shards per GPU).
+    :param max_retries: reruns of a task whose worker process or node died (-1: no limit).
+    :param on_shard: called with (shard, {"node", "pid", "seconds"}) after each shard is stored.
+    """
+    if shards_per_task < 1:
+        raise ValueError(f"shards_per_task must be >= 1, got {shards_per_task}")
+    if num_cpus is not None and num_cpus < 1:
+        raise ValueError(f"num_cpus must be >= 1, got {num_cpus}")
+    if num_cpus is not None and address is not None:
+        raise ValueError("num_cpus sizes a local Ray runtime; a cluster (address given) has its own CPUs")
+    if device == "cuda":
+        num_gpus_per_shard = 1.0 if num_gpus_per_shard is None else float(num_gpus_per_shard)
+        if not num_gpus_per_shard > 0:
+            raise ValueError(f"num_gpus_per_shard must be > 0, got {num_gpus_per_shard}")
+    elif num_gpus_per_shard is not None:
+        raise ValueError("num_gpus_per_shard needs device='cuda'")
+    if max_retries < -1:
+        raise ValueError(f"max_retries must be >= -1, got {max_retries}")
+    if shards is not None:
+        shards = list(dict.fromkeys(int(i) for i in shards))
+        outside = [i for i in shards if not 0 <= i < grid.num_shards]
+        if outside:
+            raise ValueError(f"shards {outside} are not in the grid (shards 0..{grid.num_shards - 1})")
+    ray = require_ray()
+    out = Path(out)
+    open_store(grid, out)
+    todo = missing_shards(grid, out) if shards is None else [i for i in shards if not shard_path(out, i).exists()]
+    if not todo:
+        return []
+
+    owned = not ray.is_initialized()
+    if not owned and (address is not None or num_cpus is not None):
+        raise RuntimeError("Ray is already initialised in this process: do not pass address or num_cpus")
+    if owned:
+        if address is None:
+            ray.init(address="local", num_cpus=num_cpus, include_dashboard=False)
+        else:
+            ray.init(address=address)
+    try:
+        local = owned and address is None
+        return _submit_and_store(
+            ray,
+            grid,
+            out,
+            todo,
+            device,
+            compile,
+            shards_per_task,
+            num_gpus_per_shard,
+            max_retries,
+            progress,
+            on_shard,
+            local,
+        )
+    finally:
+        if owned:
+            ray.shutdown()
+
+
+def _submit_and_store(
+    ray: Any,
+    grid: Grid,
+    out: Path,
+    todo: list[int],
+    device: str,
+    compile: bool,
+    shards_per_task: int,
+    num_gpus: float | None,
+    max_retries: int,
+    progress: bool,
+    on_shard: Callable[[int, dict[str, Any]], None] | None,
+    local: bool,
+) -> list[int]:
+    resources = ray.cluster_resources()
+    if num_gpus and resources.get("GPU", 0) < num_gpus:
+        message = f"the Ray cluster has {resources.get('GPU', 0)} GPU(s), a task asks for {num_gpus}"
+        if local:
+            raise RuntimeError(message)
+        print(f"i2nac-sweep: warning: {message}; the tasks wait for a GPU node to join", file=sys.stderr)
+
+    # num_gpus in ray.remote (not .options) keeps Ray's fresh-process-per-GPU-task default (max_calls=1)
+    task = ray.remote(num_cpus=1, num_gpus=num_gpus or 0, max_retries=max_retries, retry_exceptions=False)(
+        run_shards_task
+    )
+    fingerprint = code_fingerprint()
+    config_ref = ray.put(grid.config)
+    batches = [todo[i : i + shards_per_task] for i in range(0, len(todo), shards_per_task)]
+    pending = {task.remote(config_ref, batch, device, compile, fingerprint): batch for batch in batches}
+
+    steps = grid.episodes * grid.learner_spec().episode_steps
+    bar = _progress(sum(len(grid.shard_runs(i)) for i in todo) * steps, progress)
+    stored: set[int] = set()
+    failures: dict[int, str] = {}
+    try:
+        while pending:
+            [ref], _ = ray.wait(list(pending), num_returns=1)
+            batch = pending.pop(ref)
+            try:
+                results = ray.get(ref)
+                if sorted(shard for shard, _, _ in results) != sorted(batch):
+                    raise ValueError(f"task for shards {batch} returned shards {[s for s, _, _ in results]}")
+                for shard, arrays, _ in results:
+                    check_result(grid, shard, arrays)
+            except Exception as err:  # an error in a task, a worker lost too often, or a malformed result
+                why = _describe(err)
+                print(f"i2nac-sweep: shard(s) {batch} failed: {why}", file=sys.stderr)
+                failures.update(dict.fromkeys(batch, why))
+                continue
+            for shard, arrays, info in results:
+                if shard in stored:
+                    raise RuntimeError(f"shard {shard} arrived twice")  # cannot happen: one task per shard
+                write_atomic(shard_path(out, shard), arrays)
+                stored.add(shard)
+                bar.update(len(arrays["runs"]) * steps)
+                if on_shard is not None:
+                    on_shard(shard, info)
+            del results
+    finally:
+        bar.close()
+    if failures:
+        raise ShardsFailedError(failures)
+    return sorted(stored)
+
+
+def _describe(err: BaseException) -> str:
+    """One line for an error from a task (Ray wraps the task's exception; keep its last line)."""
+    cause = getattr(err, "cause", None)
+    if isinstance(cause, BaseException):
+        return f"{type(cause).__name__}: {cause}"
+    text = str(err).strip().splitlines()
+    return f"{type(err).__name__}: {text[-1] if text else ''}"

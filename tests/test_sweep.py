@@ -489,3 +489,23 @@ def test_stale_temp_files_of_a_killed_write_are_removed(tmp_path):
     run_grid(grid, tmp_path, progress=False, shards=[1])
     assert not stale.exists()
     assert sorted(p.name for p in (tmp_path / "shards").iterdir()) == ["shard_00000.npz", "shard_00001.npz"]
+
+
+def test_run_grid_computes_on_one_thread_and_restores_the_setting(tmp_path, monkeypatch):
+    import sb3_i2nac.sweep.run as run_module
+
+    seen = []
+    real = run_module.run_shard
+
+    def spy(*args, **kwargs):
+        seen.append(th.get_num_threads())
+        return real(*args, **kwargs)
+
+    monkeypatch.setattr(run_module, "run_shard", spy)
+    before = th.get_num_threads()
+    th.set_num_threads(2)
+    try:
+        run_grid(parse_grid(TINY), tmp_path, progress=False, shards=[0, 1])
+        assert seen == [1, 1] and th.get_num_threads() == 2
+    finally:
+        th.set_num_threads(before)

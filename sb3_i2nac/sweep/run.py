@@ -142,8 +142,10 @@ def run_grid(
 ) -> list[int]:
     """Run every missing shard (or the given ones) of the grid into ``out``; returns the shards run.
 
-    ``workers > 1`` runs that many shards at once in worker processes (one torch thread each); a shard's
-    result does not depend on where it ran.
+    ``workers > 1`` runs that many shards at once in worker processes; a shard's result does not depend on
+    where it ran. Every shard runs on ONE torch thread, also in this process (the thread count is restored
+    afterwards): parallelism comes from ``workers`` (or Ray), and several multi-threaded processes on the
+    same cores make inductor's OpenMP kernels spin against each other (measured: 3-7x slower per step).
     """
     out = Path(out)
     open_store(grid, out)
@@ -153,9 +155,14 @@ def run_grid(
     bar = _progress(total, progress)
     try:
         if workers <= 1:
-            for shard in todo:
-                result = run_shard(grid, shard, device, lambda k: bar.update(k * steps_per_episode), compile)
-                write_atomic(shard_path(out, shard), result)
+            threads = th.get_num_threads()
+            th.set_num_threads(1)
+            try:
+                for shard in todo:
+                    result = run_shard(grid, shard, device, lambda k: bar.update(k * steps_per_episode), compile)
+                    write_atomic(shard_path(out, shard), result)
+            finally:
+                th.set_num_threads(threads)
         else:
             _run_parallel(grid, out, todo, device, workers, compile, bar)
     finally:

@@ -509,3 +509,15 @@ def test_run_grid_computes_on_one_thread_and_restores_the_setting(tmp_path, monk
         assert seen == [1, 1] and th.get_num_threads() == 2
     finally:
         th.set_num_threads(before)
+
+
+def test_compiled_shard_with_compaction_equals_eager():
+    """``compile=True`` through run_shard, with learners frozen and compacted away mid-shard, twice (a new
+    population, the same compiled step): the eager numbers."""
+    grid = parse_grid(TINY, episodes=4)
+    eager = run_shard(grid, 0)
+    assert (eager["diverged_episode"] >= 0).any() and (eager["diverged_episode"] < 0).any()
+    for result in (run_shard(grid, 0, compile=True), run_shard(grid, 0, compile=True)):
+        np.testing.assert_array_equal(result["diverged_episode"], eager["diverged_episode"])
+        np.testing.assert_array_equal(result["diverged_quantity"], eager["diverged_quantity"])
+        np.testing.assert_allclose(result["rewards"], eager["rewards"], rtol=1e-9, atol=1e-12)

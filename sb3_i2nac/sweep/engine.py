@@ -149,7 +149,10 @@ class Population:
         self.diverged_episode = th.full((k,), -1, dtype=th.int64, device=self.device)
         self.diverged_quantity = th.full((k,), -1, dtype=th.int64, device=self.device)
         self._phi = th.zeros(k, n_features, **f64)
-        self._transition = th.compile(self._transition_eager, dynamic=False) if compile else self._transition_eager
+        # dynamic shapes: one compiled graph serves every K, so compact() and the next shard's population do not
+        # recompile (with static shapes a new K cost a recompilation, 10 s measured, and dynamo runs a function
+        # eagerly once it has recompiled it recompile_limit = 8 times)
+        self._transition = th.compile(self._transition_eager, dynamic=True) if compile else self._transition_eager
 
     # -----------------------------------------------------------------------------------------------------
 

@@ -3,9 +3,9 @@
 # Run:    i2nac-sweep run zoo_configs/paper_grid.yml --out results/paper [--episodes E] [--runs N]
 # Report: i2nac-sweep report results/paper
 name: paper
-# Episodes per run: the paper does not say. 1000 episodes (1M steps per run) is a provisional choice:
-# see the issue notes for what the engine's runs showed about when the best sets plateau.
-episodes: 1000
+# Episodes per run: the paper does not say. 2000 (2M steps per run): in 2000-episode runs of the grid's best
+# region (docs/results/horizon_2000ep/) the best set climbs until episode ~1600 and then stays within 0.02.
+episodes: 2000
 runs: 10
 seed: 0
 shard_size: 1024

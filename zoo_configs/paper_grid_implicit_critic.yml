@@ -7,7 +7,7 @@
 # Run:    i2nac-sweep run zoo_configs/paper_grid_implicit_critic.yml --out results/implicit_critic
 # Report: i2nac-sweep report results/implicit_critic
 name: paper_implicit_critic
-episodes: 1000
+episodes: 2000                  # as paper_grid.yml: see docs/results/horizon_2000ep/
 runs: 10
 seed: 0
 shard_size: 1024

@@ -268,10 +268,14 @@ def test_algorithm_labels_stay_distinct():
 def test_grid_fingerprints_do_not_change_without_critic():
     """Stored results are keyed by fingerprint: files that do not mention critic keep theirs."""
     root = Path(__file__).resolve().parents[1]
-    assert load_grid(root / "zoo_configs" / "paper_grid.yml").fingerprint() == "340b9902c97cc56e"
-    for folder in ("quick_r1_e150", "slice_beta_alpha_r10_e150"):
+    paper = root / "zoo_configs" / "paper_grid.yml"
+    # the stored runs of the paper grid, remade from today's file with the overrides they were run with
+    overrides = {"quick_r1_e150": dict(episodes=150, runs=1), "slice_beta_alpha_r10_e150": dict(episodes=150)}
+    overrides["slice_beta_alpha_r10_e150"]["beta_rules"] = ["alpha"]
+    for folder, kwargs in overrides.items():
         manifest = json.loads((root / "docs" / "results" / folder / "manifest.json").read_text())
         assert parse_grid(manifest["config"]).fingerprint() == manifest["fingerprint"], folder
+        assert load_grid(paper, **kwargs).fingerprint() == manifest["fingerprint"], folder
     # the critic's default spelled out is another file, hence another fingerprint
     config = yaml.safe_load(yaml.safe_dump(TINY))
     config["algorithms"]["NTD"]["critic"] = "td"

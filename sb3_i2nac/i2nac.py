@@ -342,13 +342,9 @@ class I2NAC(OnPolicyAlgorithm):
             # critic (TD(lambda), implicit or normalised), actor trace, NPG estimate (eq. 9, or eq. 6), policy
             z = U.trace_update(z, phi, gamma, lam)
             e = U.trace_update(e, psi, gamma, lam)
-            if critic == "td":
-                v_new = _mean_over_envs(U.td_lambda_update(v, z, delta, alpha_v))
-                sum_critic_scale += alpha_v * n_envs
-            else:
-                critic_scale = U.critic_step_scale(critic, z, phi, alpha_v)  # = the updates.py function's step
-                v_new = _mean_over_envs(U.td_lambda_update(v, z, delta, critic_scale))
-                sum_critic_scale += float(critic_scale.sum())
+            critic_scale = U.critic_step_scale(critic, z, phi, alpha_v)  # alpha_v itself for "td"; else per env
+            v_new = _mean_over_envs(U.td_lambda_update(v, z, delta, critic_scale))
+            sum_critic_scale += float(np.sum(critic_scale)) if np.ndim(critic_scale) else critic_scale * n_envs
             w_new = _mean_over_envs(U.npg_update(w, e, psi, delta, alpha, beta))
             update_policy = self.warmup_done and alpha_theta > 0
             theta_new = theta + alpha_theta * w_new if update_policy else theta

@@ -525,3 +525,11 @@ def test_compiled_shard_with_compaction_equals_eager():
         np.testing.assert_array_equal(result["diverged_episode"], eager["diverged_episode"])
         np.testing.assert_array_equal(result["diverged_quantity"], eager["diverged_quantity"])
         np.testing.assert_allclose(result["rewards"], eager["rewards"], rtol=1e-9, atol=1e-12)
+
+
+def test_run_grid_rejects_shards_outside_the_grid_and_runs_each_once(tmp_path):
+    grid = parse_grid(TINY)
+    with pytest.raises(ValueError, match=rf"shards \[{grid.num_shards}\] are not in the grid"):
+        run_grid(grid, tmp_path, progress=False, shards=[0, grid.num_shards])
+    assert not (tmp_path / "shards").exists()
+    assert run_grid(grid, tmp_path, progress=False, shards=[1, 1, 0]) == [1, 0]

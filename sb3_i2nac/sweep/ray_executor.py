@@ -33,7 +33,7 @@ from typing import Any
 import numpy as np
 
 from sb3_i2nac.sweep.grid import Grid, parse_grid
-from sb3_i2nac.sweep.run import SHARD_KEYS, _progress, missing_shards, open_store, run_shard, shard_path, write_atomic
+from sb3_i2nac.sweep.run import SHARD_KEYS, _progress, open_store, run_shard, shard_path, shards_to_run, write_atomic
 
 INSTALL_HINT = "pip install 'sb3-i2nac[ray]'"
 
@@ -167,15 +167,10 @@ def run_grid_ray(
         raise ValueError("num_gpus_per_shard needs device='cuda'")
     if max_retries < -1:
         raise ValueError(f"max_retries must be >= -1, got {max_retries}")
-    if shards is not None:
-        shards = list(dict.fromkeys(int(i) for i in shards))
-        outside = [i for i in shards if not 0 <= i < grid.num_shards]
-        if outside:
-            raise ValueError(f"shards {outside} are not in the grid (shards 0..{grid.num_shards - 1})")
-    ray = require_ray()
     out = Path(out)
+    todo = shards_to_run(grid, out, shards)  # validates shards before Ray is touched
+    ray = require_ray()
     open_store(grid, out)
-    todo = missing_shards(grid, out) if shards is None else [i for i in shards if not shard_path(out, i).exists()]
     if not todo:
         return []
 

@@ -131,6 +131,20 @@ def missing_shards(grid: Grid, out: Path) -> list[int]:
     return [i for i in range(grid.num_shards) if not shard_path(out, i).exists()]
 
 
+def shards_to_run(grid: Grid, out: Path, shards: Iterable[int] | None = None) -> list[int]:
+    """The shards still missing from the store: all of the grid's, or those of ``shards`` (each once, in order).
+
+    Raises ``ValueError`` for an index outside the grid (it would write a shard file with no runs).
+    """
+    if shards is None:
+        return missing_shards(grid, out)
+    shards = list(dict.fromkeys(int(i) for i in shards))
+    outside = [i for i in shards if not 0 <= i < grid.num_shards]
+    if outside:
+        raise ValueError(f"shards {outside} are not in the grid (shards 0..{grid.num_shards - 1})")
+    return [i for i in shards if not shard_path(out, i).exists()]
+
+
 def run_grid(
     grid: Grid,
     out: str | Path,
@@ -148,8 +162,8 @@ def run_grid(
     same cores make inductor's OpenMP kernels spin against each other (measured: 3-7x slower per step).
     """
     out = Path(out)
+    todo = shards_to_run(grid, out, shards)
     open_store(grid, out)
-    todo = missing_shards(grid, out) if shards is None else [i for i in shards if not shard_path(out, i).exists()]
     steps_per_episode = grid.learner_spec().episode_steps
     total = sum(len(grid.shard_runs(i)) for i in todo) * grid.episodes * steps_per_episode
     bar = _progress(total, progress)

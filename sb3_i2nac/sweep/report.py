@@ -121,10 +121,15 @@ PLATEAU_TOLERANCE = 0.02
 PLATEAU_BLOCKS = 10
 
 
+def block_layout(episodes: int, blocks: int = PLATEAU_BLOCKS) -> tuple[int, int]:
+    """``(number of blocks, episodes per block)`` for a curve of ``episodes`` (a shorter one: one per episode)."""
+    blocks = min(blocks, episodes)
+    return blocks, episodes // blocks
+
+
 def block_means(curve: np.ndarray, blocks: int = PLATEAU_BLOCKS) -> np.ndarray:
-    """Means of ``curve`` over ``blocks`` consecutive blocks of equal length (a shorter curve: one per episode)."""
-    blocks = min(blocks, len(curve))
-    size = len(curve) // blocks
+    """Means of ``curve`` over ``blocks`` consecutive blocks of equal length (:func:`block_layout`)."""
+    blocks, size = block_layout(len(curve), blocks)
     return np.asarray(curve[: blocks * size]).reshape(blocks, size).mean(axis=1)
 
 
@@ -157,7 +162,7 @@ def best_sets(rows: list[dict[str, Any]], top: int = 5) -> dict[str, list[dict[s
         for r in sorted(members, key=lambda r: -r["final_reward"])[:top]:
             means = block_means(r["curve"])
             first = plateau_block(means)
-            size = len(r["curve"]) // len(means)
+            size = block_layout(len(r["curve"]))[1]
             entry = {k: r[k] for k in keys}
             entry["block_means"] = [round(float(m), 4) for m in means]
             entry["plateau_episode"] = None if first == len(means) - 1 else first * size
@@ -238,7 +243,7 @@ def write_report(folder: str | Path) -> dict[str, Any]:
                 f"- {name}: alpha={m['alpha']:g}, alpha_v={m['alpha_v']:g}, alpha_theta={m['alpha_theta']:g}, "
                 f"beta={m['beta']:g}: {m['final_reward']:.3f}"
             )
-    size = grid.episodes // min(PLATEAU_BLOCKS, grid.episodes)
+    blocks, size = block_layout(grid.episodes)
     lines += [
         "",
         f"## Have the best sets plateaued? Mean reward per block of {size} episodes",
@@ -246,10 +251,8 @@ def write_report(folder: str | Path) -> dict[str, Any]:
         f"Plateau: the first episode after which every block mean stays within {PLATEAU_TOLERANCE} of the last"
         ' block\'s ("no": still moving in the last block).',
         "",
-        "| set | "
-        + " | ".join(f"{i * size + 1}-{(i + 1) * size}" for i in range(min(PLATEAU_BLOCKS, grid.episodes)))
-        + " | plateau |",
-        "|---|" + "---:|" * (min(PLATEAU_BLOCKS, grid.episodes) + 1),
+        "| set | " + " | ".join(f"{i * size + 1}-{(i + 1) * size}" for i in range(blocks)) + " | plateau |",
+        "|---|" + "---:|" * (blocks + 1),
     ]
     for name, members in best.items():
         for m in members[:3]:

@@ -533,3 +533,116 @@ def test_run_grid_rejects_shards_outside_the_grid_and_runs_each_once(tmp_path):
         run_grid(grid, tmp_path, progress=False, shards=[0, grid.num_shards])
     assert not (tmp_path / "shards").exists()
     assert run_grid(grid, tmp_path, progress=False, shards=[1, 1, 0]) == [1, 0]
+
+
+# --- checkpoints of shards in flight ---------------------------------------------------------------------
+
+
+class _Stop(Exception):
+    """Raised by a test's progress hook: the run stops as a killed one would, between two episodes."""
+
+
+def _stop_after(episodes: int):
+    calls = []
+
+    def hook(_runs: int) -> None:
+        calls.append(1)
+        if len(calls) == episodes:
+            raise _Stop
+
+    return hook
+
+
+def test_checkpointed_shard_continues_bit_for_bit(tmp_path):
+    grid = parse_grid(TINY, episodes=5)
+    straight = run_shard(grid, 0)
+    assert (straight["diverged_episode"] >= 0).any() and (straight["diverged_episode"] < 0).any()
+    checkpoint = tmp_path / "shard_00000.npz"
+    for stop in (1, 3):  # stopped twice: after episode 1, then (resumed) after episode 4
+        with pytest.raises(_Stop):
+            run_shard(grid, 0, on_episode=_stop_after(stop), checkpoint=checkpoint, checkpoint_seconds=0)
+    with np.load(checkpoint) as data:
+        assert int(data["population/episode"]) == 4 and data["rewards"].shape == (5, 4)
+        assert len(data["population/members"]) < 5  # frozen learners were compacted away before the checkpoint
+    computed = []
+    resumed = run_shard(grid, 0, on_episode=computed.append, checkpoint=checkpoint, checkpoint_seconds=0)
+    assert len(computed) == 1  # only the last episode
+    for key in straight:
+        np.testing.assert_array_equal(resumed[key], straight[key])
+
+
+def test_checkpoint_of_other_code_or_a_broken_file_is_not_resumed(tmp_path, monkeypatch):
+    import sb3_i2nac.sweep.run as run_module
+
+    grid = parse_grid(TINY, episodes=3)
+    straight = run_shard(grid, 1)
+    checkpoint = tmp_path / "shard_00001.npz"
+    with pytest.raises(_Stop):
+        run_shard(grid, 1, on_episode=_stop_after(2), checkpoint=checkpoint, checkpoint_seconds=0)
+    monkeypatch.setattr(run_module, "code_fingerprint", lambda: "other-code")
+    computed = []
+    with pytest.warns(UserWarning, match="another code .* the shard starts over"):
+        result = run_shard(grid, 1, on_episode=computed.append, checkpoint=checkpoint, checkpoint_seconds=0)
+    assert len(computed) == 3
+    for key in straight:
+        np.testing.assert_array_equal(result[key], straight[key])
+    with pytest.warns(UserWarning, match="another shard"):
+        run_shard(grid, 0, checkpoint=checkpoint)  # shard 1's checkpoint offered to shard 0
+    checkpoint.write_bytes(b"not a zip file")
+    with pytest.warns(UserWarning, match="starts over"):
+        result = run_shard(grid, 1, checkpoint=checkpoint)
+    np.testing.assert_array_equal(result["rewards"], straight["rewards"])
+
+
+def test_population_state_of_another_population_is_refused():
+    small, large = _population(k=2), _population(k=3)
+    state = small.state_dict()
+    with pytest.raises(ValueError, match="2 learners, this one 3"):
+        large.load_state_dict(state)
+    del state["theta"]
+    with pytest.raises(ValueError, match=r"lacks \['theta'\]"):
+        small.load_state_dict(state)
+
+
+def test_killed_run_continues_the_shard_in_flight(tmp_path):
+    # one shard that takes seconds; the driver is killed once its checkpoint exists
+    path = _write_tiny(tmp_path, episodes=6, shard_size=20, learner={"warmup_episodes": 1, "episode_steps": 300})
+    straight = tmp_path / "straight"
+    run_grid(load_grid(path), straight, progress=False)
+
+    resumed = tmp_path / "resumed"
+    cmd = [sys.executable, "-m", "sb3_i2nac.sweep.cli", "run", str(path), "--out", str(resumed), "--no-progress"]
+    proc = subprocess.Popen([*cmd, "--checkpoint-seconds", "0"], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    partial = resumed / "partial" / "shard_00000.npz"
+    deadline = time.time() + 120
+    while not partial.exists() and time.time() < deadline:
+        time.sleep(0.02)
+    proc.kill()
+    proc.wait()
+    assert partial.exists() and not shard_path(resumed, 0).exists()
+    with np.load(partial) as data:
+        done = int(data["population/episode"])
+    assert 1 <= done < 6
+
+    out = subprocess.run(cmd, capture_output=True, text=True, timeout=300)
+    assert out.returncode == 0, out.stderr
+    assert not partial.exists()  # dropped once the shard was stored
+    a, b = load_results(straight), load_results(resumed)
+    for key in ("runs", "rewards", "diverged_episode", "diverged_quantity"):
+        np.testing.assert_array_equal(a[key], b[key])
+
+
+def test_store_drops_checkpoints_of_stored_shards_and_bad_checkpoint_seconds(tmp_path):
+    grid = parse_grid(TINY)
+    run_grid(grid, tmp_path, progress=False, shards=[0])
+    stale = tmp_path / "partial" / "shard_00000.npz"
+    stale.parent.mkdir(exist_ok=True)
+    stale.write_bytes(b"left by a run killed between storing the shard and dropping its checkpoint")
+    (tmp_path / "partial" / "shard_00001xyz.tmp").write_bytes(b"half")
+    run_grid(grid, tmp_path, progress=False, shards=[1])
+    assert not list((tmp_path / "partial").iterdir())
+    with pytest.raises(ValueError, match="checkpoint_seconds must be >= 0"):
+        run_grid(grid, tmp_path, progress=False, checkpoint_seconds=-1)
+    cli = [sys.executable, "-m", "sb3_i2nac.sweep.cli", "run", "x.yml", "--out", str(tmp_path)]
+    out = subprocess.run([*cli, "--checkpoint-seconds", "-1"], capture_output=True, text=True)
+    assert out.returncode == 2 and "--checkpoint-seconds must be >= 0" in out.stderr

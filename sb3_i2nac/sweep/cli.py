@@ -1,6 +1,7 @@
 """``i2nac-sweep``: run a step-size grid with the population engine, and report it.
 
 i2nac-sweep run CONFIG --out DIR [--episodes E] [--runs N] [--device cpu|cuda] [--no-progress]
+                [--workers N] [--compile] [--checkpoint-seconds S]
                 [--executor local|ray] [--address auto|HOST:PORT] [--shards-per-worker N] [--ray-num-cpus N]
 i2nac-sweep report DIR
 """
@@ -12,6 +13,7 @@ import json
 import sys
 
 from sb3_i2nac.sweep.grid import GridError, load_grid
+from sb3_i2nac.sweep.run import CHECKPOINT_SECONDS
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -27,6 +29,13 @@ def main(argv: list[str] | None = None) -> int:
     run.add_argument("--workers", type=int, default=None, help="shards run at once in worker processes (CPU)")
     run.add_argument("--compile", action="store_true", help="fuse the engine step with torch.compile")
     run.add_argument("--no-progress", action="store_true", help="no progress bar")
+    run.add_argument(
+        "--checkpoint-seconds",
+        type=float,
+        default=None,
+        help="seconds between checkpoints of the shards in flight, which a rerun continues "
+        f"(local executor; default {CHECKPOINT_SECONDS:g}, 0: after every episode)",
+    )
     ray_opts = run.add_argument_group("Ray executor (--executor ray; pip install 'sb3-i2nac[ray]')")
     ray_opts.add_argument("--executor", choices=["local", "ray"], default="local", help="where the shards run")
     ray_opts.add_argument("--address", default=None, help="Ray cluster to join (auto, HOST:PORT); default: a local one")
@@ -51,6 +60,12 @@ def main(argv: list[str] | None = None) -> int:
         given = [flag for flag, value in ray_flags.items() if value is not None]
         if args.executor != "ray" and given:
             parser.error(f"{', '.join(given)} need(s) --executor ray")
+        if args.executor == "ray" and args.checkpoint_seconds is not None:
+            parser.error("--checkpoint-seconds is for the local executor (Ray tasks return whole shards)")
+        if args.checkpoint_seconds is None:
+            args.checkpoint_seconds = CHECKPOINT_SECONDS
+        elif not args.checkpoint_seconds >= 0:
+            parser.error(f"--checkpoint-seconds must be >= 0, got {args.checkpoint_seconds}")
         if args.executor == "ray" and args.workers is not None:
             parser.error("--workers is for the local executor; the Ray runtime's CPUs set the parallelism")
         if args.address is not None and args.ray_num_cpus is not None:
@@ -122,6 +137,7 @@ def main(argv: list[str] | None = None) -> int:
                     progress=not args.no_progress,
                     workers=args.workers or 1,
                     compile=args.compile,
+                    checkpoint_seconds=args.checkpoint_seconds,
                 )
         except StoreMismatchError as err:
             print(f"i2nac-sweep: {err}", file=sys.stderr)

@@ -251,14 +251,51 @@ class Population:
         keep = self.active
         self._final_episode[self.members] = self.diverged_episode
         self._final_quantity[self.members] = self.diverged_quantity
-        self.members = self.members[keep]
-        names = ("alpha", "alpha_v", "alpha_theta", "beta", "critic", "theta", "w", "v", "e", "z", "q", "qdot", "_phi")
-        for name in names:
+        for name in self.LEARNER_TENSORS:
             setattr(self, name, getattr(self, name)[keep])
-        self.active = self.active[keep]
-        self.diverged_episode = self.diverged_episode[keep]
-        self.diverged_quantity = self.diverged_quantity[keep]
         self.num_learners = int(self.members.shape[0])
+
+    #: the tensors with one row per computed learner (what compact() shrinks)
+    LEARNER_TENSORS = (
+        "alpha", "alpha_v", "alpha_theta", "beta", "critic", "theta", "w", "v", "e", "z", "q", "qdot", "_phi",
+        "members", "active", "diverged_episode", "diverged_quantity",
+    )  # fmt: skip
+    #: every tensor the population's future depends on (what :meth:`state_dict` saves); the last two have one
+    #: row per original learner
+    STATE_TENSORS = LEARNER_TENSORS + ("_final_episode", "_final_quantity")
+
+    def state_dict(self) -> dict[str, np.ndarray]:
+        """Everything the population's future depends on, as numpy arrays: its tensors, the episode counter
+        and the random stream's state. :meth:`load_state_dict` on a population built with the same arguments
+        continues bit for bit where this one stands (the checkpoints of :func:`~sb3_i2nac.sweep.run.run_shard`).
+        """
+        state = {name: getattr(self, name).cpu().numpy().copy() for name in self.STATE_TENSORS}
+        state["episode"] = np.array(self.episode, dtype=np.int64)
+        state["stream_size"] = np.array(self.stream_size, dtype=np.int64)
+        state["generator"] = self.generator.get_state().numpy().copy()
+        return state
+
+    def load_state_dict(self, state: dict[str, np.ndarray]) -> None:
+        """Restore :meth:`state_dict`'s output; raises ``ValueError`` if it is not this population's."""
+        missing = sorted((set(self.STATE_TENSORS) | {"episode", "stream_size", "generator"}) - set(state))
+        if missing:
+            raise ValueError(f"population state lacks {missing}")
+        if int(state["stream_size"]) != self.stream_size:
+            raise ValueError(f"population state has {int(state['stream_size'])} learners, this one {self.stream_size}")
+        members = int(np.asarray(state["members"]).shape[0])
+        for name in self.STATE_TENSORS:
+            old, new = getattr(self, name), th.as_tensor(np.asarray(state[name]))
+            rows = members if name in self.LEARNER_TENSORS else self.stream_size
+            if new.dtype != old.dtype or tuple(new.shape) != (rows, *old.shape[1:]):
+                raise ValueError(
+                    f"population state: {name} has {new.dtype} {tuple(new.shape)}, expected "
+                    f"{old.dtype} {(rows, *old.shape[1:])}"
+                )
+        for name in self.STATE_TENSORS:
+            setattr(self, name, th.as_tensor(np.asarray(state[name])).to(self.device))
+        self.episode = int(state["episode"])
+        self.num_learners = members
+        self.generator.set_state(th.as_tensor(np.asarray(state["generator"])))
 
     def divergence_record(self) -> tuple[th.Tensor, th.Tensor]:
         """``(diverged_episode, diverged_quantity)`` of all K original learners (-1: did not diverge)."""

@@ -3,7 +3,7 @@
 Each batch of ``shards_per_task`` shards (default 1) is one Ray task; the task computes its shards with
 :func:`~sb3_i2nac.sweep.run.run_shard` (a pure function of the grid and the shard index) and *returns*
 their arrays. The driver — the process that runs :func:`run_grid_ray` — checks each result against the
-grid and writes it into the store with :func:`~sb3_i2nac.sweep.run.write_atomic` as soon as its task is
+grid and writes it into the store with :func:`~sb3_i2nac.sweep.run.store_shard` as soon as its task is
 done. So the driver's store is the one source of truth, the cluster needs no shared filesystem, and a
 shard is written at most once per run, however often its task was retried.
 
@@ -21,7 +21,6 @@ Failures:
 
 from __future__ import annotations
 
-import hashlib
 import os
 import socket
 import sys
@@ -33,7 +32,15 @@ from typing import Any
 import numpy as np
 
 from sb3_i2nac.sweep.grid import Grid, parse_grid
-from sb3_i2nac.sweep.run import SHARD_KEYS, _progress, open_store, run_shard, shard_path, shards_to_run, write_atomic
+from sb3_i2nac.sweep.run import (
+    SHARD_KEYS,
+    _progress,
+    code_fingerprint,
+    open_store,
+    run_shard,
+    shards_to_run,
+    store_shard,
+)
 
 INSTALL_HINT = "pip install 'sb3-i2nac[ray]'"
 
@@ -61,25 +68,6 @@ def require_ray() -> Any:
     except ImportError as err:
         raise RayNotInstalledError(f"the Ray executor needs Ray: {INSTALL_HINT} ({err})") from None
     return ray
-
-
-def code_fingerprint() -> str:
-    """Hash of the code a shard's result depends on: our sources, torch and numpy versions.
-
-    A cluster node with another version of the package would compute other numbers; a task refuses to
-    run there (shards of a store must all come from the same code).
-    """
-    import torch
-
-    import envs
-    import sb3_i2nac
-
-    digest = hashlib.sha256(f"torch {torch.__version__} numpy {np.__version__}".encode())
-    for package in (sb3_i2nac, envs):
-        root = Path(package.__file__).parent
-        for path in sorted(root.rglob("*.py")):
-            digest.update(str(path.relative_to(root)).encode() + b"\0" + path.read_bytes() + b"\0")
-    return digest.hexdigest()[:16]
 
 
 def run_shards_task(
@@ -255,7 +243,7 @@ def _submit_and_store(
             for shard, arrays, info in results:
                 if shard in stored:
                     raise RuntimeError(f"shard {shard} arrived twice")  # cannot happen: one task per shard
-                write_atomic(shard_path(out, shard), arrays)
+                store_shard(out, shard, arrays)
                 stored.add(shard)
                 bar.update(len(arrays["runs"]) * steps)
                 if on_shard is not None:

@@ -10,14 +10,23 @@ reward per step, nan after a divergence), ``diverged_episode`` (-1: never), ``di
 into :data:`~sb3_i2nac.sweep.engine.QUANTITIES`, -1: never). A killed run loses at most the shards in
 flight; rerun with the same arguments, it recomputes only the missing shards, and since a shard's
 random streams depend on the grid file alone, the results are bit-for-bit those of an uninterrupted run.
+
+A shard in flight is not lost either (local executor): every ``checkpoint_seconds`` its population's whole
+state and its rewards so far are written atomically to ``DIR/partial/shard_00000.npz``; a rerun continues
+the shard from there, bit for bit as if it had not stopped, and removes the file once the shard is stored.
+A checkpoint written by other code (see :func:`code_fingerprint`) or of another grid is not resumed: the
+shard starts over, with a warning that says why.
 """
 
 from __future__ import annotations
 
+import hashlib
 import json
 import os
 import tempfile
 import time
+import warnings
+import zipfile
 from collections.abc import Callable, Iterable
 from pathlib import Path
 from typing import Any
@@ -37,8 +46,43 @@ class StoreMismatchError(ValueError):
     """The output folder holds results of a different grid."""
 
 
+#: seconds between two checkpoints of a shard in flight (``i2nac-sweep run --checkpoint-seconds``)
+CHECKPOINT_SECONDS = 120.0
+
+
 def shard_path(out: Path, shard: int) -> Path:
     return Path(out) / "shards" / f"shard_{shard:05d}.npz"
+
+
+def partial_path(out: Path, shard: int) -> Path:
+    """Where the checkpoint of an unfinished shard lives."""
+    return Path(out) / "partial" / f"shard_{shard:05d}.npz"
+
+
+def _hash_sources() -> str:
+    import envs
+    import sb3_i2nac
+
+    digest = hashlib.sha256(f"torch {th.__version__} numpy {np.__version__}".encode())
+    for package in (sb3_i2nac, envs):
+        root = Path(package.__file__).parent
+        for path in sorted(root.rglob("*.py")):
+            digest.update(str(path.relative_to(root)).encode() + b"\0" + path.read_bytes() + b"\0")
+    return digest.hexdigest()[:16]
+
+
+#: the sources as this process imported them (hashed at import: an edit made while a sweep runs does not
+#: change what its checkpoints say they were computed with)
+_CODE_FINGERPRINT = _hash_sources()
+
+
+def code_fingerprint() -> str:
+    """Hash of the code a shard's result depends on: our sources (as imported), torch and numpy versions.
+
+    Other code computes other numbers: a Ray task refuses to run on a node whose fingerprint differs from the
+    driver's, and a shard's checkpoint is resumed only by the code that wrote it.
+    """
+    return _CODE_FINGERPRINT
 
 
 def population_for(grid: Grid, runs: np.ndarray, seed: int, device: str = "cpu", compile: bool = False) -> Population:
@@ -65,17 +109,32 @@ def run_shard(
     on_episode: Callable[[int], None] | None = None,
     compile: bool = False,
     compact: bool = True,
+    checkpoint: Path | None = None,
+    checkpoint_seconds: float = CHECKPOINT_SECONDS,
 ) -> dict[str, np.ndarray]:
-    """Run one shard to the end; returns its arrays (see the module doc). Pure function of (grid, shard)."""
+    """Run one shard to the end; returns its arrays (see the module doc). Pure function of (grid, shard).
+
+    ``checkpoint``: a file to continue from (if it holds this shard's checkpoint) and to write the shard's
+    state to, atomically, after every episode that ends ``checkpoint_seconds`` or more after the last write
+    (0: after every episode). The caller removes it once the result is stored. The result does not depend on
+    whether, when or how often the shard was checkpointed and resumed.
+    """
     runs = grid.shard_runs(shard)
     population = population_for(grid, runs, grid.shard_seed(shard), device, compile)
     rewards = np.full((len(runs), grid.episodes), np.nan)
-    for episode in range(grid.episodes):
+    if checkpoint is not None:
+        _resume(Path(checkpoint), grid, shard, population, rewards)
+    last_write = time.monotonic()
+    for episode in range(population.episode, grid.episodes):
         if population.num_learners == 0:
             break  # every learner is frozen: the remaining episodes stay nan
         rewards[:, episode] = population.run_episode().cpu().numpy()
         if compact and int(population.active.sum()) <= COMPACT_BELOW * population.num_learners:
             population.compact()  # frozen learners cost nothing from here on (results unchanged)
+        if checkpoint is not None and episode + 1 < grid.episodes:
+            if time.monotonic() - last_write >= checkpoint_seconds:
+                _write_checkpoint(Path(checkpoint), grid, shard, population, rewards)
+                last_write = time.monotonic()
         if on_episode is not None:
             on_episode(len(runs))
     diverged_episode, diverged_quantity = population.divergence_record()
@@ -85,6 +144,55 @@ def run_shard(
         "diverged_episode": diverged_episode.cpu().numpy(),
         "diverged_quantity": diverged_quantity.cpu().numpy(),
     }
+
+
+def _checkpoint_identity(grid: Grid, shard: int) -> dict[str, str]:
+    return {"grid": grid.fingerprint(), "code": code_fingerprint(), "shard": str(shard), "episodes": str(grid.episodes)}
+
+
+def _write_checkpoint(path: Path, grid: Grid, shard: int, population: Population, rewards: np.ndarray) -> None:
+    arrays = {f"population/{key}": value for key, value in population.state_dict().items()}
+    arrays.update({f"identity/{key}": np.array(value) for key, value in _checkpoint_identity(grid, shard).items()})
+    arrays["rewards"] = rewards[:, : population.episode]
+    write_atomic(path, arrays)
+
+
+def _resume(path: Path, grid: Grid, shard: int, population: Population, rewards: np.ndarray) -> None:
+    """Load ``path`` into ``population`` and ``rewards`` if it is this shard's checkpoint; else warn and leave
+    both untouched (the shard starts over): every check runs before anything is loaded."""
+    if not path.exists():
+        return
+    try:
+        with np.load(path) as data:
+            found = {key.split("/", 1)[1]: str(data[key]) for key in data.files if key.startswith("identity/")}
+            expected = _checkpoint_identity(grid, shard)
+            if found != expected:
+                differ = sorted(key for key in expected if found.get(key) != expected[key])
+                raise ValueError(f"it was written for another {', '.join(differ)} ({found} vs {expected})")
+            state = {key.split("/", 1)[1]: data[key] for key in data.files if key.startswith("population/")}
+            done = data["rewards"]
+        if done.shape != (len(rewards), int(state["episode"])):
+            raise ValueError(f"its rewards have shape {done.shape}, expected ({len(rewards)}, {int(state['episode'])})")
+        population.load_state_dict(state)
+    except (OSError, ValueError, KeyError, zipfile.BadZipFile) as err:
+        warnings.warn(f"shard {shard}: not resuming the checkpoint {path}: {err}; the shard starts over", stacklevel=3)
+        return
+    rewards[:, : done.shape[1]] = done
+
+
+def checkpoint_episodes(out: Path, shard: int) -> int:
+    """Episodes done in the shard's checkpoint (0 if there is none or it cannot be read): for progress bars."""
+    try:
+        with np.load(partial_path(out, shard)) as data:
+            return int(data["population/episode"])
+    except (OSError, ValueError, KeyError, zipfile.BadZipFile):
+        return 0
+
+
+def store_shard(out: Path, shard: int, arrays: dict[str, np.ndarray]) -> None:
+    """Write a finished shard into the store, then drop its checkpoint."""
+    write_atomic(shard_path(out, shard), arrays)
+    partial_path(out, shard).unlink(missing_ok=True)
 
 
 def write_atomic(path: Path, arrays: dict[str, np.ndarray]) -> None:
@@ -106,12 +214,16 @@ def write_atomic(path: Path, arrays: dict[str, np.ndarray]) -> None:
 def open_store(grid: Grid, out: Path) -> None:
     """Create the store, or check that an existing one belongs to the same grid.
 
-    Temp files left by a run killed while writing a shard are removed (one driver per store at a time).
+    Temp files left by a run killed while writing a shard or a checkpoint are removed, and so are the
+    checkpoints of shards already stored (killed between the two writes); one driver per store at a time.
     """
     out = Path(out)
     manifest = out / "manifest.json"
-    for stale in (out / "shards").glob("*.tmp"):
+    for stale in [*(out / "shards").glob("*.tmp"), *(out / "partial").glob("*.tmp")]:
         stale.unlink(missing_ok=True)
+    for done in (out / "partial").glob("shard_*.npz"):
+        if (out / "shards" / done.name).exists():
+            done.unlink(missing_ok=True)
     record = {"fingerprint": grid.fingerprint(), "num_shards": grid.num_shards, "config": grid.config}
     if manifest.exists():
         old = json.loads(manifest.read_text())
@@ -153,54 +265,82 @@ def run_grid(
     shards: Iterable[int] | None = None,
     workers: int = 1,
     compile: bool = False,
+    checkpoint_seconds: float = CHECKPOINT_SECONDS,
 ) -> list[int]:
     """Run every missing shard (or the given ones) of the grid into ``out``; returns the shards run.
+
+    Shards in flight are checkpointed every ``checkpoint_seconds`` into ``out/partial/`` and continued from
+    there by the next run (see the module doc).
 
     ``workers > 1`` runs that many shards at once in worker processes; a shard's result does not depend on
     where it ran. Every shard runs on ONE torch thread, also in this process (the thread count is restored
     afterwards): parallelism comes from ``workers`` (or Ray), and several multi-threaded processes on the
     same cores make inductor's OpenMP kernels spin against each other (measured: 3-7x slower per step).
     """
+    if not checkpoint_seconds >= 0:
+        raise ValueError(f"checkpoint_seconds must be >= 0, got {checkpoint_seconds}")
     out = Path(out)
     todo = shards_to_run(grid, out, shards)
     open_store(grid, out)
     steps_per_episode = grid.learner_spec().episode_steps
-    total = sum(len(grid.shard_runs(i)) for i in todo) * grid.episodes * steps_per_episode
-    bar = _progress(total, progress)
+    # learner-steps still to compute: a checkpointed shard continues where it stopped
+    left = {i: len(grid.shard_runs(i)) * (grid.episodes - checkpoint_episodes(out, i)) for i in todo}
+    left = {i: episodes * steps_per_episode for i, episodes in left.items()}
+    bar = _progress(sum(left.values()), progress)
     try:
         if workers <= 1:
             threads = th.get_num_threads()
             th.set_num_threads(1)
             try:
                 for shard in todo:
-                    result = run_shard(grid, shard, device, lambda k: bar.update(k * steps_per_episode), compile)
-                    write_atomic(shard_path(out, shard), result)
+                    result = run_shard(
+                        grid,
+                        shard,
+                        device,
+                        lambda k: bar.update(k * steps_per_episode),
+                        compile,
+                        checkpoint=partial_path(out, shard),
+                        checkpoint_seconds=checkpoint_seconds,
+                    )
+                    store_shard(out, shard, result)
             finally:
                 th.set_num_threads(threads)
         else:
-            _run_parallel(grid, out, todo, device, workers, compile, bar)
+            _run_parallel(grid, out, todo, device, workers, compile, checkpoint_seconds, bar, left)
     finally:
         bar.close()
     return todo
 
 
 def _worker(args: tuple) -> int:
-    config, out, shard, device, compile = args
+    config, out, shard, device, compile, checkpoint_seconds = args
     th.set_num_threads(1)
     grid = parse_grid(config)
-    write_atomic(shard_path(out, shard), run_shard(grid, shard, device, compile=compile))
+    result = run_shard(
+        grid, shard, device, compile=compile, checkpoint=partial_path(out, shard), checkpoint_seconds=checkpoint_seconds
+    )
+    store_shard(out, shard, result)
     return shard
 
 
-def _run_parallel(grid: Grid, out: Path, todo: list[int], device: str, workers: int, compile: bool, bar: Any) -> None:
+def _run_parallel(
+    grid: Grid,
+    out: Path,
+    todo: list[int],
+    device: str,
+    workers: int,
+    compile: bool,
+    checkpoint_seconds: float,
+    bar: Any,
+    left: dict[int, int],
+) -> None:
     import multiprocessing as mp
 
-    steps = grid.episodes * grid.learner_spec().episode_steps
     ctx = mp.get_context("spawn")
     with ctx.Pool(workers) as pool:
-        jobs = [(grid.config, out, shard, device, compile) for shard in todo]
+        jobs = [(grid.config, out, shard, device, compile, checkpoint_seconds) for shard in todo]
         for shard in pool.imap_unordered(_worker, jobs):
-            bar.update(len(grid.shard_runs(shard)) * steps)
+            bar.update(left[shard])
 
 
 def load_results(out: str | Path, grid: Grid | None = None) -> dict[str, Any]:

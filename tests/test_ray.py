@@ -116,8 +116,8 @@ def _assert_same_store(a: Path, b: Path, leftovers: frozenset[str] = frozenset()
     assert sorted(p.name for p in (b / "shards").iterdir() if p.name not in leftovers) == names  # no other file
     for name in names:
         with np.load(a / "shards" / name) as x, np.load(b / "shards" / name) as y:
-            assert sorted(x.files) == sorted(y.files) == sorted(SHARD_KEYS)
-            for key in SHARD_KEYS:
+            assert sorted(x.files) == sorted(y.files) == sorted([*SHARD_KEYS, "code"])  # "code": store_shard's stamp
+            for key in x.files:
                 assert x[key].dtype == y[key].dtype, (name, key)
                 np.testing.assert_array_equal(x[key], y[key], err_msg=f"{name}: {key}")
 

@@ -646,3 +646,22 @@ def test_store_drops_checkpoints_of_stored_shards_and_bad_checkpoint_seconds(tmp
     cli = [sys.executable, "-m", "sb3_i2nac.sweep.cli", "run", "x.yml", "--out", str(tmp_path)]
     out = subprocess.run([*cli, "--checkpoint-seconds", "-1"], capture_output=True, text=True)
     assert out.returncode == 2 and "--checkpoint-seconds must be >= 0" in out.stderr
+
+
+def test_shards_carry_the_code_that_computed_them_and_the_report_says_so(tmp_path, monkeypatch):
+    import sb3_i2nac.sweep.run as run_module
+
+    grid = parse_grid(TINY)
+    run_grid(grid, tmp_path, progress=False, shards=[0])
+    assert load_results(tmp_path)["code_versions"] == {run_module.code_fingerprint(): 1}
+    write_report(tmp_path)
+    assert (
+        f"Code version (sources, torch, numpy): {run_module.code_fingerprint()} (1 shards)"
+        in (tmp_path / "table1.md").read_text()
+    )
+    monkeypatch.setattr(run_module, "code_fingerprint", lambda: "other-code")  # the store resumed by other code
+    run_grid(grid, tmp_path, progress=False)
+    versions = load_results(tmp_path)["code_versions"]
+    assert versions == {run_module._CODE_FINGERPRINT: 1, "other-code": grid.num_shards - 1}
+    write_report(tmp_path)
+    assert "**Computed by 2 code versions**" in (tmp_path / "table1.md").read_text()

@@ -204,6 +204,17 @@ def plot_curves(rows: list[dict[str, Any]], out: Path) -> list[Path]:
     return paths
 
 
+def code_line(code_versions: dict[str, int]) -> str:
+    """One sentence on which code computed the shards (``load_results``' code fingerprint -> shard count)."""
+    listed = ", ".join(f"{code} ({n} shards)" for code, n in sorted(code_versions.items()))
+    if len(code_versions) == 1:
+        return f"Code version (sources, torch, numpy): {listed}."
+    return (
+        f"**Computed by {len(code_versions)} code versions**: {listed}; the store was resumed by other code, "
+        "so its shards are not all bit-for-bit what one version computes."
+    )
+
+
 def write_report(folder: str | Path) -> dict[str, Any]:
     """Write ``table1.csv``, ``table1.md``, ``divergence.json``, ``best_sets.json`` and the figures."""
     folder = Path(folder)
@@ -220,7 +231,8 @@ def write_report(folder: str | Path) -> dict[str, Any]:
     lines = [
         f"# Table 1: rate of divergent sets ({grid.runs} runs per set, {grid.episodes} episodes per run)",
         "",
-        f"Finished shards: {results['finished_shards']} of {results['num_shards']}.",
+        f"Finished shards: {results['finished_shards']} of {results['num_shards']}. "
+        + code_line(results["code_versions"]),
         "",
         "| algorithm | sets | divergent sets | rate |",
         "|---|---:|---:|---:|",

@@ -190,8 +190,9 @@ def checkpoint_episodes(out: Path, shard: int) -> int:
 
 
 def store_shard(out: Path, shard: int, arrays: dict[str, np.ndarray]) -> None:
-    """Write a finished shard into the store, then drop its checkpoint."""
-    write_atomic(shard_path(out, shard), arrays)
+    """Write a finished shard into the store, stamped with the :func:`code_fingerprint` that computed it (so a
+    store resumed by other code says so in its report), then drop its checkpoint."""
+    write_atomic(shard_path(out, shard), {**arrays, "code": np.array(code_fingerprint())})
     partial_path(out, shard).unlink(missing_ok=True)
 
 
@@ -348,6 +349,7 @@ def load_results(out: str | Path, grid: Grid | None = None) -> dict[str, Any]:
     out = Path(out)
     manifest = json.loads((out / "manifest.json").read_text())
     parts: dict[str, list[np.ndarray]] = {key: [] for key in SHARD_KEYS}
+    code_versions: dict[str, int] = {}
     for i in range(manifest["num_shards"]):
         path = shard_path(out, i)
         if not path.exists():
@@ -355,12 +357,15 @@ def load_results(out: str | Path, grid: Grid | None = None) -> dict[str, Any]:
         with np.load(path) as data:
             for key in SHARD_KEYS:
                 parts[key].append(data[key])
+            code = str(data["code"]) if "code" in data.files else "unrecorded"  # shards stored before the stamp
+        code_versions[code] = code_versions.get(code, 0) + 1
     if not parts["runs"]:
         raise FileNotFoundError(f"{out} holds no finished shard yet")
     arrays = {key: np.concatenate(value) for key, value in parts.items()}
     arrays["config"] = manifest["config"]
     arrays["num_shards"] = manifest["num_shards"]
     arrays["finished_shards"] = len(parts["runs"])
+    arrays["code_versions"] = code_versions  # code fingerprint -> shards it computed
     return arrays
 
 

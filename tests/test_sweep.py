@@ -665,3 +665,33 @@ def test_shards_carry_the_code_that_computed_them_and_the_report_says_so(tmp_pat
     assert versions == {run_module._CODE_FINGERPRINT: 1, "other-code": grid.num_shards - 1}
     write_report(tmp_path)
     assert "**Computed by 2 code versions**" in (tmp_path / "table1.md").read_text()
+
+
+class _Bar:
+    def __init__(self, total: int) -> None:
+        self.total, self.updates = total, []
+
+    def update(self, n: int) -> None:
+        self.updates.append(n)
+
+    def close(self) -> None:
+        pass
+
+
+def test_progress_of_worker_processes_adds_up_and_moves_every_episode(tmp_path, monkeypatch):
+    import queue
+
+    import sb3_i2nac.sweep.run as run_module
+
+    bars = []
+    monkeypatch.setattr(run_module, "_progress", lambda total, enabled: bars.append(_Bar(total)) or bars[-1])
+    grid = parse_grid(TINY)
+    run_grid(grid, tmp_path / "two", progress=True, workers=2)
+    steps = grid.learner_spec().episode_steps
+    assert bars[0].total == grid.num_runs * grid.episodes * steps == sum(bars[0].updates)
+    # inside a worker: one message (shard, learner-steps) per episode
+    messages = queue.Queue()
+    monkeypatch.setattr(run_module, "_PROGRESS", messages)
+    run_module._worker((grid.config, tmp_path / "one", 1, "cpu", False, 120.0))
+    got = [messages.get_nowait() for _ in range(messages.qsize())]
+    assert got == [(1, len(grid.shard_runs(1)) * steps)] * grid.episodes

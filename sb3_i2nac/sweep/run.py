@@ -313,12 +313,30 @@ def run_grid(
     return todo
 
 
+#: a worker process's queue for progress messages ``(shard, learner-steps)``, set by the pool's initializer
+_PROGRESS: Any = None
+
+
+def _init_worker(progress: Any) -> None:
+    global _PROGRESS
+    _PROGRESS = progress
+    th.set_num_threads(1)
+
+
 def _worker(args: tuple) -> int:
     config, out, shard, device, compile, checkpoint_seconds = args
     th.set_num_threads(1)
     grid = parse_grid(config)
+    steps = grid.learner_spec().episode_steps
+    progress = _PROGRESS
     result = run_shard(
-        grid, shard, device, compile=compile, checkpoint=partial_path(out, shard), checkpoint_seconds=checkpoint_seconds
+        grid,
+        shard,
+        device,
+        None if progress is None else lambda k: progress.put((shard, k * steps)),  # after every episode
+        compile=compile,
+        checkpoint=partial_path(out, shard),
+        checkpoint_seconds=checkpoint_seconds,
     )
     store_shard(out, shard, result)
     return shard
@@ -335,13 +353,33 @@ def _run_parallel(
     bar: Any,
     left: dict[int, int],
 ) -> None:
+    """Shards in a pool of worker processes; the bar moves after every episode of every worker."""
     import multiprocessing as mp
+    import queue as queue_module
 
     ctx = mp.get_context("spawn")
-    with ctx.Pool(workers) as pool:
-        jobs = [(grid.config, out, shard, device, compile, checkpoint_seconds) for shard in todo]
-        for shard in pool.imap_unordered(_worker, jobs):
-            bar.update(left[shard])
+    progress = ctx.Queue()
+    shown = dict.fromkeys(todo, 0)  # learner-steps shown per shard
+    finished: set[int] = set()
+    with ctx.Pool(workers, initializer=_init_worker, initargs=(progress,)) as pool:
+        pending = {
+            shard: pool.apply_async(_worker, ((grid.config, out, shard, device, compile, checkpoint_seconds),))
+            for shard in todo
+        }
+        while pending:
+            try:
+                shard, steps = progress.get(timeout=0.5)
+                if shard not in finished:  # a message can arrive after its shard's result
+                    steps = min(steps, left[shard] - shown[shard])
+                    shown[shard] += steps
+                    bar.update(steps)
+            except queue_module.Empty:
+                pass
+            for shard in [s for s, job in pending.items() if job.ready()]:
+                pending.pop(shard).get()  # a worker's exception is raised here
+                finished.add(shard)
+                bar.update(left[shard] - shown[shard])  # the rest of the shard (e.g. all frozen early)
+                shown[shard] = left[shard]
 
 
 def load_results(out: str | Path, grid: Grid | None = None) -> dict[str, Any]:

@@ -329,20 +329,30 @@ def _write_tiny(tmp_path: Path, **changes) -> Path:
     return path
 
 
-def test_killed_run_resumes_to_identical_results(tmp_path):
-    # a grid whose shards take a noticeable time, so the run can be killed between shard files
-    path = _write_tiny(tmp_path, episodes=4, shard_size=3, learner={"warmup_episodes": 1, "episode_steps": 400})
-    straight = tmp_path / "straight"
+def _straight_run_and_cli(tmp_path: Path, **changes) -> tuple[Path, Path, list[str]]:
+    """A grid run straight through into ``straight``, and the CLI command that runs it into ``resumed``."""
+    path = _write_tiny(tmp_path, **changes)
+    straight, resumed = tmp_path / "straight", tmp_path / "resumed"
     run_grid(load_grid(path), straight, progress=False)
-
-    resumed = tmp_path / "resumed"
     cmd = [sys.executable, "-m", "sb3_i2nac.sweep.cli", "run", str(path), "--out", str(resumed), "--no-progress"]
+    return straight, resumed, cmd
+
+
+def _kill_once_it_writes(cmd: list[str], marker: Path) -> None:
+    """Start ``cmd`` and SIGKILL it as soon as the file ``marker`` exists."""
     proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     deadline = time.time() + 120
-    while not shard_path(resumed, 0).exists() and time.time() < deadline:
-        time.sleep(0.05)
+    while not marker.exists() and time.time() < deadline:
+        time.sleep(0.02)
     proc.kill()
     proc.wait()
+
+
+def test_killed_run_resumes_to_identical_results(tmp_path):
+    # a grid whose shards take a noticeable time, so the run can be killed between shard files
+    learner = {"warmup_episodes": 1, "episode_steps": 400}
+    straight, resumed, cmd = _straight_run_and_cli(tmp_path, episodes=4, shard_size=3, learner=learner)
+    _kill_once_it_writes(cmd, shard_path(resumed, 0))
     finished = sorted(p.name for p in (resumed / "shards").glob("*.npz"))
     assert 1 <= len(finished) < 4, finished  # killed mid-run
     # a kill during a write leaves at most a temp file, never a partial .npz; the rerun removes temp files
@@ -606,19 +616,10 @@ def test_population_state_of_another_population_is_refused():
 
 def test_killed_run_continues_the_shard_in_flight(tmp_path):
     # one shard that takes seconds; the driver is killed once its checkpoint exists
-    path = _write_tiny(tmp_path, episodes=6, shard_size=20, learner={"warmup_episodes": 1, "episode_steps": 300})
-    straight = tmp_path / "straight"
-    run_grid(load_grid(path), straight, progress=False)
-
-    resumed = tmp_path / "resumed"
-    cmd = [sys.executable, "-m", "sb3_i2nac.sweep.cli", "run", str(path), "--out", str(resumed), "--no-progress"]
-    proc = subprocess.Popen([*cmd, "--checkpoint-seconds", "0"], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    learner = {"warmup_episodes": 1, "episode_steps": 300}
+    straight, resumed, cmd = _straight_run_and_cli(tmp_path, episodes=6, shard_size=20, learner=learner)
     partial = resumed / "partial" / "shard_00000.npz"
-    deadline = time.time() + 120
-    while not partial.exists() and time.time() < deadline:
-        time.sleep(0.02)
-    proc.kill()
-    proc.wait()
+    _kill_once_it_writes([*cmd, "--checkpoint-seconds", "0"], partial)
     assert partial.exists() and not shard_path(resumed, 0).exists()
     with np.load(partial) as data:
         done = int(data["population/episode"])

@@ -316,6 +316,11 @@ def test_shards_depend_on_the_file_only():
     a, b = run_shard(grid, 1), run_shard(parse_grid(TINY), 1)
     for key in a:
         np.testing.assert_array_equal(a[key], b[key])
+    # --shard-size: other shards, hence another grid (fingerprint), and the same validation as the file's key
+    one_shard = parse_grid(TINY, shard_size=12)
+    assert one_shard.num_shards == 1 and one_shard.fingerprint() != grid.fingerprint()
+    with pytest.raises(GridError, match="shard_size"):
+        parse_grid(TINY, shard_size=0)
 
 
 # --- store, resume, CLI, report --------------------------------------------------------------------------
@@ -591,7 +596,7 @@ def test_checkpoint_of_other_code_or_a_broken_file_is_not_resumed(tmp_path, monk
         run_shard(grid, 1, on_episode=_stop_after(2), checkpoint=checkpoint, checkpoint_seconds=0)
     monkeypatch.setattr(run_module, "code_fingerprint", lambda: "other-code")
     computed = []
-    with pytest.warns(UserWarning, match="another code .* the shard starts over"):
+    with pytest.warns(UserWarning, match="another code .* the shard starts over"):  # "code": fingerprint + device
         result = run_shard(grid, 1, on_episode=computed.append, checkpoint=checkpoint, checkpoint_seconds=0)
     assert len(computed) == 3
     for key in straight:
@@ -654,18 +659,18 @@ def test_shards_carry_the_code_that_computed_them_and_the_report_says_so(tmp_pat
 
     grid = parse_grid(TINY)
     run_grid(grid, tmp_path, progress=False, shards=[0])
-    assert load_results(tmp_path)["code_versions"] == {run_module.code_fingerprint(): 1}
+    here = f"{run_module.code_fingerprint()} on cpu"
+    assert load_results(tmp_path)["computed_by"] == {here: 1}
     write_report(tmp_path)
     assert (
-        f"Code version (sources, torch, numpy): {run_module.code_fingerprint()} (1 shards)"
+        f"Computed by (code fingerprint: sources, torch, numpy; device): {here} (1 shards)."
         in (tmp_path / "table1.md").read_text()
     )
     monkeypatch.setattr(run_module, "code_fingerprint", lambda: "other-code")  # the store resumed by other code
     run_grid(grid, tmp_path, progress=False)
-    versions = load_results(tmp_path)["code_versions"]
-    assert versions == {run_module._CODE_FINGERPRINT: 1, "other-code": grid.num_shards - 1}
+    assert load_results(tmp_path)["computed_by"] == {here: 1, "other-code on cpu": grid.num_shards - 1}
     write_report(tmp_path)
-    assert "**Computed by 2 code versions**" in (tmp_path / "table1.md").read_text()
+    assert "**Computed by 2 code versions or devices**" in (tmp_path / "table1.md").read_text()
 
 
 class _Bar:

@@ -25,6 +25,9 @@ def main(argv: list[str] | None = None) -> int:
     run.add_argument("--episodes", type=int, default=None, help="override the file's episodes per run")
     run.add_argument("--runs", type=int, default=None, help="override the file's runs per set")
     run.add_argument("--beta-rules", nargs="+", default=None, help="keep only these beta entries, e.g. alpha")
+    run.add_argument(
+        "--shard-size", type=int, default=None, help="override the file's learners per shard (e.g. 65536 on a GPU)"
+    )
     run.add_argument("--device", default="cpu", choices=["cpu", "cuda"])
     run.add_argument("--workers", type=int, default=None, help="shards run at once in worker processes (CPU)")
     run.add_argument("--compile", action="store_true", help="fuse the engine step with torch.compile")
@@ -85,7 +88,13 @@ def main(argv: list[str] | None = None) -> int:
         import torch as th
 
         try:
-            grid = load_grid(args.config, episodes=args.episodes, runs=args.runs, beta_rules=args.beta_rules)
+            grid = load_grid(
+                args.config,
+                episodes=args.episodes,
+                runs=args.runs,
+                beta_rules=args.beta_rules,
+                shard_size=args.shard_size,
+            )
         except (GridError, OSError) as err:
             print(f"i2nac-sweep: {args.config}: {err}", file=sys.stderr)
             return 2

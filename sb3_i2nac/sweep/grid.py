@@ -158,12 +158,14 @@ def parse_grid(
     episodes: int | None = None,
     runs: int | None = None,
     beta_rules: list[str] | None = None,
+    shard_size: int | None = None,
 ) -> Grid:
     """Validate a grid mapping (before any compute) and expand its sets.
 
     Overrides replace the file's counts; ``beta_rules`` keeps only those beta entries (as written in the
-    file, e.g. ``["alpha"]`` for the paper's beta = alpha slice). The overrides become part of the config
-    (and of its fingerprint and shards).
+    file, e.g. ``["alpha"]`` for the paper's beta = alpha slice); ``shard_size`` the learners per shard (a GPU
+    wants far more than a CPU core). The overrides become part of the config (and of its fingerprint and
+    shards: another shard size cuts the runs into other shards, with other random streams).
     """
     if not isinstance(config, dict):
         raise GridError(f"a grid file must hold a mapping, got {type(config).__name__}")
@@ -180,6 +182,8 @@ def parse_grid(
         config["episodes"] = episodes
     if runs is not None:
         config["runs"] = runs
+    if shard_size is not None:
+        config["shard_size"] = shard_size
     if beta_rules is not None:
         config["algorithms"] = _select_beta_rules(config.get("algorithms"), beta_rules)
     _positive_int("episodes", config["episodes"])
@@ -276,11 +280,15 @@ def _validate_learner(learner: dict[str, Any]) -> None:
 
 
 def load_grid(
-    path: str | Path, episodes: int | None = None, runs: int | None = None, beta_rules: list[str] | None = None
+    path: str | Path,
+    episodes: int | None = None,
+    runs: int | None = None,
+    beta_rules: list[str] | None = None,
+    shard_size: int | None = None,
 ) -> Grid:
     """Read and validate a grid file (overrides as in :func:`parse_grid`)."""
     try:
         config = yaml.safe_load(Path(path).read_text())
     except yaml.YAMLError as err:
         raise GridError(f"{path}: not valid YAML: {err}") from None
-    return parse_grid(config, episodes=episodes, runs=runs, beta_rules=beta_rules)
+    return parse_grid(config, episodes=episodes, runs=runs, beta_rules=beta_rules, shard_size=shard_size)

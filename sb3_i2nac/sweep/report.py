@@ -204,14 +204,14 @@ def plot_curves(rows: list[dict[str, Any]], out: Path) -> list[Path]:
     return paths
 
 
-def code_line(code_versions: dict[str, int]) -> str:
-    """One sentence on which code computed the shards (``load_results``' code fingerprint -> shard count)."""
-    listed = ", ".join(f"{code} ({n} shards)" for code, n in sorted(code_versions.items()))
-    if len(code_versions) == 1:
-        return f"Code version (sources, torch, numpy): {listed}."
+def computed_by_line(computed_by: dict[str, int]) -> str:
+    """One sentence on the code and device that computed the shards (``load_results``' ``computed_by``)."""
+    listed = ", ".join(f"{code} ({n} shards)" for code, n in sorted(computed_by.items()))
+    if len(computed_by) == 1:
+        return f"Computed by (code fingerprint: sources, torch, numpy; device): {listed}."
     return (
-        f"**Computed by {len(code_versions)} code versions**: {listed}; the store was resumed by other code, "
-        "so its shards are not all bit-for-bit what one version computes."
+        f"**Computed by {len(computed_by)} code versions or devices**: {listed}; the store was resumed by other "
+        "code or on another device, so its shards are not all bit-for-bit what one of them computes."
     )
 
 
@@ -232,7 +232,7 @@ def write_report(folder: str | Path) -> dict[str, Any]:
         f"# Table 1: rate of divergent sets ({grid.runs} runs per set, {grid.episodes} episodes per run)",
         "",
         f"Finished shards: {results['finished_shards']} of {results['num_shards']}. "
-        + code_line(results["code_versions"]),
+        + computed_by_line(results["computed_by"]),
         "",
         "| algorithm | sets | divergent sets | rate |",
         "|---|---:|---:|---:|",

@@ -146,13 +146,21 @@ def run_shard(
     }
 
 
-def _checkpoint_identity(grid: Grid, shard: int) -> dict[str, str]:
-    return {"grid": grid.fingerprint(), "code": code_fingerprint(), "shard": str(shard), "episodes": str(grid.episodes)}
+def computed_by(device: str | th.device) -> str:
+    """Provenance of a result: the code fingerprint and the device type (CPU and CUDA draw different random
+    streams and round differently, so their shards are not bit-for-bit comparable)."""
+    return f"{code_fingerprint()} on {th.device(device).type}"
+
+
+def _checkpoint_identity(grid: Grid, shard: int, device: str | th.device) -> dict[str, str]:
+    code = computed_by(device)
+    return {"grid": grid.fingerprint(), "code": code, "shard": str(shard), "episodes": str(grid.episodes)}
 
 
 def _write_checkpoint(path: Path, grid: Grid, shard: int, population: Population, rewards: np.ndarray) -> None:
     arrays = {f"population/{key}": value for key, value in population.state_dict().items()}
-    arrays.update({f"identity/{key}": np.array(value) for key, value in _checkpoint_identity(grid, shard).items()})
+    identity = _checkpoint_identity(grid, shard, population.device)
+    arrays.update({f"identity/{key}": np.array(value) for key, value in identity.items()})
     arrays["rewards"] = rewards[:, : population.episode]
     write_atomic(path, arrays)
 
@@ -165,7 +173,7 @@ def _resume(path: Path, grid: Grid, shard: int, population: Population, rewards:
     try:
         with np.load(path) as data:
             found = {key.split("/", 1)[1]: str(data[key]) for key in data.files if key.startswith("identity/")}
-            expected = _checkpoint_identity(grid, shard)
+            expected = _checkpoint_identity(grid, shard, population.device)
             if found != expected:
                 differ = sorted(key for key in expected if found.get(key) != expected[key])
                 raise ValueError(f"it was written for another {', '.join(differ)} ({found} vs {expected})")
@@ -189,10 +197,10 @@ def checkpoint_episodes(out: Path, shard: int) -> int:
         return 0
 
 
-def store_shard(out: Path, shard: int, arrays: dict[str, np.ndarray]) -> None:
-    """Write a finished shard into the store, stamped with the :func:`code_fingerprint` that computed it (so a
-    store resumed by other code says so in its report), then drop its checkpoint."""
-    write_atomic(shard_path(out, shard), {**arrays, "code": np.array(code_fingerprint())})
+def store_shard(out: Path, shard: int, arrays: dict[str, np.ndarray], device: str | th.device) -> None:
+    """Write a finished shard into the store, stamped (key ``code``) with :func:`computed_by` (so a store
+    resumed by other code or on another device says so in its report), then drop its checkpoint."""
+    write_atomic(shard_path(out, shard), {**arrays, "code": np.array(computed_by(device))})
     partial_path(out, shard).unlink(missing_ok=True)
 
 
@@ -303,7 +311,7 @@ def run_grid(
                         checkpoint=partial_path(out, shard),
                         checkpoint_seconds=checkpoint_seconds,
                     )
-                    store_shard(out, shard, result)
+                    store_shard(out, shard, result, device)
             finally:
                 th.set_num_threads(threads)
         else:
@@ -338,7 +346,7 @@ def _worker(args: tuple) -> int:
         checkpoint=partial_path(out, shard),
         checkpoint_seconds=checkpoint_seconds,
     )
-    store_shard(out, shard, result)
+    store_shard(out, shard, result, device)
     return shard
 
 
@@ -387,7 +395,7 @@ def load_results(out: str | Path, grid: Grid | None = None) -> dict[str, Any]:
     out = Path(out)
     manifest = json.loads((out / "manifest.json").read_text())
     parts: dict[str, list[np.ndarray]] = {key: [] for key in SHARD_KEYS}
-    code_versions: dict[str, int] = {}
+    computed: dict[str, int] = {}
     for i in range(manifest["num_shards"]):
         path = shard_path(out, i)
         if not path.exists():
@@ -396,14 +404,14 @@ def load_results(out: str | Path, grid: Grid | None = None) -> dict[str, Any]:
             for key in SHARD_KEYS:
                 parts[key].append(data[key])
             code = str(data["code"]) if "code" in data.files else "unrecorded"  # shards stored before the stamp
-        code_versions[code] = code_versions.get(code, 0) + 1
+        computed[code] = computed.get(code, 0) + 1
     if not parts["runs"]:
         raise FileNotFoundError(f"{out} holds no finished shard yet")
     arrays = {key: np.concatenate(value) for key, value in parts.items()}
     arrays["config"] = manifest["config"]
     arrays["num_shards"] = manifest["num_shards"]
     arrays["finished_shards"] = len(parts["runs"])
-    arrays["code_versions"] = code_versions  # code fingerprint -> shards it computed
+    arrays["computed_by"] = computed  # computed_by(device) -> number of shards
     return arrays
 
 

@@ -19,7 +19,7 @@ from sb3_i2nac import I2NAC
 from sb3_i2nac.sweep.engine import CRITICS, QUANTITIES, LearnerSpec, Population
 from sb3_i2nac.sweep.grid import GridError, load_grid, parse_grid
 from sb3_i2nac.sweep.report import algorithm_labels, write_report
-from sb3_i2nac.sweep.run import StoreMismatchError, load_results, run_grid, run_shard, shard_path
+from sb3_i2nac.sweep.run import StoreMismatchError, load_results, partial_path, run_grid, run_shard, shard_path
 
 TINY = {
     "name": "tiny",
@@ -701,3 +701,61 @@ def test_progress_of_worker_processes_adds_up_and_moves_every_episode(tmp_path, 
     run_module._worker((grid.config, tmp_path / "one", 1, "cpu", False, 120.0))
     got = [messages.get_nowait() for _ in range(messages.qsize())]
     assert got == [(1, len(grid.shard_runs(1)) * steps)] * grid.episodes
+
+
+def _children(pid: int, marker: str) -> list[int]:
+    """Live child processes of ``pid`` whose command line holds ``marker`` (from /proc)."""
+    found = []
+    for stat in Path("/proc").glob("[0-9]*/stat"):
+        try:
+            fields = stat.read_text().rsplit(")", 1)[1].split()
+            cmdline = (stat.parent / "cmdline").read_bytes().decode(errors="replace")
+        except OSError:
+            continue
+        if int(fields[1]) == pid and fields[0] != "Z" and marker in cmdline:
+            found.append(int(stat.parent.name))
+    return found
+
+
+def _alive(pid: int) -> bool:
+    try:
+        return Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0] != "Z"
+    except OSError:
+        return False
+
+
+@pytest.mark.skipif(not Path("/proc/self/stat").exists(), reason="reads /proc")
+def test_workers_of_a_killed_driver_stop(tmp_path):
+    # shards that take about a minute: an orphaned worker would still be computing long after the kill
+    path = _write_tiny(tmp_path, episodes=200, shard_size=6, learner={"warmup_episodes": 1, "episode_steps": 300})
+    resumed = tmp_path / "resumed"
+    cmd = [sys.executable, "-m", "sb3_i2nac.sweep.cli", "run", str(path), "--out", str(resumed), "--no-progress"]
+    cmd += ["--workers", "2", "--checkpoint-seconds", "0"]
+    proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    partial = resumed / "partial" / "shard_00000.npz"
+    deadline = time.time() + 120
+    while not partial.exists() and time.time() < deadline:
+        time.sleep(0.02)
+    workers = _children(proc.pid, "spawn_main")
+    proc.kill()
+    proc.wait()
+    assert len(workers) == 2
+    deadline = time.time() + 10
+    while any(_alive(pid) for pid in workers) and time.time() < deadline:
+        time.sleep(0.1)
+    assert not any(_alive(pid) for pid in workers)  # no orphan goes on computing its shard
+    assert not list((resumed / "shards").glob("*.npz"))
+
+
+def test_worker_processes_continue_a_checkpoint(tmp_path):
+    grid = parse_grid(TINY, episodes=5)
+    straight = tmp_path / "straight"
+    run_grid(grid, straight, progress=False)
+    checkpoint = partial_path(tmp_path / "two", 0)
+    with pytest.raises(_Stop):  # shard 0 stopped after 2 episodes, its checkpoint in the store
+        run_shard(grid, 0, on_episode=_stop_after(2), checkpoint=checkpoint, checkpoint_seconds=0)
+    run_grid(grid, tmp_path / "two", progress=False, workers=2)
+    assert not list((tmp_path / "two" / "partial").iterdir())
+    a, b = load_results(straight), load_results(tmp_path / "two")
+    for key in ("runs", "rewards", "diverged_episode", "diverged_quantity"):
+        np.testing.assert_array_equal(a[key], b[key])

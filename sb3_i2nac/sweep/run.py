@@ -329,6 +329,22 @@ def _init_worker(progress: Any) -> None:
     global _PROGRESS
     _PROGRESS = progress
     th.set_num_threads(1)
+    _exit_with_parent()
+
+
+def _exit_with_parent(poll_seconds: float = 1.0) -> None:
+    """End this worker process once its driver is gone (killed: the worker is re-parented). Otherwise an
+    orphan would go on computing a shard that the rerun computes again; its checkpoint keeps the work."""
+    import threading
+
+    parent = os.getppid()
+
+    def watch() -> None:
+        while os.getppid() == parent:
+            time.sleep(poll_seconds)
+        os._exit(1)
+
+    threading.Thread(target=watch, name="exit-with-parent", daemon=True).start()
 
 
 def _worker(args: tuple) -> int:

@@ -12,6 +12,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 import torch as th
+from grids import tiny
 
 from sb3_i2nac.sweep.engine import LearnerSpec, Population
 from sb3_i2nac.sweep.grid import parse_grid
@@ -59,19 +60,7 @@ def test_compiled_cuda_step_equals_cpu():
 
 
 def test_cuda_shard_runs_resumes_and_is_stored(tmp_path):
-    grid = parse_grid(
-        {
-            "name": "cuda-tiny",
-            "episodes": 3,
-            "runs": 2,
-            "shard_size": 5,
-            "learner": {"warmup_episodes": 1, "episode_steps": 50},
-            "algorithms": {
-                "NTD": {"alpha": [1.0, 1e-2], "alpha_v": [1e-3], "alpha_theta": [1e-3]},
-                "I2NAC": {"alpha": [1.0, 1e-2], "alpha_v": [1e-3], "alpha_theta": [1e-3], "beta": ["alpha"]},
-            },
-        }
-    )
+    grid = parse_grid(tiny(name="cuda-tiny"), beta_rules=["alpha"])
     straight = run_shard(grid, 0, device="cuda")
     assert (straight["diverged_episode"] >= 0).any()  # NTD at alpha = 1 diverges on CUDA too
     checkpoint = tmp_path / "shard_00000.npz"

@@ -21,6 +21,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 import yaml
+from grids import tiny
 
 from sb3_i2nac.sweep import ray_executor
 from sb3_i2nac.sweep.cli import main as cli_main
@@ -31,18 +32,7 @@ needs_ray = pytest.mark.skipif(importlib.util.find_spec("ray") is None, reason="
 needs_proc = pytest.mark.skipif(not Path("/proc/self/fd").exists(), reason="finds Ray's processes through /proc")
 
 # 12 runs in 4 shards of 3 learners; a shard takes a few seconds, so a test can kill a process mid-shard
-GRID = {
-    "name": "ray-test",
-    "episodes": 4,
-    "runs": 2,
-    "seed": 1,
-    "shard_size": 3,
-    "learner": {"warmup_episodes": 1, "episode_steps": 800},
-    "algorithms": {
-        "NTD": {"alpha": [1.0, 1e-2], "alpha_v": [1e-3], "alpha_theta": [1e-3]},
-        "I2NAC": {"alpha": [1.0, 1e-2], "alpha_v": [1e-3], "alpha_theta": [1e-3], "beta": ["alpha", 1]},
-    },
-}
+GRID = tiny(name="ray-test", episodes=4, shard_size=3, learner={"warmup_episodes": 1, "episode_steps": 800})
 NUM_SHARDS = 4
 
 

@@ -13,6 +13,7 @@ import numpy as np
 import pytest
 import torch as th
 import yaml
+from grids import TINY
 
 from envs.pendulum import PendulumParams, pendulum_step
 from sb3_i2nac import I2NAC
@@ -20,19 +21,6 @@ from sb3_i2nac.sweep.engine import CRITICS, QUANTITIES, LearnerSpec, Population
 from sb3_i2nac.sweep.grid import GridError, load_grid, parse_grid
 from sb3_i2nac.sweep.report import algorithm_labels, write_report
 from sb3_i2nac.sweep.run import StoreMismatchError, load_results, partial_path, run_grid, run_shard, shard_path
-
-TINY = {
-    "name": "tiny",
-    "episodes": 3,
-    "runs": 2,
-    "seed": 1,
-    "shard_size": 5,
-    "learner": {"warmup_episodes": 1, "episode_steps": 50},
-    "algorithms": {
-        "NTD": {"alpha": [1.0, 1e-2], "alpha_v": [1e-3], "alpha_theta": [1e-3]},
-        "I2NAC": {"alpha": [1.0, 1e-2], "alpha_v": [1e-3], "alpha_theta": [1e-3], "beta": ["alpha", 1]},
-    },
-}
 
 
 def _population(k=1, critic="td", alpha_v=1e-3, **kw):

@@ -48,6 +48,8 @@ class StoreMismatchError(ValueError):
 
 #: seconds between two checkpoints of a shard in flight (``i2nac-sweep run --checkpoint-seconds``)
 CHECKPOINT_SECONDS = 120.0
+#: what reading a checkpoint that is missing, truncated or not ours raises
+_UNREADABLE = (OSError, ValueError, KeyError, zipfile.BadZipFile)
 
 
 def shard_path(out: Path, shard: int) -> Path:
@@ -123,7 +125,8 @@ def run_shard(
     population = population_for(grid, runs, grid.shard_seed(shard), device, compile)
     rewards = np.full((len(runs), grid.episodes), np.nan)
     if checkpoint is not None:
-        _resume(Path(checkpoint), grid, shard, population, rewards)
+        checkpoint = Path(checkpoint)
+        _resume(checkpoint, grid, shard, population, rewards)
     last_write = time.monotonic()
     for episode in range(population.episode, grid.episodes):
         if population.num_learners == 0:
@@ -133,7 +136,7 @@ def run_shard(
             population.compact()  # frozen learners cost nothing from here on (results unchanged)
         if checkpoint is not None and episode + 1 < grid.episodes:
             if time.monotonic() - last_write >= checkpoint_seconds:
-                _write_checkpoint(Path(checkpoint), grid, shard, population, rewards)
+                _write_checkpoint(checkpoint, grid, shard, population, rewards)
                 last_write = time.monotonic()
         if on_episode is not None:
             on_episode(len(runs))
@@ -182,7 +185,7 @@ def _resume(path: Path, grid: Grid, shard: int, population: Population, rewards:
         if done.shape != (len(rewards), int(state["episode"])):
             raise ValueError(f"its rewards have shape {done.shape}, expected ({len(rewards)}, {int(state['episode'])})")
         population.load_state_dict(state)
-    except (OSError, ValueError, KeyError, zipfile.BadZipFile) as err:
+    except _UNREADABLE as err:
         warnings.warn(f"shard {shard}: not resuming the checkpoint {path}: {err}; the shard starts over", stacklevel=3)
         return
     rewards[:, : done.shape[1]] = done
@@ -193,7 +196,7 @@ def checkpoint_episodes(out: Path, shard: int) -> int:
     try:
         with np.load(partial_path(out, shard)) as data:
             return int(data["population/episode"])
-    except (OSError, ValueError, KeyError, zipfile.BadZipFile):
+    except _UNREADABLE:
         return 0
 
 
@@ -293,8 +296,9 @@ def run_grid(
     open_store(grid, out)
     steps_per_episode = grid.learner_spec().episode_steps
     # learner-steps still to compute: a checkpointed shard continues where it stopped
-    left = {i: len(grid.shard_runs(i)) * (grid.episodes - checkpoint_episodes(out, i)) for i in todo}
-    left = {i: episodes * steps_per_episode for i, episodes in left.items()}
+    left = {
+        i: len(grid.shard_runs(i)) * (grid.episodes - checkpoint_episodes(out, i)) * steps_per_episode for i in todo
+    }
     bar = _progress(sum(left.values()), progress)
     try:
         if workers <= 1:
@@ -348,8 +352,7 @@ def _exit_with_parent(poll_seconds: float = 1.0) -> None:
 
 
 def _worker(args: tuple) -> int:
-    config, out, shard, device, compile, checkpoint_seconds = args
-    th.set_num_threads(1)
+    config, out, shard, device, compile, checkpoint_seconds = args  # one torch thread: set by _init_worker
     grid = parse_grid(config)
     steps = grid.learner_spec().episode_steps
     progress = _PROGRESS
@@ -384,7 +387,6 @@ def _run_parallel(
     ctx = mp.get_context("spawn")
     progress = ctx.Queue()
     shown = dict.fromkeys(todo, 0)  # learner-steps shown per shard
-    finished: set[int] = set()
     with ctx.Pool(workers, initializer=_init_worker, initargs=(progress,)) as pool:
         pending = {
             shard: pool.apply_async(_worker, ((grid.config, out, shard, device, compile, checkpoint_seconds),))
@@ -393,7 +395,7 @@ def _run_parallel(
         while pending:
             try:
                 shard, steps = progress.get(timeout=0.5)
-                if shard not in finished:  # a message can arrive after its shard's result
+                if shard in pending:  # a message can arrive after its shard's result
                     steps = min(steps, left[shard] - shown[shard])
                     shown[shard] += steps
                     bar.update(steps)
@@ -401,7 +403,6 @@ def _run_parallel(
                 pass
             for shard in [s for s, job in pending.items() if job.ready()]:
                 pending.pop(shard).get()  # a worker's exception is raised here
-                finished.add(shard)
                 bar.update(left[shard] - shown[shard])  # the rest of the shard (e.g. all frozen early)
                 shown[shard] = left[shard]
 

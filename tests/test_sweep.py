@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import copy
 import json
+import os
 import subprocess
 import sys
 import time
@@ -728,11 +729,30 @@ def test_workers_of_a_killed_driver_stop(tmp_path):
     proc.kill()
     proc.wait()
     assert len(workers) == 2
-    deadline = time.time() + 10
+    deadline = time.time() + 60  # generous: a worker may still be importing torch on a loaded machine
     while any(_alive(pid) for pid in workers) and time.time() < deadline:
         time.sleep(0.1)
     assert not any(_alive(pid) for pid in workers)  # no orphan goes on computing its shard
     assert not list((resumed / "shards").glob("*.npz"))
+
+
+_WATCHED_WORKER = """
+import sys, time
+from sb3_i2nac.sweep.run import _exit_with_parent
+_exit_with_parent(int(sys.argv[1]), poll_seconds=0.05)
+time.sleep(float(sys.argv[2]))
+"""
+
+
+def test_a_worker_started_after_its_driver_died_exits():
+    # the race CI hit: the driver is killed while a worker is still importing; the worker must not adopt its new
+    # parent as the one to watch
+    gone = subprocess.run([sys.executable, "-c", "import os; print(os.getpid())"], capture_output=True, text=True)
+    dead_driver = int(gone.stdout)
+    orphan = subprocess.run([sys.executable, "-c", _WATCHED_WORKER, str(dead_driver), "60"], timeout=50)
+    assert orphan.returncode == 1  # exited by the watchdog long before its 60 s sleep
+    kept = subprocess.run([sys.executable, "-c", _WATCHED_WORKER, str(os.getpid()), "0.5"], timeout=50)
+    assert kept.returncode == 0  # its driver (this process) is alive: it ran to its end
 
 
 def test_worker_processes_continue_a_checkpoint(tmp_path):

@@ -329,22 +329,22 @@ def run_grid(
 _PROGRESS: Any = None
 
 
-def _init_worker(progress: Any) -> None:
+def _init_worker(progress: Any, driver: int) -> None:
     global _PROGRESS
     _PROGRESS = progress
     th.set_num_threads(1)
-    _exit_with_parent()
+    _exit_with_parent(driver)
 
 
-def _exit_with_parent(poll_seconds: float = 1.0) -> None:
-    """End this worker process once its driver is gone (killed: the worker is re-parented). Otherwise an
-    orphan would go on computing a shard that the rerun computes again; its checkpoint keeps the work."""
+def _exit_with_parent(driver: int, poll_seconds: float = 1.0) -> None:
+    """End this worker process once its driver (pid ``driver``, passed in by the driver itself) is gone: killed,
+    the worker is re-parented. Otherwise an orphan would go on computing a shard that the rerun computes again; its
+    checkpoint keeps the work. The pid comes from the driver, not from ``os.getppid()`` here: a worker still
+    importing torch when the driver was killed would read its new parent and watch that one forever."""
     import threading
 
-    parent = os.getppid()
-
     def watch() -> None:
-        while os.getppid() == parent:
+        while os.getppid() == driver:
             time.sleep(poll_seconds)
         os._exit(1)
 
@@ -387,7 +387,7 @@ def _run_parallel(
     ctx = mp.get_context("spawn")
     progress = ctx.Queue()
     shown = dict.fromkeys(todo, 0)  # learner-steps shown per shard
-    with ctx.Pool(workers, initializer=_init_worker, initargs=(progress,)) as pool:
+    with ctx.Pool(workers, initializer=_init_worker, initargs=(progress, os.getpid())) as pool:
         pending = {
             shard: pool.apply_async(_worker, ((grid.config, out, shard, device, compile, checkpoint_seconds),))
             for shard in todo

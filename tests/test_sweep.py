@@ -461,6 +461,22 @@ def test_beta_rule_slice():
         parse_grid(TINY, beta_rules=["3alpha"])
 
 
+def test_algorithm_selection():
+    path = Path(__file__).resolve().parents[1] / "zoo_configs" / "paper_grid_implicit_critic.yml"
+    grid = load_grid(path, algorithms=["I2NAC_implicit", "NTD_implicit"], beta_rules=["alpha"])
+    assert [s.algorithm for s in grid.sets] == ["NTD_implicit"] * 343 + ["I2NAC_implicit"] * 343  # file order
+    assert {s.critic for s in grid.sets} == {"implicit"} and {s.beta_rule for s in grid.sets[343:]} == {"alpha"}
+    assert grid.fingerprint() != load_grid(path, beta_rules=["alpha"]).fingerprint()
+    with pytest.raises(GridError, match="'INAC'"):
+        parse_grid(TINY, algorithms=["INAC"])
+    out = subprocess.run(
+        [sys.executable, "-m", "sb3_i2nac.sweep.cli", "run", str(path), "--out", "unused", "--algorithms", "NAC"],
+        capture_output=True,
+        text=True,
+    )
+    assert out.returncode == 2 and "--algorithms: ['NAC'] not in" in out.stderr
+
+
 def test_compacting_frozen_learners_changes_no_result():
     grid = parse_grid(TINY, episodes=4)
     a = run_shard(grid, 0, compact=False)

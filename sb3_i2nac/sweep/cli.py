@@ -24,6 +24,7 @@ def main(argv: list[str] | None = None) -> int:
     run.add_argument("--out", required=True, help="results folder (resumable)")
     run.add_argument("--episodes", type=int, default=None, help="override the file's episodes per run")
     run.add_argument("--runs", type=int, default=None, help="override the file's runs per set")
+    run.add_argument("--algorithms", nargs="+", default=None, help="keep only these algorithms of the file")
     run.add_argument("--beta-rules", nargs="+", default=None, help="keep only these beta entries, e.g. alpha")
     run.add_argument(
         "--shard-size", type=int, default=None, help="override the file's learners per shard (e.g. 65536 on a GPU)"
@@ -94,6 +95,7 @@ def main(argv: list[str] | None = None) -> int:
                 runs=args.runs,
                 beta_rules=args.beta_rules,
                 shard_size=args.shard_size,
+                algorithms=args.algorithms,
             )
         except (GridError, OSError) as err:
             print(f"i2nac-sweep: {args.config}: {err}", file=sys.stderr)

@@ -159,10 +159,12 @@ def parse_grid(
     runs: int | None = None,
     beta_rules: list[str] | None = None,
     shard_size: int | None = None,
+    algorithms: list[str] | None = None,
 ) -> Grid:
     """Validate a grid mapping (before any compute) and expand its sets.
 
-    Overrides replace the file's counts; ``beta_rules`` keeps only those beta entries (as written in the
+    Overrides replace the file's counts; ``algorithms`` keeps only those algorithm entries (in the file's
+    order); ``beta_rules`` keeps only those beta entries (as written in the
     file, e.g. ``["alpha"]`` for the paper's beta = alpha slice); ``shard_size`` the learners per shard (a GPU
     wants far more than a CPU core). The overrides become part of the config (and of its fingerprint and
     shards: another shard size cuts the runs into other shards, with other random streams).
@@ -184,6 +186,8 @@ def parse_grid(
         config["runs"] = runs
     if shard_size is not None:
         config["shard_size"] = shard_size
+    if algorithms is not None:
+        config["algorithms"] = _select_algorithms(config.get("algorithms"), algorithms)
     if beta_rules is not None:
         config["algorithms"] = _select_beta_rules(config.get("algorithms"), beta_rules)
     _positive_int("episodes", config["episodes"])
@@ -237,6 +241,15 @@ def parse_grid(
     return Grid(config, sets)
 
 
+def _select_algorithms(algorithms: Any, keep: list[str]) -> dict[str, Any]:
+    if not isinstance(algorithms, dict):
+        raise GridError("algorithms: expected a mapping")
+    missing = [name for name in keep if name not in algorithms]
+    if missing:
+        raise GridError(f"--algorithms: {missing} not in the file's algorithms {list(algorithms)}")
+    return {name: spec for name, spec in algorithms.items() if name in keep}
+
+
 def _select_beta_rules(algorithms: Any, keep: list[str]) -> dict[str, Any]:
     if not isinstance(algorithms, dict):
         raise GridError("algorithms: expected a mapping")
@@ -246,9 +259,9 @@ def _select_beta_rules(algorithms: Any, keep: list[str]) -> dict[str, Any]:
         if isinstance(spec, dict) and spec.get("beta") is not None:
             kept = [rule for rule in spec["beta"] if str(rule).replace(" ", "") in wanted]
             found.update(str(rule).replace(" ", "") for rule in kept)
-            spec = {**spec, "beta": kept}
             if not kept:
-                raise GridError(f"algorithms.{name}.beta: none of {sorted(wanted)} is in {spec.get('beta')}")
+                raise GridError(f"algorithms.{name}.beta: none of {sorted(wanted)} is in {spec['beta']}")
+            spec = {**spec, "beta": kept}
         out[name] = spec
     missing = wanted - found
     if missing:
@@ -285,10 +298,13 @@ def load_grid(
     runs: int | None = None,
     beta_rules: list[str] | None = None,
     shard_size: int | None = None,
+    algorithms: list[str] | None = None,
 ) -> Grid:
     """Read and validate a grid file (overrides as in :func:`parse_grid`)."""
     try:
         config = yaml.safe_load(Path(path).read_text())
     except yaml.YAMLError as err:
         raise GridError(f"{path}: not valid YAML: {err}") from None
-    return parse_grid(config, episodes=episodes, runs=runs, beta_rules=beta_rules, shard_size=shard_size)
+    return parse_grid(
+        config, episodes=episodes, runs=runs, beta_rules=beta_rules, shard_size=shard_size, algorithms=algorithms
+    )

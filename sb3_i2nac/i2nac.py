@@ -36,9 +36,9 @@ SelfI2NAC = TypeVar("SelfI2NAC", bound="I2NAC")
 #: default hyperparameters, one source of truth (README table, zoo configs and the tests read them here)
 DEFAULTS: dict[str, Any] = {
     "learning_rate": 1e-4,  # alpha_theta
-    "npg_learning_rate": 1e-2,  # alpha
+    "npg_learning_rate": 1e-3,  # alpha (README: how the defaults were chosen)
     "critic_learning_rate": 1e-3,  # alpha_v
-    "beta": 1e-2,  # beta (= alpha, the paper's smallest beta rule)
+    "beta": 1e-3,  # beta (= alpha, the paper's smallest beta rule)
     "gamma": 0.98,
     "trace_lambda": 0.9,
     "warmup_episodes": 100,

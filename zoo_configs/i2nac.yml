@@ -9,15 +9,16 @@
 # there must be "lin_<value>"), and continuing training (-i model.zip) passes strings on unconverted.
 # Anything below can be overridden on the command line: -params learning_rate:1.0e-3 warmup_episodes:5
 
-# The paper's settings (section 5) = sb3_i2nac.DEFAULTS. Faster on short budgets:
+# sb3_i2nac.DEFAULTS: step sizes of the paper's grid (section 5), chosen from our 2000-episode runs of it
+# (README, "How the defaults were chosen"). Faster on short budgets:
 #   -params warmup_episodes:5 learning_rate:1.0e-3 critic_learning_rate:5.0e-3
 PendulumSwingUp-v0:
   n_timesteps: !!float 5e5
   policy: 'MlpPolicy'
   learning_rate: 1.0e-4
-  npg_learning_rate: 1.0e-2
+  npg_learning_rate: 1.0e-3
   critic_learning_rate: 1.0e-3
-  beta: 1.0e-2
+  beta: 1.0e-3
   gamma: 0.98
   trace_lambda: 0.9
   warmup_episodes: 100

@@ -12,12 +12,13 @@
 # Every entry is zoo_configs/i2nac.yml's without beta (tuned for I2NAC, not for INAC), so that the two
 # files compare the explicit and the implicit update at equal step sizes, as the paper does.
 
-# The paper's settings (section 5) = sb3_i2nac.DEFAULTS.
+# sb3_i2nac.DEFAULTS: step sizes of the paper's grid (section 5), chosen from our 2000-episode runs of it
+# (README, "How the defaults were chosen").
 PendulumSwingUp-v0:
   n_timesteps: !!float 5e5
   policy: 'MlpPolicy'
   learning_rate: 1.0e-4
-  npg_learning_rate: 1.0e-2
+  npg_learning_rate: 1.0e-3
   critic_learning_rate: 1.0e-3
   gamma: 0.98
   trace_lambda: 0.9

@@ -752,6 +752,33 @@ def test_workers_of_a_killed_driver_stop(tmp_path):
     assert not list((resumed / "shards").glob("*.npz"))
 
 
+@pytest.mark.skipif(not Path("/proc/self/stat").exists(), reason="reads /proc")
+def test_a_killed_worker_stops_the_sweep_loudly(tmp_path):
+    # a multiprocessing.Pool would replace the dead worker and wait for its shard forever
+    path = _write_tiny(tmp_path, episodes=200, shard_size=6, learner={"warmup_episodes": 1, "episode_steps": 300})
+    out = tmp_path / "out"
+    cmd = [sys.executable, "-m", "sb3_i2nac.sweep.cli", "run", str(path), "--out", str(out), "--no-progress"]
+    cmd += ["--workers", "2", "--checkpoint-seconds", "0"]
+    proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+    deadline = time.time() + 120
+    while not (out / "partial" / "shard_00000.npz").exists() and time.time() < deadline:
+        time.sleep(0.02)
+    workers = _children(proc.pid, "spawn_main")
+    assert len(workers) == 2
+    os.kill(workers[0], 9)
+    try:
+        _, stderr = proc.communicate(timeout=60)
+    finally:
+        proc.kill()
+    assert proc.returncode == 1
+    assert "worker process ended abruptly" in stderr and "rerun the same command" in stderr
+    deadline = time.time() + 30
+    while any(_alive(pid) for pid in workers) and time.time() < deadline:
+        time.sleep(0.1)
+    assert not any(_alive(pid) for pid in workers)  # the other worker was stopped too
+    assert list((out / "partial").glob("shard_*.npz"))  # the work in flight is kept for the rerun
+
+
 _WATCHED_WORKER = """
 import sys, time
 from sb3_i2nac.sweep.run import _exit_with_parent

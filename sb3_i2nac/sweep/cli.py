@@ -113,7 +113,7 @@ def main(argv: list[str] | None = None) -> int:
             except RayNotInstalledError as err:
                 print(f"i2nac-sweep: {err}", file=sys.stderr)
                 return 1
-        from sb3_i2nac.sweep.run import StoreMismatchError, run_grid
+        from sb3_i2nac.sweep.run import StoreMismatchError, WorkerDiedError, run_grid
 
         print(
             f"grid {grid.config.get('name', args.config)}: {len(grid.sets)} sets x {grid.runs} runs = {grid.num_runs} "
@@ -153,6 +153,9 @@ def main(argv: list[str] | None = None) -> int:
         except StoreMismatchError as err:
             print(f"i2nac-sweep: {err}", file=sys.stderr)
             return 2
+        except WorkerDiedError as err:
+            print(f"i2nac-sweep: {err}", file=sys.stderr)
+            return 1
         print(json.dumps({"out": args.out, "shards_run": len(done), "num_shards": grid.num_shards}))
         return 0
 

@@ -42,6 +42,10 @@ SHARD_KEYS = ("runs", "rewards", "diverged_episode", "diverged_quantity")
 COMPACT_BELOW = 0.9
 
 
+class WorkerDiedError(RuntimeError):
+    """A sweep worker process died (or never started); the rerun of the same command continues."""
+
+
 class StoreMismatchError(ValueError):
     """The output folder holds results of a different grid."""
 
@@ -380,16 +384,24 @@ def _run_parallel(
     bar: Any,
     left: dict[int, int],
 ) -> None:
-    """Shards in a pool of worker processes; the bar moves after every episode of every worker."""
+    """Shards in a pool of worker processes; the bar moves after every episode of every worker.
+
+    A ``ProcessPoolExecutor``, not a ``multiprocessing.Pool``: when a worker dies (killed, out of memory) or
+    fails to start, a Pool replaces it and waits for the lost task forever; the executor marks itself broken,
+    and the sweep stops with :class:`WorkerDiedError` (the other workers are stopped too; every shard in flight
+    keeps its last checkpoint)."""
     import multiprocessing as mp
     import queue as queue_module
+    from concurrent.futures import ProcessPoolExecutor
+    from concurrent.futures.process import BrokenProcessPool
 
     ctx = mp.get_context("spawn")
     progress = ctx.Queue()
     shown = dict.fromkeys(todo, 0)  # learner-steps shown per shard
-    with ctx.Pool(workers, initializer=_init_worker, initargs=(progress, os.getpid())) as pool:
+    pool = ProcessPoolExecutor(workers, mp_context=ctx, initializer=_init_worker, initargs=(progress, os.getpid()))
+    try:
         pending = {
-            shard: pool.apply_async(_worker, ((grid.config, out, shard, device, compile, checkpoint_seconds),))
+            shard: pool.submit(_worker, (grid.config, out, shard, device, compile, checkpoint_seconds))
             for shard in todo
         }
         while pending:
@@ -401,10 +413,25 @@ def _run_parallel(
                     bar.update(steps)
             except queue_module.Empty:
                 pass
-            for shard in [s for s, job in pending.items() if job.ready()]:
-                pending.pop(shard).get()  # a worker's exception is raised here
+            for shard in [s for s, job in pending.items() if job.done()]:
+                try:
+                    pending[shard].result()  # a worker's exception is raised here
+                except BrokenProcessPool:
+                    raise WorkerDiedError(
+                        f"a worker process ended abruptly (killed, e.g. out of memory, or it failed to start: see "
+                        f"any traceback above) while shards {sorted(pending)} were unfinished; the finished shards "
+                        f"are stored and the ones in flight keep their last checkpoint in {out / 'partial'}: rerun "
+                        "the same command to continue"
+                    ) from None
+                del pending[shard]
                 bar.update(left[shard] - shown[shard])  # the rest of the shard (e.g. all frozen early)
                 shown[shard] = left[shard]
+    finally:
+        # stop the workers now (an error or Ctrl-C must not wait for shards of an hour): what they did since
+        # their last checkpoint is lost, nothing else. _processes is the executor's (CPython 3.9-3.13) map of them.
+        for process in list((getattr(pool, "_processes", None) or {}).values()):
+            process.terminate()
+        pool.shutdown(wait=True, cancel_futures=True)
 
 
 def load_results(out: str | Path, grid: Grid | None = None) -> dict[str, Any]:

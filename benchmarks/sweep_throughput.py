@@ -5,7 +5,7 @@ runs (the real per-learner step sizes), runs a few warm-up steps (and the compil
 then times ``--steps`` steps of all K learners.
 
     python benchmarks/sweep_throughput.py [--k 100 1000 4000] [--steps 200] [--device cpu] [--compile]
-                                          [--threads 1] [--episodes 1000]
+                                          [--threads 1] [--episodes 1000] [--dtype float64 float32]
 """
 
 from __future__ import annotations
@@ -34,26 +34,32 @@ def main() -> None:
     parser.add_argument("--threads", type=int, default=1)
     parser.add_argument("--episodes", type=int, default=None, help="episodes per run for the projection")
     parser.add_argument("--grid", default=str(ROOT / "zoo_configs" / "paper_grid.yml"))
+    parser.add_argument(
+        "--dtype", nargs="+", default=["float64"], choices=["float64", "float32"], help="precisions, timed in turn"
+    )
     args = parser.parse_args()
     th.set_num_threads(args.threads)
 
-    grid = load_grid(args.grid, episodes=args.episodes)
+    grids = {dtype: load_grid(args.grid, episodes=args.episodes, dtype=dtype) for dtype in args.dtype}
+    grid = grids[args.dtype[0]]
     total_steps = grid.num_runs * grid.episodes * grid.learner_spec().episode_steps
     rows = []
     modes = [False, True] if args.compile else [False]
     for k in args.k:
         for compiled in modes:
-            start = time.perf_counter()
-            rate = measure_throughput(grid, k, args.steps, args.device, compile=compiled)
-            rows.append(
-                {
-                    "K": k,
-                    "compiled": compiled,
-                    "learner_steps_per_s": round(rate),
-                    "seconds_including_setup": round(time.perf_counter() - start, 1),
-                }
-            )
-            print(json.dumps(rows[-1]), file=sys.stderr, flush=True)
+            for dtype in args.dtype:
+                start = time.perf_counter()
+                rate = measure_throughput(grids[dtype], k, args.steps, args.device, compile=compiled)
+                rows.append(
+                    {
+                        "K": k,
+                        "compiled": compiled,
+                        "dtype": dtype,
+                        "learner_steps_per_s": round(rate),
+                        "seconds_including_setup": round(time.perf_counter() - start, 1),
+                    }
+                )
+                print(json.dumps(rows[-1]), file=sys.stderr, flush=True)
     best = max(rows, key=lambda r: r["learner_steps_per_s"])
     print(
         json.dumps(

@@ -287,6 +287,7 @@ def test_grid_fingerprints_do_not_change_without_critic():
         (lambda c: c["learner"].update(gamma=1.5), "learner.gamma"),
         (lambda c: c["algorithms"]["NTD"].update(critic="lstd"), "algorithms.NTD.critic"),
         (lambda c: c["algorithms"]["I2NAC"].update(critic=["implicit"]), "algorithms.I2NAC.critic"),
+        (lambda c: c["learner"].update(dtype="float16"), "learner.dtype"),
     ],
 )
 def test_bad_grid_fails_before_compute(mutate, key):
@@ -475,6 +476,28 @@ def test_algorithm_selection():
         text=True,
     )
     assert out.returncode == 2 and "--algorithms: ['NAC'] not in" in out.stderr
+
+
+def test_float32_step_tracks_float64_and_keeps_theta_float64():
+    k = 6
+    steps = ([1e-2] * k, [1e-3] * k, [1e-7, 1e-4, 1e-3] * 2, [1e-2] * k)
+    critic = ["td"] * 3 + ["implicit"] * 3
+    out = {}
+    for dtype in ("float64", "float32"):
+        pop = Population(*steps, LearnerSpec(warmup_episodes=0, episode_steps=200, dtype=dtype), critic=critic)
+        start = pop.theta.clone()
+        rewards = np.array([pop.run_episode().numpy() for _ in range(3)])
+        assert pop.theta.dtype == th.float64 and pop.w.dtype == pop.v.dtype == pop.q.dtype == getattr(th, dtype)
+        out[dtype] = rewards, (pop.theta - start).norm(dim=1).numpy()
+    # the same random stream, rounding apart: rewards within 1e-4 after 600 steps (measured 1.2e-5)
+    np.testing.assert_allclose(out["float32"][0], out["float64"][0], atol=1e-4)
+    # theta moves as in float64 even at alpha_theta = 1e-7, a step below float32's resolution of theta
+    np.testing.assert_allclose(out["float32"][1], out["float64"][1], rtol=1e-3)
+    assert out["float64"][1].min() > 0
+    grid = parse_grid(TINY, dtype="float32")
+    assert grid.learner_spec().dtype == "float32" and grid.fingerprint() != parse_grid(TINY).fingerprint()
+    with pytest.raises(ValueError, match="dtype"):
+        LearnerSpec(dtype="half")
 
 
 def test_compacting_frozen_learners_changes_no_result():

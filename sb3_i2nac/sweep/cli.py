@@ -29,6 +29,13 @@ def main(argv: list[str] | None = None) -> int:
     run.add_argument(
         "--shard-size", type=int, default=None, help="override the file's learners per shard (e.g. 65536 on a GPU)"
     )
+    run.add_argument(
+        "--dtype",
+        choices=["float64", "float32"],
+        default=None,
+        help="precision of the step (default: the file's learner.dtype, else float64); float32 is ~1.6x faster on "
+        "a CPU, theta stays float64",
+    )
     run.add_argument("--device", default="cpu", choices=["cpu", "cuda"])
     run.add_argument("--workers", type=int, default=None, help="shards run at once in worker processes (CPU)")
     run.add_argument("--compile", action="store_true", help="fuse the engine step with torch.compile")
@@ -96,6 +103,7 @@ def main(argv: list[str] | None = None) -> int:
                 beta_rules=args.beta_rules,
                 shard_size=args.shard_size,
                 algorithms=args.algorithms,
+                dtype=args.dtype,
             )
         except (GridError, OSError) as err:
             print(f"i2nac-sweep: {args.config}: {err}", file=sys.stderr)

@@ -77,6 +77,17 @@ class LearnerSpec:
     episode_steps: int = MAX_EPISODE_STEPS
     policy_kwargs: dict[str, Any] = field(default_factory=dict)
     env_params: PendulumParams = field(default_factory=PendulumParams)
+    #: precision of the step: "float64" (the SB3 driver's) or "float32" (about 1.6x faster compiled on CPU;
+    #: theta and its step alpha_theta * w stay float64, so alpha_theta = 1e-7 steps are not lost to rounding)
+    dtype: str = "float64"
+
+    def __post_init__(self) -> None:
+        if self.dtype not in DTYPES:
+            raise ValueError(f"dtype must be one of {sorted(DTYPES)}, got {self.dtype!r}")
+
+
+#: the step's precisions (LearnerSpec.dtype)
+DTYPES = {"float64": th.float64, "float32": th.float32}
 
 
 class Population:
@@ -110,11 +121,13 @@ class Population:
     ) -> None:
         self.spec = spec or LearnerSpec()
         self.device = th.device(device)
-        f64 = dict(dtype=th.float64, device=self.device)
-        self.alpha = th.as_tensor(alpha, **f64).reshape(-1)
-        self.alpha_v = th.as_tensor(alpha_v, **f64).reshape(-1)
+        self.dtype = DTYPES[self.spec.dtype]
+        f64 = dict(dtype=th.float64, device=self.device)  # theta, its step size and the random draws
+        real = dict(dtype=self.dtype, device=self.device)  # everything else
+        self.alpha = th.as_tensor(alpha, **real).reshape(-1)
+        self.alpha_v = th.as_tensor(alpha_v, **real).reshape(-1)
         self.alpha_theta = th.as_tensor(alpha_theta, **f64).reshape(-1)
-        self.beta = th.as_tensor(beta, **f64).reshape(-1)
+        self.beta = th.as_tensor(beta, **real).reshape(-1)
         k = self.alpha.shape[0]
         for name in ("alpha_v", "alpha_theta", "beta"):
             if getattr(self, name).shape[0] != k:
@@ -127,18 +140,18 @@ class Population:
         obs_space, act_space = paper_spaces(self.spec.env_params)
         policy_kwargs = dict(self.spec.policy_kwargs)
         self.policy = I2NACPolicy(obs_space, act_space, fourier_order=self.spec.fourier_order, **policy_kwargs)
-        self.policy.value_basis.to(self.device)
+        self.policy.value_basis.to(self.device, self.dtype)
         self.generator = th.Generator(device=self.device)
         self.generator.manual_seed(int(seed))
 
         n_params, n_features = self.policy.num_params, self.policy.value_basis.num_features
         self.theta = self.policy.initial_theta((k,), generator=self.generator, device=self.device)
-        self.w = th.zeros(k, n_params, **f64)
-        self.v = th.zeros(k, n_features, **f64)
-        self.e = th.zeros(k, n_params, **f64)
-        self.z = th.zeros(k, n_features, **f64)
-        self.q = th.zeros(k, **f64)
-        self.qdot = th.zeros(k, **f64)
+        self.w = th.zeros(k, n_params, **real)
+        self.v = th.zeros(k, n_features, **real)
+        self.e = th.zeros(k, n_params, **real)
+        self.z = th.zeros(k, n_features, **real)
+        self.q = th.zeros(k, **real)
+        self.qdot = th.zeros(k, **real)
         self.episode = 0
         # learners still computed: all K, until compact() drops frozen ones (members = their original indices)
         self.stream_size = k
@@ -148,7 +161,7 @@ class Population:
         self.active = th.ones(k, dtype=th.bool, device=self.device)
         self.diverged_episode = th.full((k,), -1, dtype=th.int64, device=self.device)
         self.diverged_quantity = th.full((k,), -1, dtype=th.int64, device=self.device)
-        self._phi = th.zeros(k, n_features, **f64)
+        self._phi = th.zeros(k, n_features, **real)
         # dynamic shapes: one compiled graph serves every K, so compact() and the next shard's population do not
         # recompile (with static shapes a new K cost a recompilation, 10 s measured, and dynamo runs a function
         # eagerly once it has recompiled it recompile_limit = 8 times)
@@ -160,13 +173,14 @@ class Population:
         """Start an episode: ``q0 ~ U[-pi, pi]``, ``qdot0 = 0``, traces zero."""
         # the stream is always drawn for all K learners, so that compact() does not change any result
         u = th.rand(self.stream_size, dtype=th.float64, generator=self.generator, device=self.device)[self.members]
+        u = u.to(self.dtype)  # drawn in float64 in every precision: the same stream
         self.e = th.zeros_like(self.e)
         self.z = th.zeros_like(self.z)
         self.set_pendulum_state(*pendulum_reset(u))
 
     def set_pendulum_state(self, q: th.Tensor, qdot: th.Tensor) -> None:
         """Put the pendulums in state ``(q, qdot)`` (each (K,))."""
-        self.q, self.qdot = q, qdot
+        self.q, self.qdot = q.to(self.dtype), qdot.to(self.dtype)
         # Fourier features of the current state; each step hands on those of the next state
         self._phi = self.policy.value_basis.features(th.stack([self.q, self.qdot], dim=-1))
 
@@ -178,6 +192,7 @@ class Population:
         if noise is None:
             noise = th.randn(self.stream_size, 1, dtype=th.float64, generator=self.generator, device=self.device)
             noise = noise[self.members]
+        noise = noise.to(self.dtype)
         warm = th.as_tensor(1.0 if self.episode >= self.spec.warmup_episodes else 0.0, dtype=th.float64)
         episode = th.as_tensor(self.episode, dtype=th.int64)
         state = (self.theta, self.w, self.v, self.e, self.z, self.q, self.qdot, self._phi)
@@ -195,7 +210,7 @@ class Population:
         theta, w, v, e, z, q, qdot, phi = state
         active, diverged_episode, diverged_quantity = book
         obs = th.stack([q, qdot], dim=-1)
-        action, psi, _ = self.policy.sample_and_psi(theta, obs, noise)
+        action, psi, _ = self.policy.sample_and_psi(theta.to(self.dtype), obs, noise)  # no-op in float64
         q_next, qdot_next, reward = pendulum_step(q, qdot, action[..., 0], spec.env_params)
         phi_next = self.policy.value_basis.features(th.stack([q_next, qdot_next], dim=-1))
         # never terminated: time-limit truncation bootstraps from the true next state
@@ -208,7 +223,7 @@ class Population:
             scale = th.where(self.critic == code, U.critic_step_scale(CRITICS[code], z, phi, self.alpha_v), scale)
         v_new = U.td_lambda_update(v, z, delta, scale)
         w_new = U.npg_update(w, e, psi, delta, self.alpha, self.beta)
-        theta_new = theta + (warm * self.alpha_theta)[:, None] * w_new
+        theta_new = theta + (warm * self.alpha_theta)[:, None] * w_new.to(th.float64)  # theta: float64 always
 
         # divergence: freeze the learner before the offending update; record the first quantity (QUANTITIES order)
         bad = th.stack([U.diverged(x, spec.divergence_threshold) for x in (w_new, theta_new, v_new)], dim=-1)

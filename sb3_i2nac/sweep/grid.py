@@ -38,7 +38,7 @@ from typing import Any
 import numpy as np
 import yaml
 
-from sb3_i2nac.sweep.engine import CRITICS, LearnerSpec
+from sb3_i2nac.sweep.engine import CRITICS, DTYPES, LearnerSpec
 
 TOP_KEYS = {"name", "episodes", "runs", "seed", "shard_size", "learner", "algorithms"}
 ALGO_KEYS = {"alpha", "alpha_v", "alpha_theta", "beta", "critic"}
@@ -160,14 +160,15 @@ def parse_grid(
     beta_rules: list[str] | None = None,
     shard_size: int | None = None,
     algorithms: list[str] | None = None,
+    dtype: str | None = None,
 ) -> Grid:
     """Validate a grid mapping (before any compute) and expand its sets.
 
     Overrides replace the file's counts; ``algorithms`` keeps only those algorithm entries (in the file's
-    order); ``beta_rules`` keeps only those beta entries (as written in the
-    file, e.g. ``["alpha"]`` for the paper's beta = alpha slice); ``shard_size`` the learners per shard (a GPU
-    wants far more than a CPU core). The overrides become part of the config (and of its fingerprint and
-    shards: another shard size cuts the runs into other shards, with other random streams).
+    order); ``beta_rules`` keeps only those beta entries (as written in the file, e.g. ``["alpha"]`` for the
+    paper's beta = alpha slice); ``shard_size`` the learners per shard (a GPU wants far more than a CPU core);
+    ``dtype`` the step's precision (``learner.dtype``). The overrides become part of the config (and of its
+    fingerprint and shards: another shard size cuts the runs into other shards, with other random streams).
     """
     if not isinstance(config, dict):
         raise GridError(f"a grid file must hold a mapping, got {type(config).__name__}")
@@ -186,6 +187,8 @@ def parse_grid(
         config["runs"] = runs
     if shard_size is not None:
         config["shard_size"] = shard_size
+    if dtype is not None:
+        config["learner"] = {**(config.get("learner") or {}), "dtype": dtype}
     if algorithms is not None:
         config["algorithms"] = _select_algorithms(config.get("algorithms"), algorithms)
     if beta_rules is not None:
@@ -270,6 +273,8 @@ def _select_beta_rules(algorithms: Any, keep: list[str]) -> dict[str, Any]:
 
 
 def _validate_learner(learner: dict[str, Any]) -> None:
+    if "dtype" in learner and learner["dtype"] not in DTYPES:
+        raise GridError(f"learner.dtype: expected one of {sorted(DTYPES)}, got {learner['dtype']!r}")
     for key in ("gamma", "trace_lambda"):
         if key in learner and not (isinstance(learner[key], (int, float)) and 0 <= learner[key] <= 1):
             raise GridError(f"learner.{key}: expected a number in [0, 1], got {learner[key]!r}")
@@ -299,6 +304,7 @@ def load_grid(
     beta_rules: list[str] | None = None,
     shard_size: int | None = None,
     algorithms: list[str] | None = None,
+    dtype: str | None = None,
 ) -> Grid:
     """Read and validate a grid file (overrides as in :func:`parse_grid`)."""
     try:
@@ -306,5 +312,11 @@ def load_grid(
     except yaml.YAMLError as err:
         raise GridError(f"{path}: not valid YAML: {err}") from None
     return parse_grid(
-        config, episodes=episodes, runs=runs, beta_rules=beta_rules, shard_size=shard_size, algorithms=algorithms
+        config,
+        episodes=episodes,
+        runs=runs,
+        beta_rules=beta_rules,
+        shard_size=shard_size,
+        algorithms=algorithms,
+        dtype=dtype,
     )

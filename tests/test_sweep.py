@@ -753,18 +753,22 @@ def _alive(pid: int) -> bool:
 
 
 @pytest.mark.skipif(not Path("/proc/self/stat").exists(), reason="reads /proc")
-def test_workers_of_a_killed_driver_stop(tmp_path):
-    # shards that take about a minute: an orphaned worker would still be computing long after the kill
+def _two_workers_computing(tmp_path: Path, out: Path) -> tuple[subprocess.Popen, list[int]]:
+    """A CLI run with 2 worker processes on shards that take about a minute, once its first checkpoint exists."""
     path = _write_tiny(tmp_path, episodes=200, shard_size=6, learner={"warmup_episodes": 1, "episode_steps": 300})
-    resumed = tmp_path / "resumed"
-    cmd = [sys.executable, "-m", "sb3_i2nac.sweep.cli", "run", str(path), "--out", str(resumed), "--no-progress"]
+    cmd = [sys.executable, "-m", "sb3_i2nac.sweep.cli", "run", str(path), "--out", str(out), "--no-progress"]
     cmd += ["--workers", "2", "--checkpoint-seconds", "0"]
-    proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-    partial = resumed / "partial" / "shard_00000.npz"
+    proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
     deadline = time.time() + 120
-    while not partial.exists() and time.time() < deadline:
+    while not (out / "partial" / "shard_00000.npz").exists() and time.time() < deadline:
         time.sleep(0.02)
-    workers = _children(proc.pid, "spawn_main")
+    return proc, _children(proc.pid, "spawn_main")
+
+
+def test_workers_of_a_killed_driver_stop(tmp_path):
+    # an orphaned worker would still be computing its shard long after the kill
+    resumed = tmp_path / "resumed"
+    proc, workers = _two_workers_computing(tmp_path, resumed)
     proc.kill()
     proc.wait()
     assert len(workers) == 2
@@ -778,15 +782,8 @@ def test_workers_of_a_killed_driver_stop(tmp_path):
 @pytest.mark.skipif(not Path("/proc/self/stat").exists(), reason="reads /proc")
 def test_a_killed_worker_stops_the_sweep_loudly(tmp_path):
     # a multiprocessing.Pool would replace the dead worker and wait for its shard forever
-    path = _write_tiny(tmp_path, episodes=200, shard_size=6, learner={"warmup_episodes": 1, "episode_steps": 300})
     out = tmp_path / "out"
-    cmd = [sys.executable, "-m", "sb3_i2nac.sweep.cli", "run", str(path), "--out", str(out), "--no-progress"]
-    cmd += ["--workers", "2", "--checkpoint-seconds", "0"]
-    proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
-    deadline = time.time() + 120
-    while not (out / "partial" / "shard_00000.npz").exists() and time.time() < deadline:
-        time.sleep(0.02)
-    workers = _children(proc.pid, "spawn_main")
+    proc, workers = _two_workers_computing(tmp_path, out)
     assert len(workers) == 2
     os.kill(workers[0], 9)
     try:

@@ -21,7 +21,16 @@ from sb3_i2nac import I2NAC
 from sb3_i2nac.sweep.engine import CRITICS, QUANTITIES, LearnerSpec, Population
 from sb3_i2nac.sweep.grid import GridError, load_grid, parse_grid
 from sb3_i2nac.sweep.report import algorithm_labels, write_report
-from sb3_i2nac.sweep.run import StoreMismatchError, load_results, partial_path, run_grid, run_shard, shard_path
+from sb3_i2nac.sweep.run import (
+    StoreMismatchError,
+    load_results,
+    open_store,
+    partial_path,
+    run_grid,
+    run_shard,
+    shard_path,
+    store_status,
+)
 
 
 def _population(k=1, critic="td", alpha_v=1e-3, **kw):
@@ -816,6 +825,27 @@ def test_a_worker_started_after_its_driver_died_exits():
     assert orphan.returncode == 1  # exited by the watchdog long before its 60 s sleep
     kept = subprocess.run([sys.executable, "-c", _WATCHED_WORKER, str(os.getpid()), "0.5"], timeout=50)
     assert kept.returncode == 0  # its driver (this process) is alive: it ran to its end
+
+
+def test_status_of_a_store_in_flight_and_finished(tmp_path):
+    grid = parse_grid(TINY, episodes=5)
+    out = tmp_path / "store"
+    open_store(grid, out)
+    with pytest.raises(_Stop):  # shard 0 stopped after 2 episodes, its checkpoint in the store
+        run_shard(grid, 0, on_episode=_stop_after(2), checkpoint=partial_path(out, 0), checkpoint_seconds=0)
+    status = store_status(out)
+    assert (status["finished_shards"], status["num_shards"], status["episodes"]) == (0, grid.num_shards, 5)
+    [flight] = status["in_flight"]
+    assert (flight["shard"], flight["episode"], flight["learners"]) == (0, 2, len(grid.shard_runs(0)))
+    assert flight["resumable_here"] and flight["code"].startswith(status["this_code"])
+    run_grid(grid, out, progress=False)
+    done = load_results(out)["diverged_episode"][: len(grid.shard_runs(0))]
+    assert flight["diverged"] == int(((done >= 0) & (done < 2)).sum()) > 0  # TINY's alpha = 1 NTD diverges at once
+    status = store_status(out)
+    assert status["finished_shards"] == grid.num_shards and status["in_flight"] == []
+    cli = [sys.executable, "-m", "sb3_i2nac.sweep.cli", "status", str(tmp_path / "nothing")]
+    failed = subprocess.run(cli, capture_output=True, text=True)
+    assert failed.returncode == 2 and "not an i2nac-sweep results folder" in failed.stderr
 
 
 def test_worker_processes_continue_a_checkpoint(tmp_path):

@@ -58,6 +58,8 @@ def main(argv: list[str] | None = None) -> int:
     ray_opts.add_argument("--ray-max-retries", type=int, default=None, help="reruns of a task whose worker died (3)")
     report = sub.add_parser("report", help="write Table 1, figures and breakdowns into the results folder")
     report.add_argument("folder")
+    status = sub.add_parser("status", help="finished shards and checkpoints of a results folder (computes nothing)")
+    status.add_argument("folder")
     args = parser.parse_args(argv)
 
     if args.command == "run":
@@ -165,6 +167,16 @@ def main(argv: list[str] | None = None) -> int:
             print(f"i2nac-sweep: {err}", file=sys.stderr)
             return 1
         print(json.dumps({"out": args.out, "shards_run": len(done), "num_shards": grid.num_shards}))
+        return 0
+
+    if args.command == "status":
+        from sb3_i2nac.sweep.run import store_status
+
+        try:
+            print(json.dumps(store_status(args.folder), indent=2))
+        except FileNotFoundError as err:
+            print(f"i2nac-sweep: {err}", file=sys.stderr)
+            return 2
         return 0
 
     from sb3_i2nac.sweep.report import write_report

@@ -434,6 +434,53 @@ def _run_parallel(
         pool.shutdown(wait=True, cancel_futures=True)
 
 
+def store_status(out: str | Path) -> dict[str, Any]:
+    """Where a results folder stands, computing nothing: its grid, the finished shards and, for every shard in
+    flight, its checkpoint's episode, learners, how many of them diverged so far, and whether this checkout's
+    code would continue it (a checkpoint is continued only by the code that wrote it)."""
+    out = Path(out)
+    try:
+        manifest = json.loads((out / "manifest.json").read_text())
+        grid = parse_grid(manifest["config"])
+    except (OSError, ValueError, KeyError) as err:
+        raise FileNotFoundError(f"{out}: not an i2nac-sweep results folder (manifest.json: {err})") from None
+    finished = [shard for shard in range(grid.num_shards) if shard_path(out, shard).exists()]
+    this_code = code_fingerprint()
+    in_flight = []
+    for shard in sorted(set(range(grid.num_shards)) - set(finished)):
+        path = partial_path(out, shard)
+        if not path.exists():
+            continue
+        try:
+            with np.load(path) as data:
+                # as Population.divergence_record: learners dropped by compact() keep theirs in _final_episode
+                diverged = data["population/_final_episode"].copy()
+                diverged[data["population/members"]] = data["population/diverged_episode"]
+                code = str(data["identity/code"])
+                in_flight.append(
+                    {
+                        "shard": shard,
+                        "episode": int(data["population/episode"]),
+                        "learners": int(diverged.size),
+                        "diverged": int((diverged >= 0).sum()),
+                        "code": code,
+                        "resumable_here": code.split(" on ")[0] == this_code,
+                    }
+                )
+        except _UNREADABLE as err:
+            in_flight.append({"shard": shard, "unreadable": str(err)})
+    return {
+        "grid": grid.config.get("name"),
+        "fingerprint": grid.fingerprint(),
+        "runs_total": grid.num_runs,
+        "episodes": grid.episodes,
+        "num_shards": grid.num_shards,
+        "finished_shards": len(finished),
+        "in_flight": in_flight,
+        "this_code": this_code,
+    }
+
+
 def load_results(out: str | Path, grid: Grid | None = None) -> dict[str, Any]:
     """All finished shards of a store, concatenated in run order, with the manifest's config."""
     out = Path(out)

@@ -5,7 +5,8 @@
 #
 # 1. tests/test_cuda.py: CUDA steps == CPU steps with the same noise (eager and compiled, TD and implicit
 #    critic), and a CUDA shard checkpointed, resumed and stored;
-# 2. benchmarks/sweep_throughput.py on CUDA: learner-steps/s against K, eager and compiled, with the
+# 2. benchmarks/sweep_throughput.py on CUDA: learner-steps/s against K, eager and compiled, float64 and
+#    float32 (one compilation per precision: the compiled step has dynamic shapes), with the
 #    projected wall time of the full paper grid (JSON in OUT_DIR/sweep_throughput_cuda.json);
 # 3. the same benchmark on the machine's CPU at K = 1024, as the peer in the same script.
 # About 5 minutes on an H100 (most of it compilation); each step has its own timeout, so one that hangs
@@ -23,7 +24,7 @@ if torch.cuda.is_available():
 PYEOF
 timeout 900 "$PY" -m pytest -q -p no:cacheprovider tests/test_cuda.py 2>&1 | tail -20 | tee "$OUT_DIR/test_cuda.txt"
 timeout 1200 "$PY" benchmarks/sweep_throughput.py --device cuda --k 1024 8192 65536 262144 --steps 200 --compile \
-    > "$OUT_DIR/sweep_throughput_cuda.json" 2> "$OUT_DIR/sweep_throughput_cuda.log"
+    --dtype float64 float32 > "$OUT_DIR/sweep_throughput_cuda.json" 2> "$OUT_DIR/sweep_throughput_cuda.log"
 timeout 600 "$PY" benchmarks/sweep_throughput.py --device cpu --k 1024 --steps 200 --compile \
     > "$OUT_DIR/sweep_throughput_cpu.json" 2> "$OUT_DIR/sweep_throughput_cpu.log"
 tail -n 5 "$OUT_DIR"/*.log

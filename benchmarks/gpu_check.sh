@@ -6,8 +6,7 @@
 # 1. tests/test_cuda.py: CUDA steps == CPU steps with the same noise (eager and compiled, TD and implicit
 #    critic), and a CUDA shard checkpointed, resumed and stored;
 # 2. benchmarks/sweep_throughput.py on CUDA: learner-steps/s against K, eager and compiled, float64 and
-#    float32, with the
-#    projected wall time of the full paper grid (JSON in OUT_DIR/sweep_throughput_cuda.json);
+#    float32, with the projected wall time of the full paper grid (JSON in OUT_DIR/sweep_throughput_cuda.json);
 # 3. the same benchmark on the machine's CPU at K = 1024, as the peer in the same script.
 # About 5 minutes on an H100 (most of it compilation); each step has its own timeout, so one that hangs
 # does not take the others with it. Needs the package installed (make setup, or pip install -e '.[sweep]').

@@ -605,8 +605,9 @@ def _stop_after(episodes: int):
     return hook
 
 
-def test_checkpointed_shard_continues_bit_for_bit(tmp_path):
-    grid = parse_grid(TINY, episodes=5)
+@pytest.mark.parametrize("dtype", ["float64", "float32"])
+def test_checkpointed_shard_continues_bit_for_bit(tmp_path, dtype):
+    grid = parse_grid(TINY, episodes=5, dtype=dtype)
     straight = run_shard(grid, 0)
     assert (straight["diverged_episode"] >= 0).any() and (straight["diverged_episode"] < 0).any()
     checkpoint = tmp_path / "shard_00000.npz"

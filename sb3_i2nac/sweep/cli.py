@@ -33,7 +33,7 @@ def main(argv: list[str] | None = None) -> int:
         "--dtype",
         choices=["float64", "float32"],
         default=None,
-        help="precision of the step (default: the file's learner.dtype, else float64); float32 is ~1.6x faster on "
+        help="precision of the step (default: the file's learner.dtype, else float64); float32 is ~1.5x faster on "
         "a CPU, theta stays float64",
     )
     run.add_argument("--device", default="cpu", choices=["cpu", "cuda"])

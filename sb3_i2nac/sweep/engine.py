@@ -77,7 +77,7 @@ class LearnerSpec:
     episode_steps: int = MAX_EPISODE_STEPS
     policy_kwargs: dict[str, Any] = field(default_factory=dict)
     env_params: PendulumParams = field(default_factory=PendulumParams)
-    #: precision of the step: "float64" (the SB3 driver's) or "float32" (about 1.6x faster compiled on CPU;
+    #: precision of the step: "float64" (the SB3 driver's) or "float32" (about 1.5x faster compiled on CPU;
     #: theta and its step alpha_theta * w stay float64, so alpha_theta = 1e-7 steps are not lost to rounding)
     dtype: str = "float64"
 

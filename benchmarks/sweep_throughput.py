@@ -23,6 +23,7 @@ ROOT = Path(__file__).resolve().parents[1]
 
 
 def main() -> None:
+    from sb3_i2nac.sweep.engine import DTYPES
     from sb3_i2nac.sweep.grid import load_grid
     from sb3_i2nac.sweep.run import measure_throughput
 
@@ -35,7 +36,7 @@ def main() -> None:
     parser.add_argument("--episodes", type=int, default=None, help="episodes per run for the projection")
     parser.add_argument("--grid", default=str(ROOT / "zoo_configs" / "paper_grid.yml"))
     parser.add_argument(
-        "--dtype", nargs="+", default=["float64"], choices=["float64", "float32"], help="precisions, timed in turn"
+        "--dtype", nargs="+", default=["float64"], choices=list(DTYPES), help="precisions, timed in turn"
     )
     args = parser.parse_args()
     th.set_num_threads(args.threads)

@@ -12,6 +12,7 @@ import argparse
 import json
 import sys
 
+from sb3_i2nac.sweep.engine import DTYPES
 from sb3_i2nac.sweep.grid import GridError, load_grid
 from sb3_i2nac.sweep.run import CHECKPOINT_SECONDS
 
@@ -31,7 +32,7 @@ def main(argv: list[str] | None = None) -> int:
     )
     run.add_argument(
         "--dtype",
-        choices=["float64", "float32"],
+        choices=list(DTYPES),
         default=None,
         help="precision of the step (default: the file's learner.dtype, else float64); float32 is ~1.5x faster on "
         "a CPU, theta stays float64",

@@ -122,11 +122,10 @@ class Population:
         self.spec = spec or LearnerSpec()
         self.device = th.device(device)
         self.dtype = DTYPES[self.spec.dtype]
-        f64 = dict(dtype=th.float64, device=self.device)  # theta, its step size and the random draws
-        real = dict(dtype=self.dtype, device=self.device)  # everything else
+        real = dict(dtype=self.dtype, device=self.device)  # all but theta and alpha_theta (float64 always)
         self.alpha = th.as_tensor(alpha, **real).reshape(-1)
         self.alpha_v = th.as_tensor(alpha_v, **real).reshape(-1)
-        self.alpha_theta = th.as_tensor(alpha_theta, **f64).reshape(-1)
+        self.alpha_theta = th.as_tensor(alpha_theta, dtype=th.float64, device=self.device).reshape(-1)
         self.beta = th.as_tensor(beta, **real).reshape(-1)
         k = self.alpha.shape[0]
         for name in ("alpha_v", "alpha_theta", "beta"):

@@ -297,26 +297,11 @@ def _validate_learner(learner: dict[str, Any]) -> None:
         raise GridError("learner.policy_kwargs: expected a mapping")
 
 
-def load_grid(
-    path: str | Path,
-    episodes: int | None = None,
-    runs: int | None = None,
-    beta_rules: list[str] | None = None,
-    shard_size: int | None = None,
-    algorithms: list[str] | None = None,
-    dtype: str | None = None,
-) -> Grid:
-    """Read and validate a grid file (overrides as in :func:`parse_grid`)."""
+def load_grid(path: str | Path, **overrides: Any) -> Grid:
+    """Read and validate a grid file; ``overrides`` (episodes, runs, beta_rules, shard_size, algorithms, dtype)
+    as in :func:`parse_grid`."""
     try:
         config = yaml.safe_load(Path(path).read_text())
     except yaml.YAMLError as err:
         raise GridError(f"{path}: not valid YAML: {err}") from None
-    return parse_grid(
-        config,
-        episodes=episodes,
-        runs=runs,
-        beta_rules=beta_rules,
-        shard_size=shard_size,
-        algorithms=algorithms,
-        dtype=dtype,
-    )
+    return parse_grid(config, **overrides)

@@ -444,10 +444,10 @@ def store_status(out: str | Path) -> dict[str, Any]:
         grid = parse_grid(manifest["config"])
     except (OSError, ValueError, KeyError) as err:
         raise FileNotFoundError(f"{out}: not an i2nac-sweep results folder (manifest.json: {err})") from None
-    finished = [shard for shard in range(grid.num_shards) if shard_path(out, shard).exists()]
-    this_code = code_fingerprint()
+    unfinished = missing_shards(grid, out)
+    this_code = {computed_by(device) for device in ("cpu", "cuda")}  # a checkpoint's "code" identity
     in_flight = []
-    for shard in sorted(set(range(grid.num_shards)) - set(finished)):
+    for shard in unfinished:
         path = partial_path(out, shard)
         if not path.exists():
             continue
@@ -464,7 +464,7 @@ def store_status(out: str | Path) -> dict[str, Any]:
                         "learners": int(diverged.size),
                         "diverged": int((diverged >= 0).sum()),
                         "code": code,
-                        "resumable_here": code.split(" on ")[0] == this_code,
+                        "resumable_here": code in this_code,
                     }
                 )
         except _UNREADABLE as err:
@@ -475,9 +475,9 @@ def store_status(out: str | Path) -> dict[str, Any]:
         "runs_total": grid.num_runs,
         "episodes": grid.episodes,
         "num_shards": grid.num_shards,
-        "finished_shards": len(finished),
+        "finished_shards": grid.num_shards - len(unfinished),
         "in_flight": in_flight,
-        "this_code": this_code,
+        "this_code": code_fingerprint(),
     }
 
 

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import copy
+import csv
 import json
 import os
 import subprocess
@@ -20,7 +21,7 @@ from envs.pendulum import PendulumParams, pendulum_step
 from sb3_i2nac import I2NAC
 from sb3_i2nac.sweep.engine import CRITICS, QUANTITIES, LearnerSpec, Population
 from sb3_i2nac.sweep.grid import GridError, load_grid, parse_grid
-from sb3_i2nac.sweep.report import algorithm_labels, write_report
+from sb3_i2nac.sweep.report import algorithm_labels, block_layout, write_report
 from sb3_i2nac.sweep.run import (
     StoreMismatchError,
     load_results,
@@ -414,6 +415,28 @@ def test_report_on_a_tiny_grid(tmp_path):
     )
     for name in ("table1.csv", "table1.md", "divergence.json", "best_sets.json"):
         assert (tmp_path / name).stat().st_size > 0
+    # sets.csv: every set once, its divergence and final reward recomputed from the raw arrays
+    with open(tmp_path / "sets.csv") as fh:
+        table = list(csv.DictReader(fh))
+    assert [int(r["set"]) for r in table] == list(range(len(grid.sets)))
+    rewards = raw["rewards"].reshape(len(grid.sets), grid.runs, grid.episodes)
+    tail = max(1, grid.episodes // 10)
+    blocks, size = block_layout(grid.episodes)
+    assert sum(name.startswith("block_") for name in table[0]) == blocks
+    for i, r in enumerate(table):
+        assert r["algorithm"] == grid.sets[i].algorithm and float(r["alpha"]) == grid.sets[i].alpha
+        assert int(r["diverged_runs"]) == int((per_set[i] >= 0).sum())
+        assert (r["divergent"] == "True") == bool(divergent[i])
+        if divergent[i]:
+            first = per_set[i][per_set[i] >= 0].min()
+            assert r["final_reward"] == "nan" and int(r["first_diverged_episode"]) == first
+            assert [r[f"block_{b + 1}"] != "" for b in range(blocks)] == [b < first // size for b in range(blocks)]
+        else:
+            finals = rewards[i][:, -tail:].mean(axis=1)
+            assert float(r["final_reward"]) == pytest.approx(finals.mean(), abs=1e-12)
+            assert float(r["final_reward_std"]) == pytest.approx(finals.std(), abs=1e-12)
+            means = rewards[i].mean(axis=0)[: blocks * size].reshape(blocks, size).mean(axis=1)
+            np.testing.assert_allclose([float(r[f"block_{b + 1}"]) for b in range(blocks)], means, rtol=1e-5, atol=1e-6)
     assert {Path(p).name for p in result["figures"]} == {
         "curves_NTD.png",
         "curves_I2NAC_beta-alpha.png",

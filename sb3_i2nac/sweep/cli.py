@@ -1,9 +1,11 @@
 """``i2nac-sweep``: run a step-size grid with the population engine, and report it.
 
-i2nac-sweep run CONFIG --out DIR [--episodes E] [--runs N] [--device cpu|cuda] [--no-progress]
+i2nac-sweep run CONFIG --out DIR [--episodes E] [--runs N] [--device cpu|cuda] [--dtype float64|float32]
+                [--algorithms NAME ...] [--beta-rules RULE ...] [--shard-size K] [--no-progress]
                 [--workers N] [--compile] [--checkpoint-seconds S]
                 [--executor local|ray] [--address auto|HOST:PORT] [--shards-per-worker N] [--ray-num-cpus N]
-i2nac-sweep report DIR
+i2nac-sweep report DIR   (table1.md/.csv, sets.csv, divergence.json, best_sets.json, curves_*.png)
+i2nac-sweep status DIR
 """
 
 from __future__ import annotations

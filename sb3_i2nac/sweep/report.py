@@ -55,6 +55,7 @@ def set_summaries(grid: Grid, results: dict[str, Any]) -> list[dict[str, Any]]:
         cut = int(ep[diverged].min()) if diverged.any() else grid.episodes
         curve = curves[:, :cut].mean(axis=0) if cut > 0 else np.zeros(0)
         tail = max(1, grid.episodes // 10)
+        run_finals = curves[:, -tail:].mean(axis=1)
         first_q = Counter(QUANTITIES[q] for q in quantity[diverged])
         rows.append(
             {
@@ -72,10 +73,37 @@ def set_summaries(grid: Grid, results: dict[str, Any]) -> list[dict[str, Any]]:
                 "first_diverged_episode": cut if diverged.any() else -1,
                 "diverged_quantities": dict(first_q),
                 "final_reward": float(curve[-tail:].mean()) if not diverged.any() else float("nan"),
+                "final_reward_std": float(run_finals.std()) if not diverged.any() else float("nan"),
                 "curve": curve,
             }
         )
     return rows
+
+
+#: the columns of ``sets.csv``, after which come the block means ``block_1`` ... (see :func:`write_sets_csv`)
+SET_COLUMNS = (
+    "set", "algorithm", "label", "critic", "beta_rule", "alpha", "alpha_v", "alpha_theta", "beta", "divergent",
+    "diverged_runs", "first_diverged_episode", "diverged_quantities", "final_reward", "final_reward_std",
+)  # fmt: skip
+
+
+def write_sets_csv(rows: list[dict[str, Any]], episodes: int, path: Path) -> None:
+    """Every set's summary, one row each, so that two stores can be compared set by set without their
+    shards: :data:`SET_COLUMNS`, then the mean reward per block (:func:`block_means` of the set's curve;
+    empty after the first block a run diverged in). ``diverged_quantities``: ``"v:3 w:1"`` (runs per
+    quantity that diverged first); ``final_reward_std``: the spread of the runs' own final rewards."""
+    blocks, size = block_layout(episodes)
+    block_names = [f"block_{i + 1}" for i in range(blocks)]
+    with open(path, "w", newline="") as fh:
+        writer = csv.DictWriter(fh, fieldnames=[*SET_COLUMNS, *block_names])
+        writer.writeheader()
+        for row in rows:
+            out = {k: row[k] for k in SET_COLUMNS}
+            out["diverged_quantities"] = " ".join(f"{q}:{n}" for q, n in sorted(row["diverged_quantities"].items()))
+            full = len(row["curve"]) // size
+            means = block_means(row["curve"][: full * size], full) if full else []
+            out.update({name: f"{m:.6g}" for name, m in zip(block_names, means, strict=False)})
+            writer.writerow(out)
 
 
 def _group_key(row: dict[str, Any]) -> str:
@@ -216,7 +244,8 @@ def computed_by_line(computed_by: dict[str, int]) -> str:
 
 
 def write_report(folder: str | Path) -> dict[str, Any]:
-    """Write ``table1.csv``, ``table1.md``, ``divergence.json``, ``best_sets.json`` and the figures."""
+    """Write ``table1.csv``, ``table1.md``, ``divergence.json``, ``best_sets.json``, ``sets.csv`` and the
+    figures."""
     folder = Path(folder)
     results = load_results(folder)
     grid = parse_grid(results["config"])
@@ -276,4 +305,5 @@ def write_report(folder: str | Path) -> dict[str, Any]:
     (folder / "table1.md").write_text("\n".join(lines) + "\n")
     (folder / "divergence.json").write_text(json.dumps(breakdown, indent=2, sort_keys=True) + "\n")
     (folder / "best_sets.json").write_text(json.dumps(best, indent=2) + "\n")
+    write_sets_csv(rows, grid.episodes, folder / "sets.csv")
     return {"table": table, "breakdown": breakdown, "best": best, "figures": [str(p) for p in figures]}

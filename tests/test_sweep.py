@@ -437,6 +437,15 @@ def test_report_on_a_tiny_grid(tmp_path):
             assert float(r["final_reward_std"]) == pytest.approx(finals.std(), abs=1e-12)
             means = rewards[i].mean(axis=0)[: blocks * size].reshape(blocks, size).mean(axis=1)
             np.testing.assert_allclose([float(r[f"block_{b + 1}"]) for b in range(blocks)], means, rtol=1e-5, atol=1e-6)
+    # final reward by step size: NTD at alpha = 1 diverges (no sets), at 0.01 one set; I2NAC beta = 1 per alpha_v
+    ntd = result["by_step_size"]["NTD"]["alpha"]
+    assert ntd["1"] == {"sets": 0} and ntd["0.01"]["sets"] == 1
+    assert ntd["0.01"]["mean_final_reward"] == pytest.approx(float(table[1]["final_reward"]), abs=1e-12)
+    both = result["by_step_size"]["I2NAC beta=1"]["alpha_v"]["0.001"]
+    finals = [float(table[i]["final_reward"]) for i in (4, 5)]
+    assert both["sets"] == 2 and both["mean_final_reward"] == pytest.approx(np.mean(finals), abs=1e-12)
+    assert both["best_final_reward"] == pytest.approx(max(finals), abs=1e-12)
+    assert both["best_set"]["alpha"] == grid.sets[4 + int(np.argmax(finals))].alpha
     assert {Path(p).name for p in result["figures"]} == {
         "curves_NTD.png",
         "curves_I2NAC_beta-alpha.png",

@@ -144,6 +144,31 @@ def divergence_breakdown(rows: list[dict[str, Any]]) -> dict[str, Any]:
     return out
 
 
+def final_reward_by_step_size(rows: list[dict[str, Any]]) -> dict[str, dict[str, dict[str, dict[str, Any]]]]:
+    """Learning's counterpart of :func:`divergence_breakdown`: per group (algorithm and beta rule) and per
+    value of alpha, alpha_v and alpha_theta, over the sets that did not diverge, their number, the mean of
+    their final rewards and the best one with its set. ``{group: {key: {value: {...}}}}``; a value at which
+    every set diverged has ``sets: 0`` and no means."""
+    groups: dict[str, list[dict[str, Any]]] = defaultdict(list)
+    for row in rows:
+        groups[_group_key(row)].append(row)
+    out: dict[str, dict[str, dict[str, dict[str, Any]]]] = {}
+    for name, members in groups.items():
+        out[name] = {}
+        for key in ("alpha", "alpha_v", "alpha_theta"):
+            out[name][key] = {}
+            for value in sorted({r[key] for r in members}, reverse=True):
+                alive = [r for r in members if r[key] == value and not r["divergent"]]
+                entry: dict[str, Any] = {"sets": len(alive)}
+                if alive:
+                    best = max(alive, key=lambda r: r["final_reward"])
+                    entry["mean_final_reward"] = float(np.mean([r["final_reward"] for r in alive]))
+                    entry["best_final_reward"] = best["final_reward"]
+                    entry["best_set"] = {k: best[k] for k in ("alpha", "alpha_v", "alpha_theta", "beta")}
+                out[name][key][f"{value:g}"] = entry
+    return out
+
+
 #: a curve has plateaued from the first block after which every block mean stays this close to the last one
 PLATEAU_TOLERANCE = 0.02
 PLATEAU_BLOCKS = 10
@@ -284,6 +309,25 @@ def write_report(folder: str | Path) -> dict[str, Any]:
                 f"- {name}: alpha={m['alpha']:g}, alpha_v={m['alpha_v']:g}, alpha_theta={m['alpha_theta']:g}, "
                 f"beta={m['beta']:g}: {m['final_reward']:.3f}"
             )
+    lines += [
+        "",
+        "## Final reward by step size (sets that did not diverge; final: mean of the last 10 % of episodes)",
+        "",
+        "| group | step size | value | sets | mean final | best final | best set (alpha, alpha_v, alpha_theta) |",
+        "|---|---|---:|---:|---:|---:|---|",
+    ]
+    by_step_size = final_reward_by_step_size(rows)
+    for name, per_key in by_step_size.items():
+        for key, per_value in per_key.items():
+            for value, e in per_value.items():
+                if not e["sets"]:
+                    lines.append(f"| {name} | {key} | {value} | 0 | | | |")
+                    continue
+                b = e["best_set"]
+                lines.append(
+                    f"| {name} | {key} | {value} | {e['sets']} | {e['mean_final_reward']:.3f} | "
+                    f"{e['best_final_reward']:.3f} | ({b['alpha']:g}, {b['alpha_v']:g}, {b['alpha_theta']:g}) |"
+                )
     blocks, size = block_layout(grid.episodes)
     lines += [
         "",
@@ -306,4 +350,10 @@ def write_report(folder: str | Path) -> dict[str, Any]:
     (folder / "divergence.json").write_text(json.dumps(breakdown, indent=2, sort_keys=True) + "\n")
     (folder / "best_sets.json").write_text(json.dumps(best, indent=2) + "\n")
     write_sets_csv(rows, grid.episodes, folder / "sets.csv")
-    return {"table": table, "breakdown": breakdown, "best": best, "figures": [str(p) for p in figures]}
+    return {
+        "table": table,
+        "breakdown": breakdown,
+        "best": best,
+        "by_step_size": by_step_size,
+        "figures": [str(p) for p in figures],
+    }

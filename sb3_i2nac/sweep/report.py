@@ -110,6 +110,18 @@ def _group_key(row: dict[str, Any]) -> str:
     return row["label"] if row["beta"] == 0 else f"{row['label']} beta={row['beta_rule']}"
 
 
+def _by_group(rows: list[dict[str, Any]]) -> dict[str, list[dict[str, Any]]]:
+    """The rows of each group (algorithm and beta rule, :func:`_group_key`), in order of first appearance."""
+    groups: dict[str, list[dict[str, Any]]] = defaultdict(list)
+    for row in rows:
+        groups[_group_key(row)].append(row)
+    return groups
+
+
+#: the step sizes the breakdowns are given by
+STEP_SIZES = ("alpha", "alpha_v", "alpha_theta")
+
+
 def table1(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
     """Rate of divergent sets per algorithm and beta rule, and per algorithm overall."""
     groups: dict[str, list[dict[str, Any]]] = defaultdict(list)
@@ -135,7 +147,7 @@ def divergence_breakdown(rows: list[dict[str, Any]]) -> dict[str, Any]:
         for r in members:
             quantities.update(r["diverged_quantities"])
         per_value: dict[str, dict[str, float]] = {}
-        for key in ("alpha", "alpha_v", "alpha_theta"):
+        for key in STEP_SIZES:
             values = sorted({r[key] for r in members}, reverse=True)
             per_value[key] = {
                 f"{v:g}": float(np.mean([r["divergent"] for r in members if r[key] == v])) for v in values
@@ -149,13 +161,10 @@ def final_reward_by_step_size(rows: list[dict[str, Any]]) -> dict[str, dict[str,
     value of alpha, alpha_v and alpha_theta, over the sets that did not diverge, their number, the mean of
     their final rewards and the best one with its set. ``{group: {key: {value: {...}}}}``; a value at which
     every set diverged has ``sets: 0`` and no means."""
-    groups: dict[str, list[dict[str, Any]]] = defaultdict(list)
-    for row in rows:
-        groups[_group_key(row)].append(row)
     out: dict[str, dict[str, dict[str, dict[str, Any]]]] = {}
-    for name, members in groups.items():
+    for name, members in _by_group(rows).items():
         out[name] = {}
-        for key in ("alpha", "alpha_v", "alpha_theta"):
+        for key in STEP_SIZES:
             out[name][key] = {}
             for value in sorted({r[key] for r in members}, reverse=True):
                 alive = [r for r in members if r[key] == value and not r["divergent"]]
@@ -204,10 +213,7 @@ def best_sets(rows: list[dict[str, Any]], top: int = 5) -> dict[str, list[dict[s
     ``plateau_episode``: the first episode of :func:`plateau_block`'s block (``None``: still moving in the
     last block, i.e. not plateaued within the run).
     """
-    groups: dict[str, list[dict[str, Any]]] = defaultdict(list)
-    for row in rows:
-        if not row["divergent"]:
-            groups[_group_key(row)].append(row)
+    groups = _by_group([row for row in rows if not row["divergent"]])
     keys = ("alpha", "alpha_v", "alpha_theta", "beta", "final_reward")
     out: dict[str, list[dict[str, Any]]] = {}
     for name, members in groups.items():
@@ -230,9 +236,7 @@ def plot_curves(rows: list[dict[str, Any]], out: Path) -> list[Path]:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    groups: dict[str, list[dict[str, Any]]] = defaultdict(list)
-    for row in rows:
-        groups[_group_key(row)].append(row)
+    groups = _by_group(rows)
     paths = []
     for name, members in groups.items():
         fig, ax = plt.subplots(figsize=(7, 4.2))

@@ -1,9 +1,9 @@
 r"""Pendulum swing-up task of "Implicit Incremental Natural Actor Critic" (I2NAC), section 5.
 
-The dynamics are written once, as the pure array function :func:`pendulum_step`, which works on numpy
-arrays and torch tensors of any leading batch shape (through :func:`sb3_i2nac._array.ops`). The gymnasium
-environment :class:`PendulumSwingUpEnv` calls it on 0-d numpy arrays; the population engine calls the same
-function on torch tensors of shape ``(K,)``.
+The dynamics are written once, as the compiled scalar kernel :func:`pendulum_transition` (numba). The
+gymnasium environment :class:`PendulumSwingUpEnv` calls it for one pendulum, :func:`pendulum_step` over numpy
+arrays of any batch shape, and the population engine (:mod:`sb3_i2nac.kernels`) inside its per-learner loop.
+This module is a leaf: it imports nothing of ``sb3_i2nac``.
 
 Model (section 5 of the paper): the state is ``(q, qdot)`` with ``q = 0`` upright,
 
@@ -24,10 +24,16 @@ from typing import Any, ClassVar
 import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
+from numba import njit
 
-from sb3_i2nac._array import ops
-
-__all__ = ["PendulumParams", "PendulumSwingUpEnv", "pendulum_reset", "pendulum_step", "wrap_angle"]
+__all__ = [
+    "PendulumParams",
+    "PendulumSwingUpEnv",
+    "pendulum_reset",
+    "pendulum_step",
+    "pendulum_transition",
+    "wrap_angle",
+]
 
 
 @dataclass(frozen=True)
@@ -71,54 +77,83 @@ class PendulumParams:
                 raise ValueError(f"{field.name} must be >= 0, got {value!r}")
             object.__setattr__(self, field.name, float(value))
 
+    def constants(self) -> tuple[float, ...]:
+        """The constants in :func:`pendulum_transition`'s argument order."""
+        return (self.mass, self.length, self.gravity, self.friction, self.dt, self.max_speed, self.torque_scale)
 
+
+@njit(cache=True, nogil=True)
 def wrap_angle(x: Any) -> Any:
-    """Wrap an angle to ``[-pi, pi]``: ``((x + pi) mod 2 pi) - pi`` (floor modulo, numpy or torch).
+    """Wrap an angle to ``[-pi, pi]``: ``((x + pi) mod 2 pi) - pi`` (floor modulo; a float or a numpy array).
 
     In exact arithmetic the result lies in ``[-pi, pi)``; in floating point it may round to ``pi``.
 
-    :param x: angle(s), a numpy array, a torch tensor or a float.
+    :param x: angle(s), a numpy array or a float.
     :return: the wrapped angle(s), same type and shape.
     """
     return ((x + math.pi) % (2.0 * math.pi)) - math.pi
 
 
-def pendulum_step(q: Any, qdot: Any, action: Any, params: PendulumParams) -> tuple[Any, Any, Any]:
-    """One transition of the swing-up pendulum, for numpy arrays or torch tensors of any batch shape.
-
-    Integrator: semi-implicit (symplectic) Euler,
+@njit(cache=True, nogil=True)
+def pendulum_transition(
+    q: float,
+    qdot: float,
+    action: float,
+    mass: float,
+    length: float,
+    gravity: float,
+    friction: float,
+    dt: float,
+    max_speed: float,
+    torque_scale: float,
+) -> tuple[float, float, float]:
+    """One transition of one pendulum (the kernel behind :func:`pendulum_step`), semi-implicit Euler:
 
     1. ``qddot = (-mu qdot + m g l sin q + tau) / (m l^2)`` from the current state, with
        ``tau = torque_scale * clip(action, -1, 1)``;
     2. ``qdot' = clip(qdot + dt qddot, -max_speed, max_speed)``;
     3. ``q' = wrap(q + dt qdot')`` with ``wrap(x) = ((x + pi) mod 2 pi) - pi``.
 
-    The reward is computed on the state *after* the transition:
-    ``r = cos q' - (qdot' / (max_speed pi))^2``, which is 1 upright at rest and -1 hanging at rest.
+    The reward is computed on the state *after* the transition: ``r = cos q' - (qdot' / (max_speed pi))^2``,
+    which is 1 upright at rest and -1 hanging at rest. Returns ``(q', qdot', r)``.
+    """
+    tau = torque_scale * min(max(action, -1.0), 1.0)
+    qddot = (-friction * qdot + mass * gravity * length * math.sin(q) + tau) / (mass * length * length)
+    qdot_next = min(max(qdot + dt * qddot, -max_speed), max_speed)
+    q_next = wrap_angle(q + dt * qdot_next)
+    reward = math.cos(q_next) - (qdot_next / (max_speed * math.pi)) ** 2
+    return q_next, qdot_next, reward
 
-    ``q``, ``qdot`` and ``action`` must be of one array kind: all numpy arrays (or numpy scalars), or all
-    torch tensors on one device.
+
+@njit(cache=True, nogil=True)
+def _pendulum_rows(q, qdot, action, constants, q_next, qdot_next, reward):  # pragma: no cover - compiled
+    for i in range(q.shape[0]):
+        q_next[i], qdot_next[i], reward[i] = pendulum_transition(q[i], qdot[i], action[i], *constants)
+
+
+def pendulum_step(q: Any, qdot: Any, action: Any, params: PendulumParams) -> tuple[Any, Any, Any]:
+    """One transition of the swing-up pendulum (:func:`pendulum_transition`) for numpy arrays of any
+    (broadcast) batch shape.
 
     :param q: angle(s), ``0`` is upright; shape ``batch``.
     :param qdot: angular velocity(ies); shape ``batch``.
     :param action: raw agent action(s), clipped to ``[-1, 1]`` here; shape ``batch``.
     :param params: the constants of the model.
-    :return: ``(q_next, qdot_next, reward)``, each of shape ``batch`` and of the input's array type.
+    :return: ``(q_next, qdot_next, reward)``, float64 arrays of the broadcast shape.
     """
-    xp = ops(q, qdot, action)
-    p = params
-    tau = p.torque_scale * xp.clip(action, -1.0, 1.0)
-    qddot = (-p.friction * qdot + p.mass * p.gravity * p.length * xp.sin(q) + tau) / (p.mass * p.length**2)
-    qdot_next = xp.clip(qdot + p.dt * qddot, -p.max_speed, p.max_speed)
-    q_next = wrap_angle(q + p.dt * qdot_next)
-    reward = xp.cos(q_next) - (qdot_next / (p.max_speed * math.pi)) ** 2
-    return q_next, qdot_next, reward
+    q, qdot, action = np.broadcast_arrays(*(np.asarray(x, dtype=np.float64) for x in (q, qdot, action)))
+    shape = q.shape
+    flat = [np.ascontiguousarray(x).reshape(-1) for x in (q, qdot, action)]
+    out = [np.empty(flat[0].shape[0]) for _ in range(3)]
+    _pendulum_rows(*flat, params.constants(), *out)
+    return tuple(x.reshape(shape) for x in out)
 
 
+@njit(cache=True, nogil=True)
 def pendulum_reset(uniform: Any) -> tuple[Any, Any]:
     """Initial state from uniform samples: ``q0 = pi (2 u - 1) ~ U[-pi, pi)``, ``qdot0 = 0``.
 
-    :param uniform: samples ``u`` of ``U[0, 1)`` (numpy array, torch tensor or float), shape ``batch``.
+    :param uniform: samples ``u`` of ``U[0, 1)`` (a float or a numpy array), shape ``batch``.
     :return: ``(q0, qdot0)``, each of the shape and array type of ``uniform``.
     """
     q0 = math.pi * (2.0 * uniform - 1.0)
@@ -184,6 +219,7 @@ class PendulumSwingUpEnv(gym.Env[np.ndarray, np.ndarray]):
         high = np.array([math.pi, self.params.max_speed], dtype=np.float32)
         self.observation_space = spaces.Box(low=-high, high=high, dtype=np.float32)
         self.action_space = spaces.Box(low=-1.0, high=1.0, shape=(1,), dtype=np.float32)
+        self._constants = self.params.constants()
         self._q = np.float64(0.0)
         self._qdot = np.float64(0.0)
 
@@ -227,7 +263,7 @@ class PendulumSwingUpEnv(gym.Env[np.ndarray, np.ndarray]):
         a = np.asarray(action, dtype=np.float64)
         if a.size != 1:
             raise ValueError(f"action must hold exactly one element, got shape {a.shape}")
-        q, qdot, reward = pendulum_step(self._q, self._qdot, a.reshape(()), self.params)
+        q, qdot, reward = pendulum_transition(self._q, self._qdot, float(a.reshape(())), *self._constants)
         self._q, self._qdot = np.float64(q), np.float64(qdot)
         return self._obs(), float(reward), False, False, {}
 

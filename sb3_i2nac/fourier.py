@@ -26,7 +26,7 @@ import numpy as np
 import torch as th
 from torch import nn
 
-from sb3_i2nac._array import ops
+from sb3_i2nac import kernels as K
 
 #: default cap on the number of Fourier features (one source of truth for the policy and the algorithm)
 DEFAULT_MAX_FEATURES = 1024
@@ -88,22 +88,40 @@ def choose_coupling(dim: int, order: int, coupling: int | str | None, max_featur
     return coupling
 
 
-def fourier_features(x01: Any, coefficients: Any) -> Any:
-    """Fourier features ``phi_i(x) = cos(pi * c_i . x)`` of normalised inputs, batched.
+def fourier_features(x01: Any, coefficients: Any) -> np.ndarray:
+    """Fourier features ``phi_i(x) = cos(pi * c_i . x)`` of normalised inputs, batched (the kernel
+    :func:`sb3_i2nac.kernels.fourier_features`).
 
-    :param x01: inputs in ``[0, 1]^d``, shape ``(*batch, d)`` (numpy or torch)
-    :param coefficients: ``C``, shape ``(features, d)``, same library and dtype as ``x01``
-    :return: shape ``(*batch, features)``
+    :param x01: inputs in ``[0, 1]^d``, shape ``(*batch, d)``
+    :param coefficients: ``C``, shape ``(features, d)``, non-negative integers (:func:`fourier_coefficients`)
+    :return: shape ``(*batch, features)``, float64
     """
-    return ops(x01).cos(math.pi * (x01 @ coefficients.T))
+    x01 = np.asarray(x01, dtype=np.float64)
+    coefficients = _integer_coefficients(coefficients)
+    rows = np.ascontiguousarray(x01.reshape(-1, x01.shape[-1]))
+    d = rows.shape[1]
+    phi = np.empty((rows.shape[0], coefficients.shape[0]))
+    ones = np.ones(d, dtype=np.bool_)
+    zeros = np.zeros(d)
+    # inputs already in [0, 1]: the identity normalisation (low 0, width 1, every dimension bounded)
+    K.fourier_rows(rows, coefficients, zeros, np.ones(d), ones, False, np.zeros(1), zeros, zeros, rows.copy(), phi)
+    return phi.reshape(*x01.shape[:-1], coefficients.shape[0])
+
+
+def _integer_coefficients(coefficients: Any) -> np.ndarray:
+    c = np.asarray(coefficients)
+    ints = np.ascontiguousarray(np.rint(c).astype(np.int64))
+    if c.ndim != 2 or not np.array_equal(ints, c) or (ints < 0).any():
+        raise ValueError("Fourier coefficients must be a 2-D array of non-negative integers")
+    return ints
 
 
 class FourierBasis(nn.Module):
     """Fourier value-function features over a Box observation space, with the normalisation above.
 
-    The coefficient matrix and the normaliser live in buffers, so they are saved with the policy.
-    :meth:`features_np` is the fast numpy path used by the SB3 driver on CPU; it shares memory with the
-    buffers, so updating the running statistics there updates what is saved.
+    The coefficient matrix and the normaliser live in buffers, so they are saved with the policy. The
+    kernels read and write them through numpy views that share their memory (:meth:`arrays`), so the
+    running statistics the SB3 driver updates at every step are what is saved.
 
     :param low: observation lower bounds (may hold ``-inf``)
     :param high: observation upper bounds (may hold ``inf``)
@@ -155,52 +173,48 @@ class FourierBasis(nn.Module):
     def has_unbounded(self) -> bool:
         return self._has_unbounded
 
-    def _numpy_views(self) -> dict[str, np.ndarray]:
-        """numpy arrays sharing memory with the (CPU) buffers, cached: the fast path of the SB3 driver."""
+    def arrays(self) -> dict[str, np.ndarray]:
+        """The kernels' arguments: numpy arrays sharing memory with the (CPU) buffers (``count`` as a 1-element
+        view, ``coefficients`` as int64), cached until the buffers are replaced."""
         views = self.__dict__.get("_np_views")
         if views is None:
-            names = ("coefficients", "low", "inv_width", "bounded", "count", "mean", "m2")
-            views = {name: getattr(self, name).numpy() for name in names}
+            views = {name: getattr(self, name).numpy() for name in ("low", "inv_width", "bounded", "mean", "m2")}
+            views["count"] = self.count.numpy().reshape(1)
+            views["coefficients"] = _integer_coefficients(self.coefficients.numpy())
             self.__dict__["_np_views"] = views
         return views
+
+    def _kernel_args(self) -> tuple:
+        a = self.arrays()
+        return (a["coefficients"], a["low"], a["inv_width"], a["bounded"], self._has_unbounded, a["count"],
+                a["mean"], a["m2"])  # fmt: skip
 
     def _apply(self, fn: Any, *args: Any, **kwargs: Any) -> FourierBasis:
         self.__dict__.pop("_np_views", None)  # .to()/.double() may replace the buffers
         return super()._apply(fn, *args, **kwargs)
 
     def update_statistics(self, obs: np.ndarray) -> None:
-        """Welford update of the running mean/variance with a batch of observations ``(n, d)`` (numpy)."""
+        """Welford update of the running mean/variance with a batch of observations ``(n, d)``."""
         if not self._has_unbounded:
             return
-        views = self._numpy_views()
-        count, mean, m2 = views["count"], views["mean"], views["m2"]
-        for row in np.atleast_2d(obs):
-            count += 1.0
-            diff = row - mean
-            mean += diff / count
-            m2 += diff * (row - mean)
+        a = self.arrays()
+        rows = np.ascontiguousarray(np.atleast_2d(np.asarray(obs, dtype=np.float64)))
+        K.welford_rows(rows, a["count"], a["mean"], a["m2"])
 
-    def normalize(self, obs: Any) -> Any:
-        """Map observations ``(*batch, d)`` to ``[0, 1]^d`` (numpy or torch, same device as the buffers)."""
-        xp = ops(obs)
-        if xp.name == "numpy":
-            views = self._numpy_views()
-            low, inv_width, bounded = views["low"], views["inv_width"], views["bounded"]
-        else:
-            low, inv_width, bounded = self.low, self.inv_width, self.bounded
-        linear = xp.clip((obs - low) * inv_width, 0.0, 1.0)
-        if not self._has_unbounded:  # a plain bool: the bounded path never reads the statistics
-            return linear
-        if xp.name == "numpy":
-            count, mean, m2 = float(views["count"]), views["mean"], views["m2"]
-        else:
-            count, mean, m2 = float(self.count), self.mean, self.m2
-        std = xp.sqrt(m2 / count + 1e-8) if count > 1 else 1.0 + 0.0 * mean
-        squashed = 0.5 * (1.0 + xp.tanh((obs - mean) / (2.0 * std)))
-        return xp.where(bounded, linear, squashed)
+    def _rows(self, obs: Any) -> tuple[np.ndarray, np.ndarray, tuple]:
+        obs = np.asarray(obs, dtype=np.float64)
+        rows = np.ascontiguousarray(obs.reshape(-1, obs.shape[-1]))
+        x01 = np.empty_like(rows)
+        phi = np.empty((rows.shape[0], self.num_features))
+        K.fourier_rows(rows, *self._kernel_args(), x01, phi)
+        return x01, phi, obs.shape[:-1]
 
-    def features(self, obs: Any) -> Any:
-        """Fourier features of raw observations ``(*batch, d)``: shape ``(*batch, features)``."""
-        xp = ops(obs)
-        coefficients = self._numpy_views()["coefficients"] if xp.name == "numpy" else self.coefficients
-        return fourier_features(self.normalize(obs), coefficients)
+    def normalize(self, obs: Any) -> np.ndarray:
+        """Map observations ``(*batch, d)`` to ``[0, 1]^d`` (:func:`~sb3_i2nac.kernels.fourier_normalize`)."""
+        x01, _, batch = self._rows(obs)
+        return x01.reshape(*batch, -1)
+
+    def features(self, obs: Any) -> np.ndarray:
+        """Fourier features of raw observations ``(*batch, d)``: shape ``(*batch, features)``, float64."""
+        _, phi, batch = self._rows(obs)
+        return phi.reshape(*batch, self.num_features)

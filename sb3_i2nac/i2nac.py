@@ -10,7 +10,9 @@ rollout buffer: every environment step does, in the rollout loop (see :meth:`I2N
 3. the NPG estimate: eq. (9) (I2NAC, ``beta > 0``) or eq. (6) (INAC/NTD, ``beta = 0``);
 4. after ``warmup_episodes`` completed episodes, the policy: ``theta += alpha_theta w``.
 
-All four are the functions of :mod:`sb3_i2nac.updates`. ``n_steps`` only sets how often logs are written.
+All four happen in ONE compiled call per env step, :func:`sb3_i2nac.kernels.sb3_update` over
+:func:`sb3_i2nac.kernels.learner_step`, the learner step the population engine runs too (the action and
+``psi`` come from :func:`sb3_i2nac.kernels.sb3_act`). ``n_steps`` only sets how often logs are written.
 """
 
 from __future__ import annotations
@@ -28,6 +30,7 @@ from stable_baselines3.common.policies import BasePolicy
 from stable_baselines3.common.type_aliases import GymEnv, MaybeCallback, Schedule
 from stable_baselines3.common.vec_env import VecEnv
 
+from sb3_i2nac import kernels as K
 from sb3_i2nac import updates as U
 from sb3_i2nac.policies import I2NACPolicy, check_spaces
 
@@ -71,11 +74,6 @@ def _critic(value: Any) -> str:
     if value not in U.CRITICS:
         raise ValueError(f"critic must be one of {', '.join(map(repr, U.CRITICS))}, got {value!r}")
     return str(value)
-
-
-def _mean_over_envs(x: np.ndarray) -> np.ndarray:
-    """Combine the envs' new values of a shared parameter: their mean (the row itself for one env)."""
-    return x[0] if x.shape[0] == 1 else x.mean(0)
 
 
 class I2NAC(OnPolicyAlgorithm):
@@ -214,7 +212,9 @@ class I2NAC(OnPolicyAlgorithm):
         self.actor_trace: np.ndarray | None = None  # e, one row per env
         self.critic_trace: np.ndarray | None = None  # z, one row per env
         self.episodes_completed = 0
-        self.action_rng: np.random.Generator | None = None
+        # the action noise: a counter-based stream (sb3_i2nac.kernels) keyed by noise_key, at noise_counter
+        self.noise_key: int | None = None
+        self.noise_counter = 0
         self.rollout_buffer = None  # no batch is collected: every update happens per step
         if _init_setup_model:
             self._setup_model()
@@ -245,8 +245,11 @@ class I2NAC(OnPolicyAlgorithm):
         if self.npg_estimate is None or self.npg_estimate.shape != (n_params,):
             self.npg_estimate = np.zeros(n_params)
         self._ensure_traces(self.n_envs)
-        if self.action_rng is None:
-            self.action_rng = np.random.default_rng(self.seed)
+        if self.noise_key is None:
+            # a zip saved before the counter-based stream holds a numpy Generator: continue from a key it draws
+            old = self.__dict__.pop("action_rng", None)
+            source = old if isinstance(old, np.random.Generator) else np.random.default_rng(self.seed)
+            self.noise_key = int(source.integers(0, 2**63 - 1))
 
     def _ensure_traces(self, n_envs: int) -> None:
         n_params, n_features = self.policy.num_params, self.policy.value_basis.num_features
@@ -288,44 +291,57 @@ class I2NAC(OnPolicyAlgorithm):
         policy = self.policy
         n_envs = env.num_envs
         self._ensure_traces(n_envs)
-        theta = policy.theta.detach().numpy()  # views: updates below write into the policy's parameters
+        theta = policy.theta.detach().numpy()  # views: the kernels write into the policy's parameters
         v = policy.value_weights.detach().numpy()
-        basis = policy.value_basis
         w, e, z = self.npg_estimate, self.actor_trace, self.critic_trace
-        gamma, lam = self.gamma, self.trace_lambda
-        alpha, alpha_v, beta = self.npg_learning_rate, self.critic_learning_rate, self.beta
-        critic = self.critic
+        net = policy.kernel_args()
+        basis = policy.value_basis._kernel_args()
+        critic = U.CRITICS.index(self.critic)
         alpha_theta = float(self.lr_schedule(self._current_progress_remaining))
+        hyper = (self.gamma, self.trace_lambda, self.npg_learning_rate, self.critic_learning_rate, self.beta)
         threshold = self.divergence_threshold
-        rng = self.action_rng
-        noise_shape = (n_envs,) if policy.is_discrete else (n_envs, policy.action_dim)
-        obs = np.asarray(self._last_obs, dtype=np.float64).reshape(n_envs, -1)
+        n_params, n_features, obs_dim = policy.num_params, policy.value_basis.num_features, policy.obs_dim
+        noise_per_row = 1 if policy.is_discrete else policy.action_dim
+        # scratch, allocated once per rollout
+        acts = np.empty(sum(policy.layout.sizes))
+        grad, grad_next = np.empty(max(policy.layout.sizes)), np.empty(max(policy.layout.sizes))
+        noise = np.empty(noise_per_row)
+        action = np.empty((n_envs, noise_per_row))
+        env_action = np.empty((n_envs, noise_per_row))
+        psi = np.empty((n_envs, n_params))
+        order = int(policy.value_basis.order)
+        x01, cos_table, sin_table = np.empty(obs_dim), np.empty((obs_dim, order + 1)), np.empty((obs_dim, order + 1))
+        phi, phi_next = np.empty((n_envs, n_features)), np.empty((n_envs, n_features))
+        e_new, z_new = np.empty((n_envs, n_params)), np.empty((n_envs, n_features))
+        w_new, v_new, theta_new = np.empty(n_params), np.empty(n_features), np.empty(n_params)
+        stats = np.zeros(5)  # sums of delta, delta^2, eta, critic step size; the norm of a diverged quantity
+        nonterminal = np.ones(n_envs)
+        if policy.is_discrete:
+            bounds = (np.zeros(1),) * 4
+        else:
+            bounds = (policy._action_center, policy._action_half_range, policy._action_low, policy._action_high)
+        obs = np.ascontiguousarray(self._last_obs, dtype=np.float64).reshape(n_envs, obs_dim)
         self._check_obs(obs, "reset")
-        sum_delta = sum_delta2 = sum_eta = sum_std = sum_critic_scale = 0.0
+        sum_std = 0.0
 
         callback.on_rollout_start()
         n_steps = 0
         while n_steps < n_rollout_steps:
-            starts = np.asarray(self._last_episode_starts, dtype=bool)
-            if starts.any():  # traces restart with each episode
-                e[starts] = 0.0
-                z[starts] = 0.0
-            noise = rng.random(noise_shape) if policy.is_discrete else rng.standard_normal(noise_shape)
-            action, psi, dist = policy.sample_and_psi(theta, obs, noise)
-            new_obs, rewards, dones, infos = env.step(policy.to_env_action(action))
+            starts = np.asarray(self._last_episode_starts, dtype=bool)  # traces restart with each episode
+            sum_std += K.sb3_act(
+                theta, obs, self.noise_key, self.noise_counter, *net, *bounds,
+                acts, grad, grad_next, noise, action, env_action, psi,
+            )  # fmt: skip
+            self.noise_counter += n_envs * noise_per_row
+            clipped_actions = env_action[:, 0].astype(np.int64) if policy.is_discrete else env_action
+            new_obs, rewards, dones, infos = env.step(clipped_actions)
             self.num_timesteps += n_envs
-            new_obs64 = np.asarray(new_obs, dtype=np.float64).reshape(n_envs, -1)
-            self._check_obs(new_obs64, "step")
-            rewards = np.asarray(rewards, dtype=np.float64)
-            if not np.isfinite(rewards).all():
-                raise ValueError(
-                    f"the environment returned a non-finite reward {rewards.tolist()} at step {self.num_timesteps}; "
-                    "no parameter was updated with it"
-                )
+            new_obs64 = np.ascontiguousarray(new_obs, dtype=np.float64).reshape(n_envs, obs_dim)
+            rewards = np.ascontiguousarray(rewards, dtype=np.float64)
 
             # s_{t+1}: the true last observation where an episode ended (SB3's terminal_observation)
             next_obs = new_obs64
-            nonterminal = np.ones(n_envs)
+            nonterminal[:] = 1.0
             if dones.any():
                 next_obs = new_obs64.copy()
                 for i in np.flatnonzero(dones):
@@ -333,34 +349,15 @@ class I2NAC(OnPolicyAlgorithm):
                         next_obs[i] = np.asarray(infos[i]["terminal_observation"], dtype=np.float64).reshape(-1)
                     if not infos[i].get("TimeLimit.truncated", False):
                         nonterminal[i] = 0.0
-            basis.update_statistics(obs)
-            phi_both = basis.features(np.concatenate([obs, next_obs]))
-            phi = phi_both[:n_envs]
-            values = phi_both @ v
-            delta = U.td_error(rewards, values[n_envs:], values[:n_envs], gamma, nonterminal)
-
-            # critic (TD(lambda), implicit or normalised), actor trace, NPG estimate (eq. 9, or eq. 6), policy
-            z = U.trace_update(z, phi, gamma, lam)
-            e = U.trace_update(e, psi, gamma, lam)
-            critic_scale = U.critic_step_scale(critic, z, phi, alpha_v)  # alpha_v itself for "td"; else per env
-            v_new = _mean_over_envs(U.td_lambda_update(v, z, delta, critic_scale))
-            sum_critic_scale += float(np.sum(critic_scale)) if np.ndim(critic_scale) else critic_scale * n_envs
-            w_new = _mean_over_envs(U.npg_update(w, e, psi, delta, alpha, beta))
             update_policy = self.warmup_done and alpha_theta > 0
-            theta_new = theta + alpha_theta * w_new if update_policy else theta
-            self._check_divergence(w_new, theta_new, v_new, threshold)
-            w = w_new
-            v[:] = v_new
-            if update_policy:
-                theta[:] = theta_new
-            self.npg_estimate, self.actor_trace, self.critic_trace = w, e, z
+            code = K.sb3_update(
+                obs, new_obs64, next_obs, rewards, nonterminal, starts, psi, theta, w, v, e, z, *basis, *hyper,
+                alpha_theta, critic, update_policy, threshold,
+                x01, cos_table, sin_table, phi, phi_next, e_new, z_new, w_new, v_new, theta_new, stats,
+            )  # fmt: skip
+            if code != -1:
+                self._raise_step_error(code, new_obs64, next_obs, rewards, stats[4], threshold)
             self.episodes_completed += int(dones.sum())
-
-            sum_delta += float(delta.sum())
-            sum_delta2 += float((delta * delta).sum())
-            sum_eta += float(U.implicit_eta(e, beta).sum())
-            if not policy.is_discrete:
-                sum_std += float(dist[1].mean()) * n_envs
 
             self._last_obs = new_obs  # type: ignore[assignment]
             self._last_episode_starts = dones
@@ -372,19 +369,19 @@ class I2NAC(OnPolicyAlgorithm):
                 return False
 
         count = n_steps * n_envs
-        norms = U.theorem1_norms(e, psi, alpha, beta)
+        norms = U.theorem1_norms(e, psi, self.npg_learning_rate, self.beta)
         rec = self.logger.record
-        rec("train/td_error_mean", sum_delta / count)
-        rec("train/td_error_rms", math.sqrt(sum_delta2 / count))
+        rec("train/td_error_mean", stats[0] / count)
+        rec("train/td_error_rms", math.sqrt(stats[1] / count))
         rec("train/npg_norm", float(U.l2_norm(w)))
         rec("train/actor_trace_norm", float(U.l2_norm(e).mean()))
         rec("train/policy_param_norm", float(U.l2_norm(theta)))
         rec("train/value_param_norm", float(U.l2_norm(v)))
-        rec("train/eta_mean", sum_eta / count)
-        rec("train/critic_step_scale", sum_critic_scale / count)
+        rec("train/eta_mean", stats[2] / count)
+        rec("train/critic_step_scale", stats[3] / count)
         if not policy.is_discrete:
             rec("train/policy_std", sum_std / count)
-        rec("train/theorem1_norm", float((norms.implicit if beta > 0 else norms.explicit).max()))
+        rec("train/theorem1_norm", float((norms.implicit if self.beta > 0 else norms.explicit).max()))
         rec("train/theorem1_norm_explicit", float(norms.explicit.max()))
         rec("train/warmup_done", int(self.warmup_done))
         rec("train/episodes", self.episodes_completed)
@@ -393,6 +390,25 @@ class I2NAC(OnPolicyAlgorithm):
         callback.on_rollout_end()
         return True
 
+    def _raise_step_error(
+        self, code: int, new_obs: np.ndarray, next_obs: np.ndarray, rewards: np.ndarray, norm: float, threshold: float
+    ) -> None:
+        """The error for a step :func:`~sb3_i2nac.kernels.sb3_update` refused (nothing of it was applied)."""
+        if code == K.NONFINITE_OBS:
+            self._check_obs(new_obs, "step")
+            self._check_obs(next_obs, "step (terminal observation)")
+        if code == K.NONFINITE_REWARD:
+            raise ValueError(
+                f"the environment returned a non-finite reward {rewards.tolist()} at step {self.num_timesteps}; "
+                "no parameter was updated with it"
+            )
+        err = U.DivergenceError(K.QUANTITIES[code], self.num_timesteps, self.episodes_completed, norm, threshold)
+        self.logger.record("train/diverged", 1)
+        self.logger.dump(step=self.num_timesteps)
+        if self.verbose >= 1:
+            print(err, file=sys.stderr)
+        raise err
+
     def _check_obs(self, obs: np.ndarray, where: str) -> None:
         if not np.isfinite(obs).all():
             bad = np.flatnonzero(~np.isfinite(obs).all(axis=1))
@@ -400,18 +416,6 @@ class I2NAC(OnPolicyAlgorithm):
                 f"the environment returned a non-finite observation on {where} (env index {bad.tolist()}, "
                 f"step {self.num_timesteps}): {obs[bad].tolist()}; no parameter was updated with it"
             )
-
-    def _check_divergence(self, w: np.ndarray, theta: np.ndarray, v: np.ndarray, threshold: float) -> None:
-        for name, value in (("w", w), ("theta", theta), ("v", v)):
-            if U.diverged(value, threshold):
-                err = U.DivergenceError(
-                    name, self.num_timesteps, self.episodes_completed, float(U.l2_norm(value)), threshold
-                )
-                self.logger.record("train/diverged", 1)
-                self.logger.dump(step=self.num_timesteps)
-                if self.verbose >= 1:
-                    print(err, file=sys.stderr)
-                raise err
 
     def _setup_learn(self, *args: Any, **kwargs: Any) -> tuple[int, BaseCallback]:
         result = super()._setup_learn(*args, **kwargs)

@@ -2,10 +2,10 @@
 
 The policy is a small fully connected network whose parameters are one flat vector ``theta`` (so that the
 NPG estimate ``w`` and the compatible features ``psi = grad_theta log pi(a|s)`` are vectors of the same
-length, as in eq. (1) of the paper). The forward pass and ``psi`` for one sample are written once, as
-array-generic functions (numpy or torch, any leading batch shape), with the backward pass derived by hand:
-the SB3 driver calls them with numpy on the CPU at every environment step, the population engine with
-torch tensors of shape ``(K, ...)``. A test checks ``psi`` against finite differences of ``log pi``.
+length, as in eq. (1) of the paper). The forward pass and ``psi`` for one sample are written once, as the
+compiled kernels of :mod:`sb3_i2nac.kernels` (backward pass derived by hand), which both drivers run at every
+step; the functions here are their numpy face (any leading batch shape). Tests check ``psi`` against finite
+differences of ``log pi`` and against torch autograd.
 
 Action distributions:
 
@@ -37,34 +37,14 @@ from gymnasium import spaces
 from stable_baselines3.common.policies import BasePolicy
 from torch import nn
 
-from sb3_i2nac._array import ops
+from sb3_i2nac import kernels as K
 from sb3_i2nac.fourier import DEFAULT_MAX_FEATURES, FourierBasis
 
 Array = Any
 
-ACTIVATIONS = ("sigmoid", "tanh", "relu")
-
-
-def sigmoid(x: Array) -> Array:
-    """Logistic function, as ``(1 + tanh(x / 2)) / 2`` (no overflow for large ``|x|``)."""
-    return 0.5 * (1.0 + ops(x).tanh(0.5 * x))
-
-
-def activate(name: str, x: Array) -> Array:
-    if name == "sigmoid":
-        return sigmoid(x)
-    if name == "tanh":
-        return ops(x).tanh(x)
-    return x * (x > 0)
-
-
-def activation_derivative(name: str, y: Array) -> Array:
-    """Derivative of the activation, written in terms of its output ``y``."""
-    if name == "sigmoid":
-        return y * (1.0 - y)
-    if name == "tanh":
-        return 1.0 - y * y
-    return 1.0 * (y > 0)
+ACTIVATIONS = ("sigmoid", "tanh", "relu")  # kernel codes: their index
+#: the paper's hidden layers (``net_arch=None``)
+DEFAULT_NET_ARCH = (10,)
 
 
 @dataclass(frozen=True)
@@ -83,108 +63,68 @@ class MlpLayout:
     def num_params(self) -> int:
         return sum((i + 1) * o for i, o in zip(self.sizes[:-1], self.sizes[1:], strict=True))
 
-    def layers(self, theta: Array) -> list[tuple[Array, Array]]:
-        """Views ``(W, b)`` into ``theta`` of shape ``(*batch, P)``: ``W`` is ``(*batch, out, in)``."""
-        batch = tuple(theta.shape[:-1])
-        out, start = [], 0
-        for n_in, n_out in zip(self.sizes[:-1], self.sizes[1:], strict=True):
-            weight = theta[..., start : start + n_in * n_out].reshape(*batch, n_out, n_in)
-            start += n_in * n_out
-            bias = theta[..., start : start + n_out]
-            start += n_out
-            out.append((weight, bias))
-        return out
+    @property
+    def kernel_sizes(self) -> np.ndarray:
+        return np.array(self.sizes, dtype=np.int64)
+
+    @property
+    def activation_code(self) -> int:
+        return ACTIVATIONS.index(self.activation)
 
 
-def mlp_forward(layout: MlpLayout, layers: list[tuple[Array, Array]], x: Array) -> tuple[Array, list[Array]]:
-    """Forward pass: ``(output pre-activations, inputs of every layer)`` for ``x`` of shape ``(*batch, in)``.
+def _theta_rows(theta: np.ndarray, batch: tuple[int, ...], n: int) -> np.ndarray:
+    """``theta`` shared (shape ``(P,)``) or per sample (``(*batch, P)``) as ``n`` contiguous rows."""
+    theta = np.asarray(theta, dtype=np.float64)
+    return np.ascontiguousarray(np.broadcast_to(theta, (*batch, theta.shape[-1])).reshape(n, -1))
 
-    ``layers`` is ``layout.layers(theta)``; ``theta`` may be shared (shape ``(P,)``) or per sample
-    (shape ``(*batch, P)``).
+
+def mlp_forward(layout: MlpLayout, theta: Array, x: Array) -> tuple[np.ndarray, list[np.ndarray]]:
+    """Forward pass (the kernel :func:`sb3_i2nac.kernels.mlp_forward`) for inputs ``x`` of shape ``(*batch, in)``.
+
+    :param theta: the flat parameters, shared (shape ``(P,)``) or per sample (``(*batch, P)``)
+    :return: ``(output pre-activations, inputs of every layer)``, each ``(*batch, size)``
     """
-    inputs = []
-    h = x
-    last = len(layers) - 1
-    for i, (weight, bias) in enumerate(layers):
-        inputs.append(h)
-        o = (weight @ h[..., None])[..., 0] + bias
-        h = activate(layout.activation, o) if i < last else o
-    return h, inputs
+    x = np.asarray(x, dtype=np.float64)
+    batch = x.shape[:-1]
+    n = int(np.prod(batch, dtype=np.int64))
+    acts = np.empty((n, sum(layout.sizes)))
+    acts[:, : layout.sizes[0]] = x.reshape(n, -1)
+    K.mlp_forward_rows(_theta_rows(theta, batch, n), layout.kernel_sizes, layout.activation_code, acts)
+    bounds = np.cumsum((0, *layout.sizes))
+    pieces = [acts[:, a:b].reshape(*batch, b - a) for a, b in zip(bounds[:-1], bounds[1:], strict=True)]
+    return pieces[-1], pieces[:-1]
 
 
-def mlp_backward(layout: MlpLayout, layers: list[tuple[Array, Array]], inputs: list[Array], grad_out: Array) -> Array:
-    """Gradient w.r.t. the flat ``theta`` of a scalar whose gradient w.r.t. the output is ``grad_out``.
+def mlp_backward(layout: MlpLayout, theta: Array, inputs: list[Array], grad_out: Array) -> np.ndarray:
+    """Gradient w.r.t. the flat ``theta`` of a scalar whose gradient w.r.t. the output is ``grad_out``
+    (the kernel :func:`sb3_i2nac.kernels.mlp_backward`); ``inputs``: :func:`mlp_forward`'s layer inputs.
 
     :return: shape ``(*batch, P)``, laid out like ``theta``
     """
-    xp = ops(grad_out)
-    batch = tuple(grad_out.shape[:-1])
-    pieces: list[Array] = []
-    g = grad_out
-    for i in range(len(layers) - 1, -1, -1):
-        weight, _ = layers[i]
-        h = inputs[i]
-        pieces.append(g)  # d/d b_i
-        pieces.append((g[..., :, None] * h[..., None, :]).reshape(*batch, -1))  # d/d W_i (outer product)
-        if i > 0:
-            g = (weight.mT @ g[..., None])[..., 0] * activation_derivative(layout.activation, h)
-    return xp.concat(pieces[::-1], axis=-1)
+    grad_out = np.asarray(grad_out, dtype=np.float64)
+    batch = grad_out.shape[:-1]
+    n = int(np.prod(batch, dtype=np.int64))
+    pieces = [np.asarray(h, dtype=np.float64).reshape(n, -1) for h in inputs]
+    acts = np.concatenate([*pieces, np.zeros((n, layout.sizes[-1]))], axis=1)
+    grad = np.zeros((n, max(layout.sizes)))
+    grad[:, : layout.sizes[-1]] = grad_out.reshape(n, -1)
+    psi = np.empty((n, layout.num_params))
+    K.mlp_backward_rows(_theta_rows(theta, batch, n), layout.kernel_sizes, layout.activation_code, acts, grad, psi)
+    return psi.reshape(*batch, layout.num_params)
 
-
-# --- distribution heads: log pi and its gradient w.r.t. the network output ---------------------------------
 
 LOG_SQRT_2PI = 0.5 * math.log(2.0 * math.pi)
 
 
-def gaussian_head(out: Array, sigma0: float) -> tuple[Array, Array, Array]:
-    """``(mean, std, sigmoid unit)`` of the diagonal Gaussian from the output ``[o_mu, o_sigma]``."""
-    dim = out.shape[-1] // 2
-    unit = sigmoid(out[..., dim:])
-    return ops(out).tanh(out[..., :dim]), unit + sigma0, unit
-
-
-def gaussian_log_prob(action: Array, mean: Array, std: Array) -> Array:
+def gaussian_log_prob(action: Array, mean: Array, std: Array) -> np.ndarray:
     """``log pi(a|s)`` of the diagonal Gaussian (summed over action dimensions)."""
-    xp = ops(action)
     z = (action - mean) / std
-    return xp.sum(-xp.log(std) - 0.5 * z * z - LOG_SQRT_2PI, axis=-1)
+    return np.sum(-np.log(std) - 0.5 * z * z - LOG_SQRT_2PI, axis=-1)
 
 
-def gaussian_grad_out(action: Array, mean: Array, std: Array, unit: Array) -> Array:
-    """``d log pi / d [o_mu, o_sigma]``: Remark 1's ``psi_mu = (a - mu)/sigma^2``,
-    ``psi_sigma = ((a - mu)^2 - sigma^2)/sigma^3``, times ``tanh'`` and ``sigmoid'``."""
-    diff = action - mean
-    var = std * std
-    d_mean = diff / var * (1.0 - mean * mean)
-    d_std = (diff * diff - var) / (var * std) * unit * (1.0 - unit)
-    return ops(action).concat([d_mean, d_std], axis=-1)
-
-
-def softmax(out: Array) -> Array:
-    xp = ops(out)
-    shifted = out - (out.max(-1, keepdims=True) if xp.name == "numpy" else out.amax(-1, keepdim=True))
-    ex = xp.exp(shifted)
-    return ex / ex.sum(-1)[..., None]
-
-
-def categorical_grad_out(action: Array, probs: Array) -> Array:
-    """``d log softmax(o)_a / d o = onehot(a) - p``; ``action`` holds integer indices, shape ``batch``."""
-    n = probs.shape[-1]
-    xp = ops(probs)
-    if xp.name == "numpy":
-        onehot = (np.arange(n) == np.asarray(action)[..., None]).astype(probs.dtype)
-    else:
-        onehot = (th.arange(n, device=probs.device) == action[..., None]).to(probs.dtype)
-    return onehot - probs
-
-
-def categorical_log_prob(action: Array, probs: Array) -> Array:
-    xp = ops(probs)
-    if xp.name == "numpy":
-        picked = np.take_along_axis(probs, np.asarray(action)[..., None].astype(np.int64), axis=-1)[..., 0]
-    else:
-        picked = th.gather(probs, -1, action[..., None].long())[..., 0]
-    return xp.log(picked)
+def categorical_log_prob(action: Array, probs: Array) -> np.ndarray:
+    index = np.asarray(action).astype(np.int64)[..., None]
+    return np.log(np.take_along_axis(probs, index, axis=-1)[..., 0])
 
 
 # --- the SB3 policy --------------------------------------------------------------------------------------
@@ -218,7 +158,7 @@ class I2NACPolicy(BasePolicy):
     :param observation_space: a 1-D Box
     :param action_space: a Box (diagonal Gaussian) or Discrete (softmax)
     :param lr_schedule: unused (the step sizes belong to the algorithm); kept for SB3's signature
-    :param net_arch: hidden layer sizes (default ``[10]``, the paper's)
+    :param net_arch: hidden layer sizes (``None``: the default ``[10]``, the paper's, as in SB3)
     :param activation_fn: hidden activation: "sigmoid" (paper), "tanh" or "relu"
     :param sigma0: constant added to the standard deviation unit (paper: 0.01), > 0
     :param angle_dims: observation indices fed to the network as ``(cos, sin)``; "auto" (see module doc)
@@ -234,7 +174,7 @@ class I2NACPolicy(BasePolicy):
         observation_space: spaces.Space,
         action_space: spaces.Space,
         lr_schedule: Any = None,
-        net_arch: list[int] | tuple[int, ...] = (10,),
+        net_arch: list[int] | tuple[int, ...] | None = None,
         activation_fn: str = "sigmoid",
         sigma0: float = 0.01,
         angle_dims: str | list[int] = "auto",
@@ -249,7 +189,7 @@ class I2NACPolicy(BasePolicy):
         if use_sde:
             raise ValueError("use_sde is not supported by I2NAC/INAC policies")
         super().__init__(observation_space, action_space, squash_output=False)
-        net_arch = [int(n) for n in net_arch]
+        net_arch = list(DEFAULT_NET_ARCH if net_arch is None else (int(n) for n in net_arch))
         if any(n < 1 for n in net_arch):
             raise ValueError(f"net_arch: every hidden layer needs >= 1 unit, got {net_arch}")
         if activation_fn not in ACTIVATIONS:
@@ -302,20 +242,18 @@ class I2NACPolicy(BasePolicy):
             th.zeros(self.value_basis.num_features, dtype=th.float64), requires_grad=False
         )
 
-    def initial_theta(
-        self, batch: tuple[int, ...] = (), generator: th.Generator | None = None, device: Any = None
-    ) -> th.Tensor:
-        """Draw initial parameters, shape ``(*batch, P)``: hidden weights ``U(-1/sqrt(fan_in), 1/sqrt(fan_in))``
-        (PyTorch's default), output weights that times ``init_scale``, biases zero."""
-        pieces = []
-        n_layers = len(self.layout.sizes) - 1
-        for i, (n_in, n_out) in enumerate(zip(self.layout.sizes[:-1], self.layout.sizes[1:], strict=True)):
-            bound = 1.0 / math.sqrt(n_in)
-            scale = self.init_scale if i == n_layers - 1 else 1.0
-            u = th.rand(*batch, n_out * n_in, dtype=th.float64, generator=generator, device=device)
-            pieces.append((u * 2 - 1) * bound * scale)
-            pieces.append(th.zeros(*batch, n_out, dtype=th.float64, device=device))
-        return th.cat(pieces, dim=-1)
+    def initial_theta(self, keys: Any = None) -> th.Tensor:
+        """Initial parameters (the kernel :func:`sb3_i2nac.kernels.init_theta`): hidden weights
+        ``U(-1/sqrt(fan_in), 1/sqrt(fan_in))`` (PyTorch's default), output weights that times ``init_scale``,
+        biases zero. ``keys``: the random streams' keys, one row per key (shape ``batch``); ``None``: one key
+        drawn from torch's global generator (seeded by SB3's ``set_random_seed``), shape ``(P,)``."""
+        single = keys is None
+        if single:
+            keys = np.array([int(th.randint(0, 2**62, ()))], dtype=np.uint64)
+        keys = np.asarray(keys, dtype=np.uint64)
+        out = np.empty((keys.size, self.num_params))
+        K.init_theta_rows(keys.reshape(-1), self.layout.kernel_sizes, self.init_scale, out)
+        return th.as_tensor(out[0] if single else out.reshape(*keys.shape, self.num_params))
 
     def _get_constructor_parameters(self) -> dict[str, Any]:
         data = super()._get_constructor_parameters()
@@ -338,56 +276,79 @@ class I2NACPolicy(BasePolicy):
         """Length of theta (and of w and psi)."""
         return self.layout.num_params
 
-    # --- array-generic pieces (numpy or torch) ---
+    # --- the kernels' view of this policy, and their numpy face ---
 
-    def network_input(self, obs: Array) -> Array:
+    def kernel_args(self) -> tuple:
+        """The network's description as the kernels take it: ``(sizes, activation code, gaussian, sigma0,
+        angle dims, other dims)``."""
+        args = self.__dict__.get("_kernel_args")
+        if args is None:
+            args = (
+                self.layout.kernel_sizes,
+                self.layout.activation_code,
+                not self.is_discrete,
+                self.sigma0,
+                np.array(self._angle_index, dtype=np.int64),
+                np.array(self._other_index, dtype=np.int64),
+            )
+            self.__dict__["_kernel_args"] = args
+        return args
+
+    def _rows(self, theta: Array, obs: Array) -> tuple[np.ndarray, np.ndarray, tuple[int, ...]]:
+        obs = np.asarray(obs, dtype=np.float64)
+        batch = obs.shape[:-1]
+        n = int(np.prod(batch, dtype=np.int64))
+        return _theta_rows(theta, batch, n), np.ascontiguousarray(obs.reshape(n, -1)), batch
+
+    def network_input(self, obs: Array) -> np.ndarray:
         """Network input: each angle dimension replaced by ``(cos, sin)`` of it, placed first."""
+        obs = np.asarray(obs, dtype=np.float64)
         if not self.angle_dims:
             return obs
-        xp = ops(obs)
         angles = obs[..., self._angle_index]
-        return xp.concat([xp.cos(angles), xp.sin(angles), obs[..., self._other_index]], axis=-1)
+        return np.concatenate([np.cos(angles), np.sin(angles), obs[..., self._other_index]], axis=-1)
 
-    def distribution_params(self, theta: Array, obs: Array) -> tuple[tuple[Array, ...], list[Array], list]:
-        """``((mean, std, unit) or (probs,), layer inputs, layers)`` for observations ``(*batch, obs_dim)``."""
-        layers = self.layout.layers(theta)
-        out, inputs = mlp_forward(self.layout, layers, self.network_input(obs))
+    def distribution_params(self, theta: Array, obs: Array) -> tuple[np.ndarray, ...]:
+        """``(mean, std, unit)`` (Gaussian; ``unit`` is the sigmoid before ``+ sigma0``) or ``(probs,)``
+        (softmax) for observations ``(*batch, obs_dim)``; ``theta`` shared or per sample."""
+        theta_rows, rows, batch = self._rows(theta, obs)
+        n_out = self.layout.sizes[-1]
+        acts = np.empty((rows.shape[0], sum(self.layout.sizes)))
+        width = n_out if self.is_discrete else 3 * self.action_dim
+        params = np.empty((rows.shape[0], width))
+        K.distribution_rows(theta_rows, rows, *self.kernel_args(), acts, params)
         if self.is_discrete:
-            return (softmax(out),), inputs, layers
-        return gaussian_head(out, self.sigma0), inputs, layers
+            return (params.reshape(*batch, n_out),)
+        dim = self.action_dim
+        return tuple(params[:, i * dim : (i + 1) * dim].reshape(*batch, dim) for i in range(3))
 
-    def log_prob(self, theta: Array, obs: Array, action: Array) -> Array:
+    def log_prob(self, theta: Array, obs: Array, action: Array) -> np.ndarray:
         """``log pi(a|s; theta)``; ``action`` in the normalised range (Box) or integer indices (Discrete)."""
-        params, _, _ = self.distribution_params(theta, obs)
+        params = self.distribution_params(theta, obs)
         if self.is_discrete:
             return categorical_log_prob(action, params[0])
-        return gaussian_log_prob(action, params[0], params[1])
+        return gaussian_log_prob(np.asarray(action, dtype=np.float64), params[0], params[1])
 
-    def compatible_features(self, layers: list, params: tuple[Array, ...], inputs: list[Array], action: Array):
-        """``psi = grad_theta log pi(a|s; theta)`` for one sample per batch entry, eqs. (1)-(2).
-
-        ``layers``, ``params``, ``inputs``: what :meth:`distribution_params` returned for the sample's state.
-        """
-        if self.is_discrete:
-            grad_out = categorical_grad_out(action, params[0])
-        else:
-            grad_out = gaussian_grad_out(action, *params)
-        return mlp_backward(self.layout, layers, inputs, grad_out)
-
-    def sample_and_psi(self, theta: Array, obs: Array, noise: Array) -> tuple[Array, Array, tuple[Array, ...]]:
-        """Sample an action from ``pi(.|s)`` with the given noise and return ``(action, psi, dist params)``.
+    def sample_and_psi(self, theta: Array, obs: Array, noise: Array) -> tuple[np.ndarray, np.ndarray, tuple]:
+        """Sample an action from ``pi(.|s)`` with the given noise and return ``(action, psi, dist params)``
+        (the kernel :func:`sb3_i2nac.kernels.policy_sample`, the drivers' own).
 
         ``noise``: standard normal of shape ``(*batch, action_dim)`` (Box) or uniform [0, 1) of shape
-        ``batch`` (Discrete, inverse-CDF sampling).
+        ``batch`` (Discrete, inverse-CDF sampling). The action has shape ``(*batch, action_dim)`` (Box) or
+        ``batch`` (Discrete, int64).
         """
-        params, inputs, layers = self.distribution_params(theta, obs)
+        theta_rows, rows, batch = self._rows(theta, obs)
+        n = rows.shape[0]
+        noise_rows = np.ascontiguousarray(np.asarray(noise, dtype=np.float64).reshape(n, -1))
+        action = np.empty((n, self.action_dim))
+        psi = np.empty((n, self.num_params))
+        acts = np.empty((n, sum(self.layout.sizes)))
+        K.policy_rows(theta_rows, rows, noise_rows, *self.kernel_args(), action, psi, acts)
+        params = self.distribution_params(theta, obs)
+        psi = psi.reshape(*batch, self.num_params)
         if self.is_discrete:
-            probs = params[0]
-            cdf = probs.cumsum(-1)
-            action = ops(probs).sum(1 * (cdf[..., :-1] <= noise[..., None]), axis=-1)
-        else:
-            action = params[0] + params[1] * noise
-        return action, self.compatible_features(layers, params, inputs, action), params
+            return action[:, 0].astype(np.int64).reshape(batch), psi, params
+        return action.reshape(*batch, self.action_dim), psi, params
 
     def to_env_action(self, action: np.ndarray) -> np.ndarray:
         """Map a normalised sample to the env's action space (rescale to the bounds, then clip)."""
@@ -395,23 +356,19 @@ class I2NACPolicy(BasePolicy):
             return action
         return np.clip(self._action_center + self._action_half_range * action, self._action_low, self._action_high)
 
-    # --- torch side used by SB3 (predict, evaluation, callbacks) ---
+    # --- what SB3 calls (predict, evaluation, callbacks): torch in and out, the kernels inside ---
 
-    def _obs64(self, observation: th.Tensor) -> th.Tensor:
-        return observation.reshape(observation.shape[0], -1).to(th.float64)
+    def _obs64(self, observation: th.Tensor) -> np.ndarray:
+        return observation.detach().cpu().numpy().reshape(observation.shape[0], -1).astype(np.float64)
 
     def _predict(self, observation: th.Tensor, deterministic: bool = False) -> th.Tensor:
-        obs = self._obs64(observation)
-        params, _, _ = self.distribution_params(self.theta, obs)
+        params = self.distribution_params(self.theta.detach().numpy(), self._obs64(observation))
         if self.is_discrete:
-            probs = params[0]
-            if deterministic:
-                return probs.argmax(-1)
-            return th.multinomial(probs, 1)[..., 0]
-        action = params[0] if deterministic else params[0] + params[1] * th.randn_like(params[0])
-        center = th.as_tensor(self._action_center, device=action.device)
-        half = th.as_tensor(self._action_half_range, device=action.device)
-        return (center + half * action).to(th.float32)
+            probs = th.as_tensor(params[0])
+            return probs.argmax(-1) if deterministic else th.multinomial(probs, 1)[..., 0]
+        mean, std = params[0], params[1]
+        action = mean if deterministic else mean + std * th.randn(mean.shape, dtype=th.float64).numpy()
+        return th.as_tensor(self._action_center + self._action_half_range * action, dtype=th.float32)
 
     def forward(self, obs: th.Tensor, deterministic: bool = False) -> th.Tensor:
         return self._predict(obs, deterministic)
@@ -419,7 +376,7 @@ class I2NACPolicy(BasePolicy):
     def predict_values(self, obs: th.Tensor) -> th.Tensor:
         """Critic ``V(s) = v . phi(s)`` for a batch of observations: shape ``(batch, 1)``."""
         phi = self.value_basis.features(self._obs64(obs))
-        return (phi @ self.value_weights)[..., None]
+        return th.as_tensor(phi @ self.value_weights.detach().numpy())[..., None]
 
 
 def check_spaces(observation_space: spaces.Space, action_space: spaces.Space) -> None:

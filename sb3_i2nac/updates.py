@@ -1,10 +1,12 @@
 """The update rules of the incremental natural actor-critic family, written once.
 
-Paper: "Implicit Incremental Natural Actor Critic" (I2NAC); see ``shared/paper`` and the README.
+Paper: "Implicit Incremental Natural Actor Critic" (I2NAC); see the README for the reference.
 Every function is pure (it returns new arrays, it never writes into its arguments) and works on numpy arrays
-and torch tensors with any leading batch shape: vectors have shape ``(*batch, n)``, per-sample scalars
-(TD error, step sizes given per learner) shape ``batch`` or are Python floats. The SB3 driver
-(:mod:`sb3_i2nac.i2nac`) and the population engine call these same functions.
+(float64) with any leading batch shape: vectors have shape ``(*batch, n)``, per-sample scalars (TD error,
+step sizes given per learner) shape ``batch`` or are Python floats. Each is a thin wrapper over the compiled
+kernel of :mod:`sb3_i2nac.kernels` that the SB3 driver and the population engine run at every step
+(:func:`sb3_i2nac.kernels.learner_step` composes them), so "use the update rules in your own loop" computes
+what the drivers compute.
 
 Symbols (paper -> argument): alpha -> ``alpha`` (NPG-estimate step size), beta -> ``beta`` (implicit
 regulariser, beta >= alpha), alpha_v -> ``alpha_v``, gamma -> ``gamma``, lambda -> ``lam``,
@@ -15,12 +17,17 @@ phi_t -> ``phi`` (critic features phi(s_t)).
 
 from __future__ import annotations
 
-import math
 from typing import Any, NamedTuple
 
-from sb3_i2nac._array import col, ops
+import numpy as np
 
-Array = Any  # numpy.ndarray | torch.Tensor
+from sb3_i2nac import kernels as K
+
+Array = Any  # numpy.ndarray (or anything np.asarray takes)
+
+
+def _f64(x: Any) -> Any:
+    return np.asarray(x, dtype=np.float64)
 
 
 class DivergenceError(ValueError):
@@ -49,7 +56,7 @@ class DivergenceError(ValueError):
 
 def dot(x: Array, y: Array) -> Array:
     """Inner product over the last axis, batched: shape ``batch``."""
-    return (x * y).sum(-1)
+    return K.gu_dot(_f64(x), _f64(y))
 
 
 def trace_update(trace: Array, features: Array, gamma: Any, lam: Any) -> Array:
@@ -57,7 +64,7 @@ def trace_update(trace: Array, features: Array, gamma: Any, lam: Any) -> Array:
 
     The same rule gives the critic trace ``z_t = gamma * lambda * z_{t-1} + phi(s_t)`` of TD(lambda).
     """
-    return col(gamma) * col(lam) * trace + features
+    return K.gu_trace_update(_f64(trace), _f64(features), _f64(gamma) * _f64(lam))
 
 
 def td_error(reward: Array, value_next: Array, value: Array, gamma: Any, nonterminal: Array) -> Array:
@@ -66,12 +73,12 @@ def td_error(reward: Array, value_next: Array, value: Array, gamma: Any, nonterm
     ``nonterminal`` is 0 where ``s_{t+1}`` is terminal (no bootstrap), 1 otherwise (including time-limit
     truncation, where ``value_next`` is the value of the true last observation).
     """
-    return reward + gamma * nonterminal * value_next - value
+    return K.u_td_error(_f64(reward), _f64(value_next), _f64(value), _f64(gamma), _f64(nonterminal))
 
 
 def td_lambda_update(v: Array, z: Array, delta: Array, alpha_v: Any) -> Array:
     """Linear TD(lambda) critic step: ``v_{t+1} = v_t + alpha_v * delta_t * z_t``."""
-    return v + col(alpha_v) * col(delta) * z
+    return K.gu_axpy(_f64(v), _f64(alpha_v) * _f64(delta), _f64(z))
 
 
 #: the critic steps by name: ``I2NAC(critic=...)``, grid files' ``critic:``; the engine's codes index this tuple
@@ -83,7 +90,7 @@ def implicit_td_scale(z: Array, phi: Array, alpha_v: Any) -> Array:
 
     See :func:`implicit_td_lambda_update` for the derivation and for why the denominator is kept >= 1.
     """
-    return alpha_v / ops(z, phi).clip(1.0 + alpha_v * dot(phi, z), 1.0, math.inf)
+    return K.u_critic_scale(CRITICS.index("implicit"), _f64(alpha_v), dot(phi, z), 0.0)
 
 
 def implicit_td_lambda_update(v: Array, z: Array, phi: Array, delta: Array, alpha_v: Any) -> Array:
@@ -123,7 +130,7 @@ def implicit_td_lambda_update(v: Array, z: Array, phi: Array, delta: Array, alph
 
 def normalized_td_scale(z: Array, alpha_v: Any) -> Array:
     """The step size of normalised TD(lambda): ``alpha_v / (1 + alpha_v ||z_t||^2)``, shape ``batch``."""
-    return alpha_v * implicit_eta(z, alpha_v)
+    return K.u_critic_scale(CRITICS.index("normalized"), _f64(alpha_v), 0.0, dot(z, z))
 
 
 def normalized_td_lambda_update(v: Array, z: Array, delta: Array, alpha_v: Any) -> Array:
@@ -154,7 +161,7 @@ def critic_step_scale(critic: str, z: Array, phi: Array, alpha_v: Any) -> Any:
 
 def implicit_eta(e: Array, beta: Any) -> Array:
     """Theorem 1's ``eta_t = 1 / (1 + beta * ||e_t||^2)``; eta = 1 for beta = 0 (NTD)."""
-    return 1.0 / (1.0 + beta * dot(e, e))
+    return K.u_implicit_eta(dot(e, e), _f64(beta))
 
 
 def npg_update(w: Array, e: Array, psi: Array, delta: Array, alpha: Any, beta: Any) -> Array:
@@ -175,8 +182,8 @@ def npg_update(w: Array, e: Array, psi: Array, delta: Array, alpha: Any, beta: A
     :param alpha: step size alpha (float or shape ``batch``), alpha >= 0
     :param beta: implicit regulariser beta (float or shape ``batch``), beta >= 0; 0 gives eq. (6)
     """
-    residual = delta - dot(w, psi)  # delta_t - f_w(s_t, a_t), eq. (1)
-    return w + col(alpha * implicit_eta(e, beta) * residual) * e
+    step = K.u_npg_step_size(_f64(alpha), implicit_eta(e, beta), _f64(delta), dot(w, psi))  # w^T psi: eq. (1)
+    return K.gu_axpy(_f64(w), step, _f64(e))
 
 
 def theorem1_norm_from_scalars(step: Any, c: Any, d: Any) -> Any:
@@ -186,10 +193,7 @@ def theorem1_norm_from_scalars(step: Any, c: Any, d: Any) -> Any:
     Valid for dimension n >= 3 (then n - 2 singular values equal 1). The inner square root is real because
     ``c >= |d|`` (Cauchy-Schwarz) gives ``step^2 c^2 - 4 step d + 4 >= (step d - 2)^2``.
     """
-    xp = ops(step, c, d)
-    inner = xp.maximum(step * step * c * c + 4.0 - 4.0 * step * d, 0.0 * c)
-    top = 1.0 + (step * step * c * c - 2.0 * step * d + step * c * xp.sqrt(inner)) / 2.0
-    return xp.maximum(xp.sqrt(xp.maximum(top, 0.0 * c)), 1.0 + 0.0 * c)
+    return K.u_theorem1_norm(_f64(step), _f64(c), _f64(d))
 
 
 class Theorem1Norms(NamedTuple):
@@ -208,17 +212,16 @@ def theorem1_norms(e: Array, psi: Array, alpha: Any, beta: Any) -> Theorem1Norms
     alpha * eta_t. With lambda = 0 (``e = psi``) they reduce to Remark 1's eqs. (13)-(14).
     Valid for n >= 3.
     """
-    xp = ops(e, psi)
-    c = xp.sqrt(dot(e, e) * dot(psi, psi))
+    c = np.sqrt(dot(e, e) * dot(psi, psi))
     d = dot(e, psi)
-    explicit = theorem1_norm_from_scalars(alpha + 0.0 * c, c, d)
+    explicit = theorem1_norm_from_scalars(alpha, c, d)
     implicit = theorem1_norm_from_scalars(alpha * implicit_eta(e, beta), c, d)
     return Theorem1Norms(explicit, implicit)
 
 
 def l2_norm(x: Array) -> Array:
     """Euclidean norm over the last axis (shape ``batch``); non-finite entries give nan/inf."""
-    return ops(x).sqrt(dot(x, x))
+    return np.sqrt(dot(x, x))
 
 
 def diverged(x: Array, threshold: float) -> Array:
@@ -226,4 +229,4 @@ def diverged(x: Array, threshold: float) -> Array:
 
     Written as ``not (norm <= threshold)`` so that nan (which compares False) counts as diverged.
     """
-    return ~(l2_norm(x) <= threshold)
+    return K.u_is_diverged(dot(x, x), _f64(threshold))

@@ -1,8 +1,8 @@
 """``i2nac-sweep``: run a step-size grid with the population engine, and report it.
 
-i2nac-sweep run CONFIG --out DIR [--episodes E] [--runs N] [--device cpu|cuda] [--dtype float64|float32]
+i2nac-sweep run CONFIG --out DIR [--episodes E] [--runs N]
                 [--algorithms NAME ...] [--beta-rules RULE ...] [--shard-size K] [--no-progress]
-                [--workers N] [--compile] [--checkpoint-seconds S]
+                [--workers N] [--threads T] [--checkpoint-seconds S]
                 [--executor local|ray] [--address auto|HOST:PORT] [--shards-per-worker N] [--ray-num-cpus N]
 i2nac-sweep report DIR   (table1.md/.csv, sets.csv, divergence.json, best_sets.json, curves_*.png)
 i2nac-sweep status DIR
@@ -14,7 +14,6 @@ import argparse
 import json
 import sys
 
-from sb3_i2nac.sweep.engine import DTYPES
 from sb3_i2nac.sweep.grid import GridError, load_grid
 from sb3_i2nac.sweep.run import CHECKPOINT_SECONDS
 
@@ -29,19 +28,11 @@ def main(argv: list[str] | None = None) -> int:
     run.add_argument("--runs", type=int, default=None, help="override the file's runs per set")
     run.add_argument("--algorithms", nargs="+", default=None, help="keep only these algorithms of the file")
     run.add_argument("--beta-rules", nargs="+", default=None, help="keep only these beta entries, e.g. alpha")
+    run.add_argument("--shard-size", type=int, default=None, help="override the file's learners per shard")
+    run.add_argument("--workers", type=int, default=None, help="shards run at once in worker processes")
     run.add_argument(
-        "--shard-size", type=int, default=None, help="override the file's learners per shard (e.g. 65536 on a GPU)"
+        "--threads", type=int, default=None, help="numba threads of a single worker (default: one per core)"
     )
-    run.add_argument(
-        "--dtype",
-        choices=list(DTYPES),
-        default=None,
-        help="precision of the step (default: the file's learner.dtype, else float64); float32 is ~1.5x faster on "
-        "a CPU, theta stays float64",
-    )
-    run.add_argument("--device", default="cpu", choices=["cpu", "cuda"])
-    run.add_argument("--workers", type=int, default=None, help="shards run at once in worker processes (CPU)")
-    run.add_argument("--compile", action="store_true", help="fuse the engine step with torch.compile")
     run.add_argument("--no-progress", action="store_true", help="no progress bar")
     run.add_argument(
         "--checkpoint-seconds",
@@ -57,7 +48,6 @@ def main(argv: list[str] | None = None) -> int:
     ray_opts.add_argument(
         "--shards-per-worker", type=int, default=None, help="shards per Ray task, run in one worker process (default 1)"
     )
-    ray_opts.add_argument("--ray-gpus-per-shard", type=float, default=None, help="GPUs per task with --device cuda")
     ray_opts.add_argument("--ray-max-retries", type=int, default=None, help="reruns of a task whose worker died (3)")
     report = sub.add_parser("report", help="write Table 1, figures and breakdowns into the results folder")
     report.add_argument("folder")
@@ -70,7 +60,6 @@ def main(argv: list[str] | None = None) -> int:
             "--address": args.address,
             "--ray-num-cpus": args.ray_num_cpus,
             "--shards-per-worker": args.shards_per_worker,
-            "--ray-gpus-per-shard": args.ray_gpus_per_shard,
             "--ray-max-retries": args.ray_max_retries,
         }
         given = [flag for flag, value in ray_flags.items() if value is not None]
@@ -86,20 +75,17 @@ def main(argv: list[str] | None = None) -> int:
             parser.error("--workers is for the local executor; the Ray runtime's CPUs set the parallelism")
         if args.address is not None and args.ray_num_cpus is not None:
             parser.error("--ray-num-cpus sizes a local Ray runtime; a cluster (--address) has its own CPUs")
-        if args.ray_gpus_per_shard is not None and args.device != "cuda":
-            parser.error("--ray-gpus-per-shard needs --device cuda")
+        if args.threads is not None and (args.executor == "ray" or (args.workers or 1) > 1):
+            parser.error("--threads is for one local worker (more workers, or Ray tasks, run one thread each)")
         for flag, value, low in (
             ("--shards-per-worker", args.shards_per_worker, 1),
             ("--ray-num-cpus", args.ray_num_cpus, 1),
             ("--ray-max-retries", args.ray_max_retries, -1),
             ("--workers", args.workers, 1),
+            ("--threads", args.threads, 1),
         ):
             if value is not None and value < low:
                 parser.error(f"{flag} must be >= {low}, got {value}")
-        if args.ray_gpus_per_shard is not None and not args.ray_gpus_per_shard > 0:
-            parser.error(f"--ray-gpus-per-shard must be > 0, got {args.ray_gpus_per_shard}")
-        import torch as th
-
         try:
             grid = load_grid(
                 args.config,
@@ -108,15 +94,9 @@ def main(argv: list[str] | None = None) -> int:
                 beta_rules=args.beta_rules,
                 shard_size=args.shard_size,
                 algorithms=args.algorithms,
-                dtype=args.dtype,
             )
         except (GridError, OSError) as err:
             print(f"i2nac-sweep: {args.config}: {err}", file=sys.stderr)
-            return 2
-        if (
-            args.device == "cuda" and args.address is None and not th.cuda.is_available()
-        ):  # a cluster's GPUs: its nodes'
-            print("i2nac-sweep: --device cuda, but torch sees no CUDA device", file=sys.stderr)
             return 2
         if args.executor == "ray":
             from sb3_i2nac.sweep.ray_executor import RayNotInstalledError, require_ray
@@ -141,13 +121,10 @@ def main(argv: list[str] | None = None) -> int:
                     done = run_grid_ray(
                         grid,
                         args.out,
-                        device=args.device,
                         progress=not args.no_progress,
-                        compile=args.compile,
                         address=args.address,
                         shards_per_task=args.shards_per_worker or 1,
                         num_cpus=args.ray_num_cpus,
-                        num_gpus_per_shard=args.ray_gpus_per_shard,
                         max_retries=3 if args.ray_max_retries is None else args.ray_max_retries,
                     )
                 except (ShardsFailedError, ConnectionError) as err:  # ConnectionError: no cluster at --address
@@ -157,11 +134,10 @@ def main(argv: list[str] | None = None) -> int:
                 done = run_grid(
                     grid,
                     args.out,
-                    device=args.device,
                     progress=not args.no_progress,
                     workers=args.workers or 1,
-                    compile=args.compile,
                     checkpoint_seconds=args.checkpoint_seconds,
+                    threads=args.threads,
                 )
         except StoreMismatchError as err:
             print(f"i2nac-sweep: {err}", file=sys.stderr)

@@ -1,15 +1,20 @@
-"""The population engine: K independent I2NAC/NTD learners on K paper pendulums, in lockstep.
+"""The population engine: K independent I2NAC/NTD learners on K paper pendulums.
 
 Every quantity carries a leading learner axis ``K`` (PureJaxRL style): parameters ``theta`` (K, P),
 NPG estimates ``w`` (K, P), critic weights ``v`` (K, F), traces ``e`` (K, P) and ``z`` (K, F), pendulum
 states ``q``, ``qdot`` (K,), and per-learner hyperparameters ``alpha``, ``alpha_v``, ``alpha_theta``,
-``beta`` (K,) and ``critic`` (K,), the critic step's code (index into :data:`CRITICS`). One step of all
-learners is a handful of batched tensor operations — no per-learner Python loop — on the CPU or on CUDA.
+``beta`` (K,), ``critic`` (K,), the critic step's code (index into :data:`CRITICS`), and ``keys`` (K,), the
+learner's random stream.
 
-No equation is written here: the step calls the same functions as the SB3 driver (:mod:`sb3_i2nac.i2nac`):
-the policy's :meth:`~sb3_i2nac.policies.I2NACPolicy.sample_and_psi` (network, Gaussian head, hand-derived
-``psi``), the Fourier basis, :mod:`sb3_i2nac.updates` (eqs. 6-9, TD(lambda), divergence test) and
-:func:`envs.pendulum.pendulum_step`. Tests hold the engine, ``updates.py`` by hand and ``I2NAC`` together.
+No equation is written here: a call of :func:`sb3_i2nac.kernels.population_run` steps every learner for a
+whole episode (``prange`` over learners), each through the same :func:`~sb3_i2nac.kernels.learner_step`,
+policy kernel, Fourier kernel and :func:`envs.pendulum.pendulum_transition` as the SB3 driver.
+
+Random numbers: learner ``i`` draws its initial parameters, its episode starts and its action noise from its
+own counter-based stream ``keys[i]``, so its run is the same whatever else runs beside it (K, shard, thread
+count). The grid keys a run by its step sizes (alpha, alpha_v, alpha_theta) and repetition, not by its
+algorithm: NTD and every I2NAC variant of the same step sizes start from the same theta0 and see the same
+initial states and noise (a paired comparison).
 
 Divergence, as the paper counts it: when a learner's ``w``, ``theta`` or ``v`` would become non-finite or
 exceed ``divergence_threshold``, the update is not applied, the learner is frozen from then on (its
@@ -19,32 +24,29 @@ recorded.
 
 from __future__ import annotations
 
+import hashlib
 import math
 from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
-import torch as th
 from gymnasium import spaces
 
 from envs import MAX_EPISODE_STEPS
-from envs.pendulum import PendulumParams, pendulum_reset, pendulum_step
-from sb3_i2nac import updates as U
+from envs.pendulum import PendulumParams
+from sb3_i2nac import kernels as K
 from sb3_i2nac.i2nac import DEFAULTS
 from sb3_i2nac.policies import I2NACPolicy
+from sb3_i2nac.updates import CRITICS
 
 #: codes of the quantity that diverged first (``diverged_quantity``); -1: did not diverge
-QUANTITIES = ("w", "theta", "v")
-#: codes of the critic steps (``Population(critic=...)``): TD(lambda), implicit TD(lambda), normalised TD(lambda)
-CRITICS = U.CRITICS
+QUANTITIES = K.QUANTITIES
 
 
 def critic_codes(critic: Any, k: int) -> np.ndarray:
     """Per-learner critic codes (int64, shape (K,)) from one name, or K names or codes (see :data:`CRITICS`)."""
     if isinstance(critic, str):
         critic = [critic] * k
-    if isinstance(critic, th.Tensor):
-        critic = critic.tolist()
     items = list(np.asarray(critic, dtype=object).reshape(-1))
     if len(items) != k:
         raise ValueError(f"critic has {len(items)} entries, alpha has {k}")
@@ -57,6 +59,13 @@ def critic_codes(critic: Any, k: int) -> np.ndarray:
         else:
             raise ValueError(f"critic must hold names {CRITICS} or their codes 0..{len(CRITICS) - 1}, got {item!r}")
     return np.array(codes, dtype=np.int64)
+
+
+def learner_key(*parts: Any) -> int:
+    """A learner's 64-bit stream key from any parts (e.g. grid seed, step sizes, repetition): a hash of
+    their ``repr``, the same on every machine and Python version."""
+    digest = hashlib.sha256(":".join(repr(p) for p in parts).encode()).digest()
+    return int.from_bytes(digest[:8], "little")
 
 
 def paper_spaces(params: PendulumParams) -> tuple[spaces.Box, spaces.Box]:
@@ -77,34 +86,21 @@ class LearnerSpec:
     episode_steps: int = MAX_EPISODE_STEPS
     policy_kwargs: dict[str, Any] = field(default_factory=dict)
     env_params: PendulumParams = field(default_factory=PendulumParams)
-    #: precision of the step: "float64" (the SB3 driver's) or "float32" (about 1.5x faster compiled on CPU;
-    #: theta and its step alpha_theta * w stay float64, so alpha_theta = 1e-7 steps are not lost to rounding)
-    dtype: str = "float64"
-
-    def __post_init__(self) -> None:
-        if self.dtype not in DTYPES:
-            raise ValueError(f"dtype must be one of {sorted(DTYPES)}, got {self.dtype!r}")
-
-
-#: the step's precisions (LearnerSpec.dtype)
-DTYPES = {"float64": th.float64, "float32": th.float32}
 
 
 class Population:
-    """K learners in lockstep on K pendulums.
+    """K learners on K pendulums, stepped by the compiled engine kernel.
 
     :param alpha: NPG step size per learner, shape (K,)
     :param alpha_v: critic step size per learner, shape (K,)
     :param alpha_theta: policy step size per learner, shape (K,)
     :param beta: implicit regulariser per learner, shape (K,); 0 is NTD (eq. 6)
     :param spec: the shared settings
-    :param seed: seed of the population's random stream (initial parameters, initial states, action noise)
-    :param device: "cpu" or "cuda"
-    :param compile: fuse the step with ``torch.compile`` (same results up to floating-point reassociation;
-        the first steps pay the compilation)
-    :param critic: the critic step per learner: a name of :data:`CRITICS` for all, or K names or codes.
-        Only the steps present are computed; a population of "td" learners computes exactly what it did
-        before the option existed
+    :param seed: without ``keys``: learner ``i``'s key is :func:`learner_key` ``(seed, i)``
+    :param device: "cpu" (the kernels are CPU code)
+    :param critic: the critic step per learner: a name of :data:`CRITICS` for all, or K names or codes
+    :param keys: the learners' random-stream keys (uint64, shape (K,)); the grid's are
+        :meth:`~sb3_i2nac.sweep.grid.Grid.run_keys`
     """
 
     def __init__(
@@ -115,205 +111,166 @@ class Population:
         beta: Any,
         spec: LearnerSpec | None = None,
         seed: int = 0,
-        device: str | th.device = "cpu",
-        compile: bool = False,
+        device: str = "cpu",
         critic: Any = "td",
+        keys: Any = None,
     ) -> None:
+        if str(device) != "cpu":
+            raise ValueError(f"device must be 'cpu' (the engine's kernels are compiled CPU code), got {device!r}")
         self.spec = spec or LearnerSpec()
-        self.device = th.device(device)
-        self.dtype = DTYPES[self.spec.dtype]
-        real = dict(dtype=self.dtype, device=self.device)  # all but theta and alpha_theta (float64 always)
-        self.alpha = th.as_tensor(alpha, **real).reshape(-1)
-        self.alpha_v = th.as_tensor(alpha_v, **real).reshape(-1)
-        self.alpha_theta = th.as_tensor(alpha_theta, dtype=th.float64, device=self.device).reshape(-1)
-        self.beta = th.as_tensor(beta, **real).reshape(-1)
+        self.device = "cpu"
+        self.alpha = np.array(alpha, dtype=np.float64).reshape(-1)
         k = self.alpha.shape[0]
+        self.alpha_v = np.array(alpha_v, dtype=np.float64).reshape(-1)
+        self.alpha_theta = np.array(alpha_theta, dtype=np.float64).reshape(-1)
+        self.beta = np.array(beta, dtype=np.float64).reshape(-1)
         for name in ("alpha_v", "alpha_theta", "beta"):
             if getattr(self, name).shape[0] != k:
                 raise ValueError(f"{name} has {getattr(self, name).shape[0]} entries, alpha has {k}")
+        if keys is None:
+            keys = [learner_key(int(seed), i) for i in range(k)]
+        self.keys = np.array(keys, dtype=np.uint64).reshape(-1)
+        if self.keys.shape[0] != k:
+            raise ValueError(f"keys has {self.keys.shape[0]} entries, alpha has {k}")
         self.num_learners = k
-        codes = critic_codes(critic, k)
-        self.critic = th.as_tensor(codes, device=self.device)
-        # the non-TD critic steps computed at all (fixed at construction, so the compiled step stays valid)
-        self._critics_present = tuple(sorted({int(c) for c in codes} - {0}))
+        self.critic = critic_codes(critic, k)
         obs_space, act_space = paper_spaces(self.spec.env_params)
-        policy_kwargs = dict(self.spec.policy_kwargs)
-        self.policy = I2NACPolicy(obs_space, act_space, fourier_order=self.spec.fourier_order, **policy_kwargs)
-        self.policy.value_basis.to(self.device, self.dtype)
-        self.generator = th.Generator(device=self.device)
-        self.generator.manual_seed(int(seed))
+        self.policy = I2NACPolicy(
+            obs_space, act_space, fourier_order=self.spec.fourier_order, **dict(self.spec.policy_kwargs)
+        )
+        if self.policy.is_discrete or self.policy.action_dim != 1:
+            raise ValueError("the population engine runs the paper's pendulum: one Gaussian action")
 
         n_params, n_features = self.policy.num_params, self.policy.value_basis.num_features
-        self.theta = self.policy.initial_theta((k,), generator=self.generator, device=self.device)
-        self.w = th.zeros(k, n_params, **real)
-        self.v = th.zeros(k, n_features, **real)
-        self.e = th.zeros(k, n_params, **real)
-        self.z = th.zeros(k, n_features, **real)
-        self.q = th.zeros(k, **real)
-        self.qdot = th.zeros(k, **real)
+        self.theta = np.asarray(self.policy.initial_theta(self.keys).numpy(), dtype=np.float64)
+        self.w = np.zeros((k, n_params))
+        self.v = np.zeros((k, n_features))
+        self.e = np.zeros((k, n_params))
+        self.z = np.zeros((k, n_features))
+        self.q = np.zeros(k)
+        self.qdot = np.zeros(k)
+        self._phi = np.zeros((k, n_features))
         self.episode = 0
+        self.steps_in_episode = 0  # noise counter = episode * episode_steps + steps_in_episode
         # learners still computed: all K, until compact() drops frozen ones (members = their original indices)
         self.stream_size = k
-        self.members = th.arange(k, device=self.device)
-        self._final_episode = th.full((k,), -1, dtype=th.int64, device=self.device)
-        self._final_quantity = th.full((k,), -1, dtype=th.int64, device=self.device)
-        self.active = th.ones(k, dtype=th.bool, device=self.device)
-        self.diverged_episode = th.full((k,), -1, dtype=th.int64, device=self.device)
-        self.diverged_quantity = th.full((k,), -1, dtype=th.int64, device=self.device)
-        self._phi = th.zeros(k, n_features, **real)
-        # dynamic shapes: one compiled graph serves every K, so compact() and the next shard's population do not
-        # recompile (with static shapes a new K cost a recompilation, 10 s measured, and dynamo runs a function
-        # eagerly once it has recompiled it recompile_limit = 8 times)
-        self._transition = th.compile(self._transition_eager, dynamic=True) if compile else self._transition_eager
+        self.members = np.arange(k)
+        self._final_episode = np.full(k, -1, dtype=np.int64)
+        self._final_quantity = np.full(k, -1, dtype=np.int64)
+        self.active = np.ones(k, dtype=np.bool_)
+        self.diverged_episode = np.full(k, -1, dtype=np.int64)
+        self.diverged_quantity = np.full(k, -1, dtype=np.int64)
+        basis = self.policy.value_basis.arrays()
+        net = self.policy.kernel_args()
+        self._constants = (
+            self.spec.gamma,
+            self.spec.trace_lambda,
+            self.spec.divergence_threshold,
+            net[0],
+            net[1],
+            net[3],
+            net[4],
+            net[5],
+            basis["coefficients"],
+            basis["low"],
+            basis["inv_width"],
+            np.array(self.spec.env_params.constants()),
+        )
 
     # -----------------------------------------------------------------------------------------------------
 
+    def _run(self, n_steps: int, reset: bool) -> np.ndarray:
+        """``n_steps`` steps of every active learner (after an episode start if ``reset``): summed rewards."""
+        reward_sum = np.zeros(self.num_learners)
+        warm = self.episode >= self.spec.warmup_episodes
+        counter = self.episode * self.spec.episode_steps + (0 if reset else self.steps_in_episode)
+        K.population_run(
+            n_steps, reset, self.episode, counter, warm,
+            self.theta, self.w, self.v, self.e, self.z, self.q, self.qdot, self._phi,
+            self.alpha, self.alpha_v, self.alpha_theta, self.beta, self.critic, self.keys,
+            self.active, self.diverged_episode, self.diverged_quantity, reward_sum,
+            *self._constants,
+        )  # fmt: skip
+        self.steps_in_episode = n_steps if reset else self.steps_in_episode + n_steps
+        return reward_sum
+
     def reset_episode(self) -> None:
-        """Start an episode: ``q0 ~ U[-pi, pi]``, ``qdot0 = 0``, traces zero."""
-        # the stream is always drawn for all K learners, so that compact() does not change any result
-        u = th.rand(self.stream_size, dtype=th.float64, generator=self.generator, device=self.device)[self.members]
-        u = u.to(self.dtype)  # drawn in float64 in every precision: the same stream
-        self.e = th.zeros_like(self.e)
-        self.z = th.zeros_like(self.z)
-        self.set_pendulum_state(*pendulum_reset(u))
+        """Start an episode: ``q0 = pi (2u - 1)`` from each learner's stream, ``qdot0 = 0``, traces zero."""
+        self._run(0, True)
 
-    def set_pendulum_state(self, q: th.Tensor, qdot: th.Tensor) -> None:
-        """Put the pendulums in state ``(q, qdot)`` (each (K,))."""
-        self.q, self.qdot = q.to(self.dtype), qdot.to(self.dtype)
-        # Fourier features of the current state; each step hands on those of the next state
-        self._phi = self.policy.value_basis.features(th.stack([self.q, self.qdot], dim=-1))
+    def step(self, n_steps: int = 1) -> np.ndarray:
+        """``n_steps`` env steps and updates of every active learner within the current episode; returns the
+        summed rewards (K,) (0 for a learner frozen before or during them)."""
+        return self._run(n_steps, False)
 
-    def step(self, noise: th.Tensor | None = None) -> th.Tensor:
-        """One env step and one update of every active learner; returns the rewards (K,).
-
-        ``noise``: the standard-normal action noise (K, 1); drawn from the population's stream if omitted.
-        """
-        if noise is None:
-            noise = th.randn(self.stream_size, 1, dtype=th.float64, generator=self.generator, device=self.device)
-            noise = noise[self.members]
-        noise = noise.to(self.dtype)
-        warm = th.as_tensor(1.0 if self.episode >= self.spec.warmup_episodes else 0.0, dtype=th.float64)
-        episode = th.as_tensor(self.episode, dtype=th.int64)
-        state = (self.theta, self.w, self.v, self.e, self.z, self.q, self.qdot, self._phi)
-        book = (self.active, self.diverged_episode, self.diverged_quantity)
-        new_state, new_book, reward = self._transition(
-            state, book, noise, warm.to(self.device), episode.to(self.device)
-        )
-        self.theta, self.w, self.v, self.e, self.z, self.q, self.qdot, self._phi = new_state
-        self.active, self.diverged_episode, self.diverged_quantity = new_book
-        return reward
-
-    def _transition_eager(self, state: tuple, book: tuple, noise: th.Tensor, warm: th.Tensor, episode: th.Tensor):
-        """The step as a pure function of tensors (what ``torch.compile`` fuses when ``compile=True``)."""
-        spec = self.spec
-        theta, w, v, e, z, q, qdot, phi = state
-        active, diverged_episode, diverged_quantity = book
-        obs = th.stack([q, qdot], dim=-1)
-        action, psi, _ = self.policy.sample_and_psi(theta.to(self.dtype), obs, noise)  # no-op in float64
-        q_next, qdot_next, reward = pendulum_step(q, qdot, action[..., 0], spec.env_params)
-        phi_next = self.policy.value_basis.features(th.stack([q_next, qdot_next], dim=-1))
-        # never terminated: time-limit truncation bootstraps from the true next state
-        delta = U.td_error(reward, U.dot(phi_next, v), U.dot(phi, v), spec.gamma, 1.0)
-        z = U.trace_update(z, phi, spec.gamma, spec.trace_lambda)
-        e = U.trace_update(e, psi, spec.gamma, spec.trace_lambda)
-        # the critic step: TD(lambda)'s with each learner's step size (alpha_v for "td"; updates.py's scales)
-        scale = self.alpha_v
-        for code in self._critics_present:
-            scale = th.where(self.critic == code, U.critic_step_scale(CRITICS[code], z, phi, self.alpha_v), scale)
-        v_new = U.td_lambda_update(v, z, delta, scale)
-        w_new = U.npg_update(w, e, psi, delta, self.alpha, self.beta)
-        theta_new = theta + (warm * self.alpha_theta)[:, None] * w_new.to(th.float64)  # theta: float64 always
-
-        # divergence: freeze the learner before the offending update; record the first quantity (QUANTITIES order)
-        bad = th.stack([U.diverged(x, spec.divergence_threshold) for x in (w_new, theta_new, v_new)], dim=-1)
-        newly = active & bad.any(-1)
-        diverged_episode = th.where(newly, episode, diverged_episode)
-        diverged_quantity = th.where(newly, bad.to(th.int64).argmax(-1), diverged_quantity)
-        active = active & ~newly
-        keep = active[:, None]
-        new_state = (
-            th.where(keep, theta_new, theta),
-            th.where(keep, w_new, w),
-            th.where(keep, v_new, v),
-            e,
-            z,
-            q_next,
-            qdot_next,
-            phi_next,
-        )
-        return new_state, (active, diverged_episode, diverged_quantity), reward
-
-    def run_episode(self) -> th.Tensor:
-        """Run one episode; returns every learner's average reward per step, shape (K,) of the original
-        population (nan for frozen learners)."""
-        self.reset_episode()
-        total = th.zeros(self.num_learners, dtype=th.float64, device=self.device)
-        for _ in range(self.spec.episode_steps):
-            total += self.step()
+    def run_episode(self) -> np.ndarray:
+        """Run one episode in one kernel call; returns every learner's average reward per step, shape (K,) of
+        the original population (nan for frozen learners)."""
+        total = self._run(self.spec.episode_steps, True)
         # a learner frozen during this episode has no reward for it
-        result = th.full((self.stream_size,), th.nan, dtype=th.float64, device=self.device)
-        result[self.members] = th.where(self.active, total / self.spec.episode_steps, th.nan)
+        result = np.full(self.stream_size, np.nan)
+        result[self.members] = np.where(self.active, total / self.spec.episode_steps, np.nan)
         self.episode += 1
+        self.steps_in_episode = 0
         return result
 
     def compact(self) -> None:
-        """Stop computing frozen learners: keep only the active ones in every per-learner tensor.
+        """Stop carrying frozen learners: keep only the active ones in every per-learner array.
 
-        Results do not change (the random stream is still drawn for all K learners and indexed); the
-        bookkeeping of the dropped learners is kept for :meth:`divergence_record`.
+        Results do not change (each learner has its own random stream); the bookkeeping of the dropped
+        learners is kept for :meth:`divergence_record`.
         """
         keep = self.active
         self._final_episode[self.members] = self.diverged_episode
         self._final_quantity[self.members] = self.diverged_quantity
-        for name in self.LEARNER_TENSORS:
-            setattr(self, name, getattr(self, name)[keep])
+        for name in self.LEARNER_ARRAYS:
+            setattr(self, name, np.ascontiguousarray(getattr(self, name)[keep]))
         self.num_learners = int(self.members.shape[0])
 
-    #: the tensors with one row per computed learner (what compact() shrinks)
-    LEARNER_TENSORS = (
-        "alpha", "alpha_v", "alpha_theta", "beta", "critic", "theta", "w", "v", "e", "z", "q", "qdot", "_phi",
-        "members", "active", "diverged_episode", "diverged_quantity",
+    #: the arrays with one row per computed learner (what compact() shrinks)
+    LEARNER_ARRAYS = (
+        "alpha", "alpha_v", "alpha_theta", "beta", "critic", "keys", "theta", "w", "v", "e", "z", "q", "qdot",
+        "_phi", "members", "active", "diverged_episode", "diverged_quantity",
     )  # fmt: skip
-    #: every tensor the population's future depends on (what :meth:`state_dict` saves); the last two have one
+    #: every array the population's future depends on (what :meth:`state_dict` saves); the last two have one
     #: row per original learner
-    STATE_TENSORS = LEARNER_TENSORS + ("_final_episode", "_final_quantity")
+    STATE_ARRAYS = LEARNER_ARRAYS + ("_final_episode", "_final_quantity")
 
     def state_dict(self) -> dict[str, np.ndarray]:
-        """Everything the population's future depends on, as numpy arrays: its tensors, the episode counter
-        and the random stream's state. :meth:`load_state_dict` on a population built with the same arguments
-        continues bit for bit where this one stands (the checkpoints of :func:`~sb3_i2nac.sweep.run.run_shard`).
-        """
-        state = {name: getattr(self, name).cpu().numpy().copy() for name in self.STATE_TENSORS}
+        """Everything the population's future depends on, as numpy arrays: its arrays and counters.
+        :meth:`load_state_dict` on a population built with the same arguments continues bit for bit where
+        this one stands (the checkpoints of :func:`~sb3_i2nac.sweep.run.run_shard`)."""
+        state = {name: getattr(self, name).copy() for name in self.STATE_ARRAYS}
         state["episode"] = np.array(self.episode, dtype=np.int64)
+        state["steps_in_episode"] = np.array(self.steps_in_episode, dtype=np.int64)
         state["stream_size"] = np.array(self.stream_size, dtype=np.int64)
-        state["generator"] = self.generator.get_state().numpy().copy()
         return state
 
     def load_state_dict(self, state: dict[str, np.ndarray]) -> None:
         """Restore :meth:`state_dict`'s output; raises ``ValueError`` if it is not this population's."""
-        missing = sorted((set(self.STATE_TENSORS) | {"episode", "stream_size", "generator"}) - set(state))
+        missing = sorted((set(self.STATE_ARRAYS) | {"episode", "steps_in_episode", "stream_size"}) - set(state))
         if missing:
             raise ValueError(f"population state lacks {missing}")
         if int(state["stream_size"]) != self.stream_size:
             raise ValueError(f"population state has {int(state['stream_size'])} learners, this one {self.stream_size}")
         members = int(np.asarray(state["members"]).shape[0])
-        for name in self.STATE_TENSORS:
-            old, new = getattr(self, name), th.as_tensor(np.asarray(state[name]))
-            rows = members if name in self.LEARNER_TENSORS else self.stream_size
+        for name in self.STATE_ARRAYS:
+            old, new = getattr(self, name), np.asarray(state[name])
+            rows = members if name in self.LEARNER_ARRAYS else self.stream_size
             if new.dtype != old.dtype or tuple(new.shape) != (rows, *old.shape[1:]):
                 raise ValueError(
                     f"population state: {name} has {new.dtype} {tuple(new.shape)}, expected "
                     f"{old.dtype} {(rows, *old.shape[1:])}"
                 )
-        for name in self.STATE_TENSORS:
-            setattr(self, name, th.as_tensor(np.asarray(state[name])).to(self.device))
+        for name in self.STATE_ARRAYS:
+            setattr(self, name, np.array(state[name]))
         self.episode = int(state["episode"])
+        self.steps_in_episode = int(state["steps_in_episode"])
         self.num_learners = members
-        self.generator.set_state(th.as_tensor(np.asarray(state["generator"])))
 
-    def divergence_record(self) -> tuple[th.Tensor, th.Tensor]:
+    def divergence_record(self) -> tuple[np.ndarray, np.ndarray]:
         """``(diverged_episode, diverged_quantity)`` of all K original learners (-1: did not diverge)."""
-        episode, quantity = self._final_episode.clone(), self._final_quantity.clone()
+        episode, quantity = self._final_episode.copy(), self._final_quantity.copy()
         episode[self.members] = self.diverged_episode
         quantity[self.members] = self.diverged_quantity
         return episode, quantity

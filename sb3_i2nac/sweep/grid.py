@@ -19,9 +19,9 @@ A grid file (YAML; see ``zoo_configs/paper_grid.yml``) holds::
 is explicit (NTD). ``critic`` picks the critic's step (:data:`~sb3_i2nac.sweep.engine.CRITICS`); an entry
 without it is TD(lambda), and a file that does not mention it keeps its fingerprint.
 The runs are enumerated in a fixed order (algorithm in file order, then beta rule, alpha, alpha_v,
-alpha_theta, run) and cut into consecutive shards of ``shard_size``; shard ``i`` draws
-its random numbers from ``seed`` and ``i`` alone. So the shards, and their results, depend on the file
-only — never on how many workers ran them, or in which order, or whether a run was resumed.
+alpha_theta, run) and cut into consecutive shards of ``shard_size``; each run draws its random numbers
+from its own key (:meth:`Grid.run_keys`: seed, step sizes, repetition). So the runs' results depend on the
+file only — never on how many workers ran them, or in which order, or whether a run was resumed.
 """
 
 from __future__ import annotations
@@ -38,7 +38,7 @@ from typing import Any
 import numpy as np
 import yaml
 
-from sb3_i2nac.sweep.engine import CRITICS, DTYPES, LearnerSpec
+from sb3_i2nac.sweep.engine import CRITICS, LearnerSpec, learner_key
 
 TOP_KEYS = {"name", "episodes", "runs", "seed", "shard_size", "learner", "algorithms"}
 ALGO_KEYS = {"alpha", "alpha_v", "alpha_theta", "beta", "critic"}
@@ -103,10 +103,17 @@ class Grid:
         start = shard * self.shard_size
         return np.arange(start, min(start + self.shard_size, self.num_runs))
 
-    def shard_seed(self, shard: int) -> int:
-        """The shard's seed, from the grid seed and the shard index only."""
-        digest = hashlib.sha256(f"{self.seed}:{shard}".encode()).digest()
-        return int.from_bytes(digest[:8], "little") & (2**63 - 1)
+    def run_keys(self, runs: np.ndarray) -> np.ndarray:
+        """The runs' random-stream keys (uint64): a hash of the grid seed, the run's step sizes (alpha, alpha_v,
+        alpha_theta) and its repetition — not its algorithm, beta rule or critic, so every algorithm of the same
+        step sizes and repetition starts from the same theta0 and sees the same episode starts and noise
+        (common random numbers), while sets of other step sizes are independent. A run's key, and so its
+        result, does not depend on the shard it falls in or on which slice of the grid is run."""
+        keys = []
+        for r in runs:
+            s = self.sets[int(r) // self.runs]
+            keys.append(learner_key(self.seed, s.alpha, s.alpha_v, s.alpha_theta, int(r) % self.runs))
+        return np.array(keys, dtype=np.uint64)
 
     def hyperparameters(self, runs: np.ndarray) -> dict[str, np.ndarray]:
         """Per-run step sizes (alpha, alpha_v, alpha_theta, beta) and critic codes (index into CRITICS)."""
@@ -160,15 +167,13 @@ def parse_grid(
     beta_rules: list[str] | None = None,
     shard_size: int | None = None,
     algorithms: list[str] | None = None,
-    dtype: str | None = None,
 ) -> Grid:
     """Validate a grid mapping (before any compute) and expand its sets.
 
     Overrides replace the file's counts; ``algorithms`` keeps only those algorithm entries (in the file's
     order); ``beta_rules`` keeps only those beta entries (as written in the file, e.g. ``["alpha"]`` for the
-    paper's beta = alpha slice); ``shard_size`` the learners per shard (a GPU wants far more than a CPU core);
-    ``dtype`` the step's precision (``learner.dtype``). The overrides become part of the config (and of its
-    fingerprint and shards: another shard size cuts the runs into other shards, with other random streams).
+    paper's beta = alpha slice); ``shard_size`` the learners per shard. The overrides become part of the config
+    (and of its fingerprint; a run's random stream does not depend on its shard).
     """
     if not isinstance(config, dict):
         raise GridError(f"a grid file must hold a mapping, got {type(config).__name__}")
@@ -187,8 +192,6 @@ def parse_grid(
         config["runs"] = runs
     if shard_size is not None:
         config["shard_size"] = shard_size
-    if dtype is not None:
-        config["learner"] = {**(config.get("learner") or {}), "dtype": dtype}
     if algorithms is not None:
         config["algorithms"] = _select_algorithms(config.get("algorithms"), algorithms)
     if beta_rules is not None:
@@ -273,8 +276,6 @@ def _select_beta_rules(algorithms: Any, keep: list[str]) -> dict[str, Any]:
 
 
 def _validate_learner(learner: dict[str, Any]) -> None:
-    if "dtype" in learner and learner["dtype"] not in DTYPES:
-        raise GridError(f"learner.dtype: expected one of {sorted(DTYPES)}, got {learner['dtype']!r}")
     for key in ("gamma", "trace_lambda"):
         if key in learner and not (isinstance(learner[key], (int, float)) and 0 <= learner[key] <= 1):
             raise GridError(f"learner.{key}: expected a number in [0, 1], got {learner[key]!r}")
@@ -298,7 +299,7 @@ def _validate_learner(learner: dict[str, Any]) -> None:
 
 
 def load_grid(path: str | Path, **overrides: Any) -> Grid:
-    """Read and validate a grid file; ``overrides`` (episodes, runs, beta_rules, shard_size, algorithms, dtype)
+    """Read and validate a grid file; ``overrides`` (episodes, runs, beta_rules, shard_size, algorithms)
     as in :func:`parse_grid`."""
     try:
         config = yaml.safe_load(Path(path).read_text())

@@ -71,23 +71,23 @@ def require_ray() -> Any:
 
 
 def run_shards_task(
-    config: dict[str, Any], shards: list[int], device: str, compile: bool, fingerprint: str
+    config: dict[str, Any], shards: list[int], fingerprint: str
 ) -> list[tuple[int, dict[str, np.ndarray], dict[str, Any]]]:
     """The Ray task: run the shards one after another; returns (shard, arrays, where it ran) for each."""
-    import torch as th
+    import numba
 
     here = code_fingerprint()
     if here != fingerprint:
         raise RuntimeError(
             f"this worker ({socket.gethostname()}) runs other code than the driver (code fingerprint {here}, "
-            f"driver {fingerprint}): install the same sb3-i2nac, torch and numpy on every node"
+            f"driver {fingerprint}): install the same sb3-i2nac, numba and numpy on every node"
         )
-    th.set_num_threads(1)  # one Ray CPU, one thread (as the local --workers processes)
+    numba.set_num_threads(1)  # one Ray CPU, one thread (as the local --workers processes)
     grid = parse_grid(config)
     out = []
     for shard in shards:
         start = time.perf_counter()
-        arrays = run_shard(grid, shard, device, compile=compile)
+        arrays = run_shard(grid, shard)
         info = {"node": socket.gethostname(), "pid": os.getpid(), "seconds": time.perf_counter() - start}
         out.append((shard, arrays, info))
     return out
@@ -113,14 +113,11 @@ def check_result(grid: Grid, shard: int, arrays: dict[str, np.ndarray]) -> None:
 def run_grid_ray(
     grid: Grid,
     out: str | Path,
-    device: str = "cpu",
     progress: bool = True,
     shards: Iterable[int] | None = None,
-    compile: bool = False,
     address: str | None = None,
     shards_per_task: int = 1,
     num_cpus: int | None = None,
-    num_gpus_per_shard: float | None = None,
     max_retries: int = 3,
     on_shard: Callable[[int, dict[str, Any]], None] | None = None,
 ) -> list[int]:
@@ -128,16 +125,12 @@ def run_grid_ray(
 
     :param address: ``None`` starts a local Ray runtime for this run (``num_cpus`` CPUs, default all) and
         stops it at the end; ``"auto"``, ``"HOST:PORT"`` or ``"ray://HOST:PORT"`` connects to a running
-        cluster (every node needs this package, torch and numpy in the driver's versions). If Ray is already
+        cluster (every node needs this package, numba and numpy in the driver's versions). If Ray is already
         initialised in this process, that runtime is used and left running.
     :param shards_per_task: shards one task runs one after another in the same worker process. More per task
-        amortises the worker's start-up — a GPU task gets a fresh process by default (Ray's ``max_calls=1``
-        for GPU tasks), so torch import, CUDA initialisation and ``--compile`` are paid once per task — at
-        the price of coarser fault tolerance: the results of a task reach the store when all its shards are
-        done, and a lost worker costs the task's whole batch (recomputed by the retry). Results per shard
-        are the same for any value.
-    :param num_gpus_per_shard: GPUs a task (so each running shard) holds with ``device="cuda"``; default 1,
-        fractions share a GPU between shards (e.g. 0.25: four shards per GPU).
+        amortises the worker's start-up (imports, loading the compiled kernels) at the price of coarser fault
+        tolerance: the results of a task reach the store when all its shards are done, and a lost worker costs
+        the task's whole batch (recomputed by the retry). Results per shard are the same for any value.
     :param max_retries: reruns of a task whose worker process or node died (-1: no limit).
     :param on_shard: called with (shard, {"node", "pid", "seconds"}) after each shard is stored.
     """
@@ -147,12 +140,6 @@ def run_grid_ray(
         raise ValueError(f"num_cpus must be >= 1, got {num_cpus}")
     if num_cpus is not None and address is not None:
         raise ValueError("num_cpus sizes a local Ray runtime; a cluster (address given) has its own CPUs")
-    if device == "cuda":
-        num_gpus_per_shard = 1.0 if num_gpus_per_shard is None else float(num_gpus_per_shard)
-        if not num_gpus_per_shard > 0:
-            raise ValueError(f"num_gpus_per_shard must be > 0, got {num_gpus_per_shard}")
-    elif num_gpus_per_shard is not None:
-        raise ValueError("num_gpus_per_shard needs device='cuda'")
     if max_retries < -1:
         raise ValueError(f"max_retries must be >= -1, got {max_retries}")
     out = Path(out)
@@ -177,10 +164,7 @@ def run_grid_ray(
             grid,
             out,
             todo,
-            device,
-            compile,
             shards_per_task,
-            num_gpus_per_shard,
             max_retries,
             progress,
             on_shard,
@@ -196,30 +180,17 @@ def _submit_and_store(
     grid: Grid,
     out: Path,
     todo: list[int],
-    device: str,
-    compile: bool,
     shards_per_task: int,
-    num_gpus: float | None,
     max_retries: int,
     progress: bool,
     on_shard: Callable[[int, dict[str, Any]], None] | None,
     local: bool,
 ) -> list[int]:
-    resources = ray.cluster_resources()
-    if num_gpus and resources.get("GPU", 0) < num_gpus:
-        message = f"the Ray cluster has {resources.get('GPU', 0)} GPU(s), a task asks for {num_gpus}"
-        if local:
-            raise RuntimeError(message)
-        print(f"i2nac-sweep: warning: {message}; the tasks wait for a GPU node to join", file=sys.stderr)
-
-    # num_gpus in ray.remote (not .options) keeps Ray's fresh-process-per-GPU-task default (max_calls=1)
-    task = ray.remote(num_cpus=1, num_gpus=num_gpus or 0, max_retries=max_retries, retry_exceptions=False)(
-        run_shards_task
-    )
+    task = ray.remote(num_cpus=1, max_retries=max_retries, retry_exceptions=False)(run_shards_task)
     fingerprint = code_fingerprint()
     config_ref = ray.put(grid.config)
     batches = [todo[i : i + shards_per_task] for i in range(0, len(todo), shards_per_task)]
-    pending = {task.remote(config_ref, batch, device, compile, fingerprint): batch for batch in batches}
+    pending = {task.remote(config_ref, batch, fingerprint): batch for batch in batches}
 
     steps = grid.episodes * grid.learner_spec().episode_steps
     bar = _progress(sum(len(grid.shard_runs(i)) for i in todo) * steps, progress)
@@ -243,7 +214,7 @@ def _submit_and_store(
             for shard, arrays, info in results:
                 if shard in stored:
                     raise RuntimeError(f"shard {shard} arrived twice")  # cannot happen: one task per shard
-                store_shard(out, shard, arrays, device)
+                store_shard(out, shard, arrays, "cpu")
                 stored.add(shard)
                 bar.update(len(arrays["runs"]) * steps)
                 if on_shard is not None:

@@ -20,6 +20,7 @@ shard starts over, with a warning that says why.
 
 from __future__ import annotations
 
+import dataclasses
 import hashlib
 import json
 import os
@@ -31,9 +32,10 @@ from collections.abc import Callable, Iterable
 from pathlib import Path
 from typing import Any
 
+import numba
 import numpy as np
-import torch as th
 
+from sb3_i2nac.i2nac import DEFAULTS
 from sb3_i2nac.sweep.engine import Population
 from sb3_i2nac.sweep.grid import Grid, parse_grid
 
@@ -69,7 +71,7 @@ def _hash_sources() -> str:
     import envs
     import sb3_i2nac
 
-    digest = hashlib.sha256(f"torch {th.__version__} numpy {np.__version__}".encode())
+    digest = hashlib.sha256(f"numba {numba.__version__} numpy {np.__version__}".encode())
     for package in (sb3_i2nac, envs):
         root = Path(package.__file__).parent
         for path in sorted(root.rglob("*.py")):
@@ -83,7 +85,7 @@ _CODE_FINGERPRINT = _hash_sources()
 
 
 def code_fingerprint() -> str:
-    """Hash of the code a shard's result depends on: our sources (as imported), torch and numpy versions.
+    """Hash of the code a shard's result depends on: our sources (as imported), numba and numpy versions.
 
     Other code computes other numbers: a Ray task refuses to run on a node whose fingerprint differs from the
     driver's, and a shard's checkpoint is resumed only by the code that wrote it.
@@ -91,9 +93,9 @@ def code_fingerprint() -> str:
     return _CODE_FINGERPRINT
 
 
-def population_for(grid: Grid, runs: np.ndarray, seed: int, device: str = "cpu", compile: bool = False) -> Population:
-    """The population engine for the given global runs of the grid (their step sizes and critics, the grid's
-    settings)."""
+def population_for(grid: Grid, runs: np.ndarray, device: str = "cpu") -> Population:
+    """The population engine for the given global runs of the grid (their step sizes, critics and random-stream
+    keys, the grid's settings)."""
     hp = grid.hyperparameters(runs)
     return Population(
         hp["alpha"],
@@ -101,10 +103,9 @@ def population_for(grid: Grid, runs: np.ndarray, seed: int, device: str = "cpu",
         hp["alpha_theta"],
         hp["beta"],
         grid.learner_spec(),
-        seed,
-        device,
-        compile=compile,
+        device=device,
         critic=hp["critic"],
+        keys=grid.run_keys(runs),
     )
 
 
@@ -113,7 +114,6 @@ def run_shard(
     shard: int,
     device: str = "cpu",
     on_episode: Callable[[int], None] | None = None,
-    compile: bool = False,
     compact: bool = True,
     checkpoint: Path | None = None,
     checkpoint_seconds: float = CHECKPOINT_SECONDS,
@@ -126,7 +126,7 @@ def run_shard(
     whether, when or how often the shard was checkpointed and resumed.
     """
     runs = grid.shard_runs(shard)
-    population = population_for(grid, runs, grid.shard_seed(shard), device, compile)
+    population = population_for(grid, runs, device)
     rewards = np.full((len(runs), grid.episodes), np.nan)
     if checkpoint is not None:
         checkpoint = Path(checkpoint)
@@ -135,7 +135,7 @@ def run_shard(
     for episode in range(population.episode, grid.episodes):
         if population.num_learners == 0:
             break  # every learner is frozen: the remaining episodes stay nan
-        rewards[:, episode] = population.run_episode().cpu().numpy()
+        rewards[:, episode] = population.run_episode()
         if compact and int(population.active.sum()) <= COMPACT_BELOW * population.num_learners:
             population.compact()  # frozen learners cost nothing from here on (results unchanged)
         if checkpoint is not None and episode + 1 < grid.episodes:
@@ -148,18 +148,18 @@ def run_shard(
     return {
         "runs": runs,
         "rewards": rewards,
-        "diverged_episode": diverged_episode.cpu().numpy(),
-        "diverged_quantity": diverged_quantity.cpu().numpy(),
+        "diverged_episode": diverged_episode,
+        "diverged_quantity": diverged_quantity,
     }
 
 
-def computed_by(device: str | th.device) -> str:
-    """Provenance of a result: the code fingerprint and the device type (CPU and CUDA draw different random
-    streams and round differently, so their shards are not bit-for-bit comparable)."""
-    return f"{code_fingerprint()} on {th.device(device).type}"
+def computed_by(device: str) -> str:
+    """Provenance of a result: the code fingerprint and the device type (stores of the torch engine recorded
+    "cpu" or "cuda"; the kernels run on the CPU)."""
+    return f"{code_fingerprint()} on {device}"
 
 
-def _checkpoint_identity(grid: Grid, shard: int, device: str | th.device) -> dict[str, str]:
+def _checkpoint_identity(grid: Grid, shard: int, device: str) -> dict[str, str]:
     code = computed_by(device)
     return {"grid": grid.fingerprint(), "code": code, "shard": str(shard), "episodes": str(grid.episodes)}
 
@@ -204,7 +204,7 @@ def checkpoint_episodes(out: Path, shard: int) -> int:
         return 0
 
 
-def store_shard(out: Path, shard: int, arrays: dict[str, np.ndarray], device: str | th.device) -> None:
+def store_shard(out: Path, shard: int, arrays: dict[str, np.ndarray], device: str) -> None:
     """Write a finished shard into the store, stamped (key ``code``) with :func:`computed_by` (so a store
     resumed by other code or on another device says so in its report), then drop its checkpoint."""
     write_atomic(shard_path(out, shard), {**arrays, "code": np.array(computed_by(device))})
@@ -280,18 +280,17 @@ def run_grid(
     progress: bool = True,
     shards: Iterable[int] | None = None,
     workers: int = 1,
-    compile: bool = False,
     checkpoint_seconds: float = CHECKPOINT_SECONDS,
+    threads: int | None = None,
 ) -> list[int]:
     """Run every missing shard (or the given ones) of the grid into ``out``; returns the shards run.
 
     Shards in flight are checkpointed every ``checkpoint_seconds`` into ``out/partial/`` and continued from
     there by the next run (see the module doc).
 
-    ``workers > 1`` runs that many shards at once in worker processes; a shard's result does not depend on
-    where it ran. Every shard runs on ONE torch thread, also in this process (the thread count is restored
-    afterwards): parallelism comes from ``workers`` (or Ray), and several multi-threaded processes on the
-    same cores make inductor's OpenMP kernels spin against each other (measured: 3-7x slower per step).
+    ``workers > 1`` runs that many shards at once in worker processes, each on one numba thread; with one
+    worker the shard's learners run on ``threads`` numba threads (default: numba's, the core count; the
+    setting is restored afterwards). A run's result does not depend on where, or on how many threads, it ran.
     """
     if not checkpoint_seconds >= 0:
         raise ValueError(f"checkpoint_seconds must be >= 0, got {checkpoint_seconds}")
@@ -306,8 +305,8 @@ def run_grid(
     bar = _progress(sum(left.values()), progress)
     try:
         if workers <= 1:
-            threads = th.get_num_threads()
-            th.set_num_threads(1)
+            before = numba.get_num_threads()
+            numba.set_num_threads(before if threads is None else int(threads))
             try:
                 for shard in todo:
                     result = run_shard(
@@ -315,15 +314,14 @@ def run_grid(
                         shard,
                         device,
                         lambda k: bar.update(k * steps_per_episode),
-                        compile,
                         checkpoint=partial_path(out, shard),
                         checkpoint_seconds=checkpoint_seconds,
                     )
                     store_shard(out, shard, result, device)
             finally:
-                th.set_num_threads(threads)
+                numba.set_num_threads(before)
         else:
-            _run_parallel(grid, out, todo, device, workers, compile, checkpoint_seconds, bar, left)
+            _run_parallel(grid, out, todo, device, workers, checkpoint_seconds, bar, left)
     finally:
         bar.close()
     return todo
@@ -336,7 +334,7 @@ _PROGRESS: Any = None
 def _init_worker(progress: Any, driver: int) -> None:
     global _PROGRESS
     _PROGRESS = progress
-    th.set_num_threads(1)
+    numba.set_num_threads(1)  # parallelism comes from the workers
     _exit_with_parent(driver)
 
 
@@ -356,7 +354,7 @@ def _exit_with_parent(driver: int, poll_seconds: float = 1.0) -> None:
 
 
 def _worker(args: tuple) -> int:
-    config, out, shard, device, compile, checkpoint_seconds = args  # one torch thread: set by _init_worker
+    config, out, shard, device, checkpoint_seconds = args  # one numba thread: set by _init_worker
     grid = parse_grid(config)
     steps = grid.learner_spec().episode_steps
     progress = _PROGRESS
@@ -365,7 +363,6 @@ def _worker(args: tuple) -> int:
         shard,
         device,
         None if progress is None else lambda k: progress.put((shard, k * steps)),  # after every episode
-        compile=compile,
         checkpoint=partial_path(out, shard),
         checkpoint_seconds=checkpoint_seconds,
     )
@@ -379,7 +376,6 @@ def _run_parallel(
     todo: list[int],
     device: str,
     workers: int,
-    compile: bool,
     checkpoint_seconds: float,
     bar: Any,
     left: dict[int, int],
@@ -400,10 +396,7 @@ def _run_parallel(
     shown = dict.fromkeys(todo, 0)  # learner-steps shown per shard
     pool = ProcessPoolExecutor(workers, mp_context=ctx, initializer=_init_worker, initargs=(progress, os.getpid()))
     try:
-        pending = {
-            shard: pool.submit(_worker, (grid.config, out, shard, device, compile, checkpoint_seconds))
-            for shard in todo
-        }
+        pending = {shard: pool.submit(_worker, (grid.config, out, shard, device, checkpoint_seconds)) for shard in todo}
         while pending:
             try:
                 shard, steps = progress.get(timeout=0.5)
@@ -445,7 +438,7 @@ def store_status(out: str | Path) -> dict[str, Any]:
     except (OSError, ValueError, KeyError) as err:
         raise FileNotFoundError(f"{out}: not an i2nac-sweep results folder (manifest.json: {err})") from None
     unfinished = missing_shards(grid, out)
-    this_code = {computed_by(device) for device in ("cpu", "cuda")}  # a checkpoint's "code" identity
+    this_code = {computed_by("cpu")}  # a checkpoint's "code" identity
     in_flight = []
     for shard in unfinished:
         path = partial_path(out, shard)
@@ -522,17 +515,31 @@ def _progress(total: int, enabled: bool) -> Any:
     return tqdm(total=total, unit=" learner-steps", unit_scale=True, smoothing=0.1, mininterval=1.0)
 
 
-def measure_throughput(grid: Grid, num_learners: int, steps: int, device: str = "cpu", compile: bool = False) -> float:
-    """Learner-steps per second of the engine on the grid's first ``num_learners`` runs (for benchmarks)."""
-    population = population_for(grid, np.arange(num_learners) % grid.num_runs, 0, device, compile)
-    population.reset_episode()
-    for _ in range(10):
-        population.step()
-    if population.device.type == "cuda":
-        th.cuda.synchronize()
-    start = time.perf_counter()
-    for _ in range(steps):
-        population.step()
-    if population.device.type == "cuda":
-        th.cuda.synchronize()
-    return num_learners * steps / (time.perf_counter() - start)
+def measure_throughput(grid: Grid, num_learners: int, steps: int, threads: int = 1) -> float:
+    """Learner-steps per second of the engine (for benchmarks): ``num_learners`` learners with the grid's
+    settings at the library's default step sizes, policy updates on (no warm-up), ``steps`` steps in one kernel
+    call after a short call that compiles or loads the kernel. Frozen learners cost nothing, so a benchmark of
+    divergent sets would flatter the engine: this one raises if any learner diverged."""
+    spec = dataclasses.replace(grid.learner_spec(), warmup_episodes=0)
+    k = num_learners
+    population = Population(
+        [DEFAULTS["npg_learning_rate"]] * k,
+        [DEFAULTS["critic_learning_rate"]] * k,
+        [DEFAULTS["learning_rate"]] * k,
+        [DEFAULTS["beta"]] * k,
+        spec,
+        seed=grid.seed,
+    )
+    before = numba.get_num_threads()
+    numba.set_num_threads(threads)
+    try:
+        population.reset_episode()
+        population.step(2)
+        start = time.perf_counter()
+        population.step(steps)
+        seconds = time.perf_counter() - start
+    finally:
+        numba.set_num_threads(before)
+    if not population.active.all():
+        raise RuntimeError("a learner diverged during the throughput measurement; its steps were not computed")
+    return k * steps / seconds

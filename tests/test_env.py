@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import subprocess
 import sys
@@ -10,12 +11,11 @@ import warnings
 import gymnasium as gym
 import numpy as np
 import pytest
-import torch as th
 from stable_baselines3.common.env_checker import check_env
 
 import envs
 from envs import PendulumParams, PendulumSwingUpEnv, pendulum_step
-from envs.pendulum import pendulum_reset, wrap_angle
+from envs.pendulum import pendulum_reset, pendulum_transition, wrap_angle
 
 PI = math.pi
 
@@ -114,6 +114,10 @@ def test_wrapping_across_pi() -> None:
     np.testing.assert_allclose(
         wrap_angle(np.array([0.0, 3 * PI + 0.5, -PI - 0.5, 10.0])), [0, -PI + 0.5, PI - 0.5, 10 - 4 * PI]
     )
+    # a float in, a float out
+    wrapped = wrap_angle(3 * PI + 0.5)
+    assert isinstance(wrapped, float)
+    assert wrapped == pytest.approx(-PI + 0.5, rel=1e-14)
 
 
 def test_speed_is_clipped() -> None:
@@ -178,46 +182,84 @@ def test_pendulum_reset_function() -> None:
     q0, qdot0 = pendulum_reset(u)
     np.testing.assert_allclose(q0, [-PI, -PI / 2, 0.0, PI * 0.998])
     np.testing.assert_array_equal(qdot0, np.zeros(4))
-    q0t, qdot0t = pendulum_reset(th.tensor(u))
-    assert isinstance(q0t, th.Tensor)
-    np.testing.assert_allclose(q0t.numpy(), q0)
-    assert th.equal(qdot0t, th.zeros(4, dtype=th.float64))
+    # a float in, floats out
+    q0f, qdot0f = pendulum_reset(0.25)
+    assert isinstance(q0f, float) and isinstance(qdot0f, float)
+    assert (q0f, qdot0f) == (-PI / 2, 0.0)
 
 
-def test_numpy_torch_and_env_agree() -> None:
+def reference_step(q: np.ndarray, qdot: np.ndarray, action: np.ndarray, p: PendulumParams):
+    """The dynamics written out with numpy (the pre-kernel formula of envs/pendulum.py), as an oracle."""
+    tau = p.torque_scale * np.clip(action, -1.0, 1.0)
+    qddot = (-p.friction * qdot + p.mass * p.gravity * p.length * np.sin(q) + tau) / (p.mass * p.length**2)
+    qdot_next = np.clip(qdot + p.dt * qddot, -p.max_speed, p.max_speed)
+    q_next = ((q + p.dt * qdot_next + PI) % (2.0 * PI)) - PI
+    return q_next, qdot_next, np.cos(q_next) - (qdot_next / (p.max_speed * PI)) ** 2
+
+
+@pytest.mark.parametrize(
+    "params", [PendulumParams(), PendulumParams(mass=0.7, length=1.3, gravity=3.0, friction=0.2, dt=0.05)]
+)
+def test_numpy_reference_and_env_agree(params: PendulumParams) -> None:
     rng = np.random.default_rng(0)
     k, steps = 6, 50
-    p = PendulumParams()
+    p = params
     q_np = rng.uniform(-PI, PI, size=k)
     qdot_np = rng.uniform(-15.0, 15.0, size=k)
     actions = rng.uniform(-2.0, 2.0, size=(steps, k))
-    q_th, qdot_th = th.tensor(q_np), th.tensor(qdot_np)
-    env_list = [make_at(q_np[i], qdot_np[i]) for i in range(k)]
+    q_ref, qdot_ref = q_np.copy(), qdot_np.copy()
+    env_list = [make_at(q_np[i], qdot_np[i], **dataclasses.asdict(p)) for i in range(k)]
     for t in range(steps):
         q_np, qdot_np, r_np = pendulum_step(q_np, qdot_np, actions[t], p)
-        q_th, qdot_th, r_th = pendulum_step(q_th, qdot_th, th.tensor(actions[t]), p)
-        assert isinstance(r_th, th.Tensor) and r_th.dtype == th.float64 and r_th.shape == (k,)
-        assert isinstance(r_np, np.ndarray) and r_np.shape == (k,)
+        assert isinstance(r_np, np.ndarray) and r_np.dtype == np.float64 and r_np.shape == (k,)
+        q_ref, qdot_ref, r_ref = reference_step(q_ref, qdot_ref, actions[t], p)
         r_env = []
         for i, env in enumerate(env_list):
             _, r, *_ = env.step(np.array([actions[t, i]]))
             r_env.append(r)
         states = np.stack([env.state for env in env_list])
-        np.testing.assert_allclose(q_th.numpy(), q_np, rtol=1e-12, atol=1e-12)
-        np.testing.assert_allclose(qdot_th.numpy(), qdot_np, rtol=1e-12, atol=1e-12)
-        np.testing.assert_allclose(r_th.numpy(), r_np, rtol=1e-12, atol=1e-12)
+        np.testing.assert_allclose(q_np, q_ref, rtol=1e-12, atol=1e-12)
+        np.testing.assert_allclose(qdot_np, qdot_ref, rtol=1e-12, atol=1e-12)
+        np.testing.assert_allclose(r_np, r_ref, rtol=1e-12, atol=1e-12)
         np.testing.assert_allclose(states[:, 0], q_np, rtol=1e-12, atol=1e-12)
         np.testing.assert_allclose(states[:, 1], qdot_np, rtol=1e-12, atol=1e-12)
         np.testing.assert_allclose(r_env, r_np, rtol=1e-12, atol=1e-12)
+        # the scalar kernel, with the constants in PendulumParams.constants()' order
+        for i in range(k):
+            one = pendulum_transition(float(states[i, 0]), float(states[i, 1]), 0.3, *p.constants())
+            two = reference_step(states[i, 0], states[i, 1], 0.3, p)
+            np.testing.assert_allclose(one, two, rtol=1e-12, atol=1e-12)
+
+
+def test_params_constants_order() -> None:
+    p = PendulumParams(mass=2.0, length=3.0, gravity=4.0, friction=5.0, dt=6.0, max_speed=7.0, torque_scale=8.0)
+    assert p.constants() == (2.0, 3.0, 4.0, 5.0, 6.0, 7.0, 8.0)
+    assert all(isinstance(c, float) for c in p.constants())
 
 
 def test_array_function_batch_shapes() -> None:
     p = PendulumParams()
-    q = th.zeros(3, 4, dtype=th.float64)
-    out = pendulum_step(q, q + 1.0, th.ones(3, 4, dtype=th.float64), p)
-    assert all(o.shape == (3, 4) for o in out)
-    out32 = pendulum_step(q.float(), q.float(), q.float(), p)
-    assert all(o.dtype == th.float32 for o in out32)
+    rng = np.random.default_rng(1)
+    q = rng.uniform(-PI, PI, size=(3, 4))
+    qdot = rng.uniform(-15.0, 15.0, size=(3, 4))
+    action = rng.uniform(-2.0, 2.0, size=(3, 4))
+    out = pendulum_step(q, qdot, action, p)
+    assert all(isinstance(o, np.ndarray) and o.shape == (3, 4) and o.dtype == np.float64 for o in out)
+    flat = pendulum_step(q.reshape(-1), qdot.reshape(-1), action.reshape(-1), p)
+    for o, f in zip(out, flat, strict=True):
+        np.testing.assert_array_equal(o.reshape(-1), f)
+    # broadcasting: one action for every pendulum, a column of velocities
+    out_b = pendulum_step(q, qdot[:, :1], 0.5, p)
+    assert all(o.shape == (3, 4) for o in out_b)
+    expected = pendulum_step(q, np.broadcast_to(qdot[:, :1], (3, 4)), np.full((3, 4), 0.5), p)
+    for o, e in zip(out_b, expected, strict=True):
+        np.testing.assert_array_equal(o, e)
+    # float32 inputs are computed (and returned) in float64
+    out32 = pendulum_step(q.astype(np.float32), qdot.astype(np.float32), action.astype(np.float32), p)
+    assert all(o.dtype == np.float64 for o in out32)
+    ref32 = reference_step(*(x.astype(np.float32).astype(np.float64) for x in (q, qdot, action)), p)
+    for o, r in zip(out32, ref32, strict=True):
+        np.testing.assert_allclose(o, r, rtol=1e-12, atol=1e-12)
 
 
 def test_check_env_passes_without_warnings() -> None:

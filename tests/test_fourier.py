@@ -7,7 +7,6 @@ import math
 
 import numpy as np
 import pytest
-import torch as th
 
 from sb3_i2nac.fourier import (
     DEFAULT_MAX_FEATURES,
@@ -46,11 +45,14 @@ def test_full_coefficients_count_and_order(dim: int, order: int) -> None:
     np.testing.assert_array_equal(c, grid)
 
 
+@pytest.mark.parametrize("coupling", [None, 1])
+@pytest.mark.parametrize("order", [3, 7])
 @pytest.mark.parametrize("dim", [1, 2, 3])
-def test_fourier_features_equal_double_loop(dim: int) -> None:
+def test_fourier_features_equal_double_loop(dim: int, order: int, coupling: int | None) -> None:
+    # the kernel's angle-addition recurrence (and its outer-product path for the full 2-D basis, and the
+    # general path for a coupled one) against cos(pi c . x) summed by hand
     rng = np.random.default_rng(dim)
-    order = 3
-    c = fourier_coefficients(dim, order)
+    c = fourier_coefficients(dim, order, coupling)
     x = rng.uniform(0.0, 1.0, size=(7, dim))
     got = fourier_features(x, c)
     assert got.shape == (7, c.shape[0])
@@ -62,9 +64,10 @@ def test_fourier_features_equal_double_loop(dim: int) -> None:
             assert got[b, i] == pytest.approx(math.cos(math.pi * s), abs=1e-13)
     # unbatched input
     np.testing.assert_allclose(fourier_features(x[0], c), got[0], rtol=0, atol=1e-14)
-    # torch float64 agrees
-    got_t = fourier_features(th.as_tensor(x), th.as_tensor(c))
-    np.testing.assert_allclose(got_t.numpy(), got, rtol=0, atol=1e-13)
+    # any leading batch shape
+    np.testing.assert_allclose(
+        fourier_features(x[:6].reshape(2, 3, dim), c), got[:6].reshape(2, 3, -1), rtol=0, atol=1e-14
+    )
 
 
 def test_fourier_features_1d_written_out() -> None:
@@ -156,15 +159,13 @@ def test_basis_on_paper_bounds() -> None:
     np.testing.assert_allclose(mid, expected_mid, atol=1e-13)
 
 
-def test_basis_numpy_and_torch_agree() -> None:
+def test_basis_features_equal_direct_formula() -> None:
     rng = np.random.default_rng(3)
     basis = FourierBasis(PAPER_LOW, PAPER_HIGH, order=7)
     obs = rng.uniform(PAPER_LOW * 1.2, PAPER_HIGH * 1.2, size=(9, 2))
     f_np = basis.features(obs)
-    f_t = basis.features(th.as_tensor(obs))
-    assert isinstance(f_t, th.Tensor) and f_t.dtype == th.float64
+    assert isinstance(f_np, np.ndarray) and f_np.dtype == np.float64
     assert f_np.shape == (9, 64)
-    np.testing.assert_allclose(f_t.numpy(), f_np, rtol=0, atol=1e-13)
     # direct: cos(pi c . x) with x = clip((s - low) / (high - low))
     x = np.clip((obs - PAPER_LOW) / (PAPER_HIGH - PAPER_LOW), 0.0, 1.0)
     direct = np.array([[math.cos(PI * (i * r[0] + j * r[1])) for i in range(8) for j in range(8)] for r in x])
@@ -214,9 +215,8 @@ def test_unbounded_dimensions_running_statistics() -> None:
     np.testing.assert_allclose(got[:, 0], squash(probe[:, 0], mean, std), rtol=1e-12)
     np.testing.assert_allclose(got[:, 0], squash(probe[:, 0], mean, std_pop), rtol=1e-8)
     np.testing.assert_allclose(got[:, 1], [0.6, 0.0, 1.0], atol=1e-15)
-    # torch path reads the same buffers
-    np.testing.assert_allclose(basis.normalize(th.as_tensor(probe)).numpy(), got, rtol=0, atol=1e-14)
-    np.testing.assert_allclose(basis.features(th.as_tensor(probe)).numpy(), basis.features(probe), atol=1e-13)
+    # the features are those of the normalised inputs
+    np.testing.assert_allclose(basis.features(probe), fourier_features(got, basis.coefficients.numpy()), atol=1e-14)
 
     # the statistics are buffers: saved and restored with the state dict
     state = basis.state_dict()
@@ -227,7 +227,6 @@ def test_unbounded_dimensions_running_statistics() -> None:
     assert not np.allclose(fresh.features(probe), basis.features(probe))
     fresh.load_state_dict(state)
     np.testing.assert_array_equal(fresh.features(probe), basis.features(probe))
-    np.testing.assert_allclose(fresh.features(th.as_tensor(probe)).numpy(), basis.features(probe), atol=1e-13)
 
 
 def test_bounded_basis_ignores_statistics() -> None:

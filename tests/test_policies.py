@@ -6,10 +6,11 @@ import math
 
 import numpy as np
 import pytest
+import reference as ref
 import torch as th
 from gymnasium import spaces
 
-from sb3_i2nac.policies import I2NACPolicy
+from sb3_i2nac.policies import ACTIVATIONS, DEFAULT_NET_ARCH, I2NACPolicy, MlpLayout, mlp_backward, mlp_forward
 
 PI = math.pi
 
@@ -83,30 +84,42 @@ def test_psi_equals_finite_differences_of_log_pi(case: str) -> None:
 
 @pytest.mark.parametrize("case", CASES)
 def test_psi_equals_torch_autograd(case: str) -> None:
+    """The kernels' hand-derived psi against torch autograd of log pi written independently in torch
+    (tests/reference.py, the pre-kernel formulas)."""
     policy = make_policy(case)
     rng = np.random.default_rng(10 + CASES.index(case))
     n = 5
     theta = random_theta(policy, rng)
     obs = random_obs(policy, rng, n)
     noise = random_noise(policy, rng, n)
-    action, psi, _ = policy.sample_and_psi(theta, obs, noise)
+    action, psi, params = policy.sample_and_psi(theta, obs, noise)
     assert psi.shape == (n, policy.num_params)
+    # the distribution and log pi agree with the reference's (the kernel's sigmoid is 1 / (1 + exp(-x))
+    # and its sums run in another order: equal to rounding)
+    for p, p_ref in zip(params, ref.distribution_params(policy, theta, obs), strict=True):
+        np.testing.assert_allclose(p, p_ref.numpy(), rtol=1e-12, atol=1e-14)
+    logp_ref = ref.log_prob(policy, theta, obs, action).numpy()
+    np.testing.assert_allclose(policy.log_prob(theta, obs, action), logp_ref, rtol=1e-12, atol=1e-12)
+    if not policy.is_discrete:  # the sample is mean + std * noise
+        np.testing.assert_allclose(action, params[0] + params[1] * noise, rtol=1e-15, atol=1e-15)
     action_t = th.as_tensor(action)
     for b in range(n):
         theta_t = th.tensor(theta, dtype=th.float64, requires_grad=True)
-        logp = policy.log_prob(theta_t, th.as_tensor(obs[b]), action_t[b])
+        logp = ref.log_prob(policy, theta_t, obs[b], action_t[b])
         (grad,) = th.autograd.grad(logp, theta_t)
-        np.testing.assert_allclose(psi[b], grad.numpy(), rtol=1e-10, atol=1e-12)
+        np.testing.assert_allclose(psi[b], grad.numpy(), rtol=1e-12, atol=1e-12)
     # per-sample theta (the population engine's layout): one backward gives every row
-    theta_b = th.tensor(np.tile(theta, (n, 1)), dtype=th.float64, requires_grad=True)
-    logp = policy.log_prob(theta_b, th.as_tensor(obs), action_t)
+    thetas = theta + rng.normal(scale=0.1, size=(n, policy.num_params))
+    action_rows, psi_rows, _ = policy.sample_and_psi(thetas, obs, noise)
+    theta_b = th.tensor(thetas, dtype=th.float64, requires_grad=True)
+    logp = ref.log_prob(policy, theta_b, obs, action_rows)
     assert logp.shape == (n,)
     (grad_b,) = th.autograd.grad(logp.sum(), theta_b)
-    np.testing.assert_allclose(psi, grad_b.numpy(), rtol=1e-10, atol=1e-12)
+    np.testing.assert_allclose(psi_rows, grad_b.numpy(), rtol=1e-12, atol=1e-12)
 
 
 @pytest.mark.parametrize("case", CASES)
-def test_batched_psi_equals_row_by_row_and_torch(case: str) -> None:
+def test_batched_psi_equals_row_by_row(case: str) -> None:
     policy = make_policy(case)
     rng = np.random.default_rng(20 + CASES.index(case))
     n = 5
@@ -120,13 +133,59 @@ def test_batched_psi_equals_row_by_row_and_torch(case: str) -> None:
         np.testing.assert_allclose(psi[b], psi_b, rtol=1e-12, atol=1e-13)
         for p, p_b in zip(params, params_b, strict=True):
             np.testing.assert_allclose(p[b], p_b, rtol=1e-14, atol=1e-15)
-    # the torch path (population engine) gives the same numbers, also with per-sample theta
-    action_t, psi_t, _ = policy.sample_and_psi(th.as_tensor(theta), th.as_tensor(obs), th.as_tensor(noise))
-    np.testing.assert_allclose(action_t.numpy(), action, rtol=1e-14, atol=1e-15)
-    np.testing.assert_allclose(psi_t.numpy(), psi, rtol=1e-12, atol=1e-13)
-    theta_b = np.tile(theta, (n, 1))
-    _, psi_bt, _ = policy.sample_and_psi(th.as_tensor(theta_b), th.as_tensor(obs), th.as_tensor(noise))
-    np.testing.assert_allclose(psi_bt.numpy(), psi, rtol=1e-12, atol=1e-13)
+    # per-sample theta (the population engine's layout) gives the same numbers
+    action_b, psi_b, _ = policy.sample_and_psi(np.tile(theta, (n, 1)), obs, noise)
+    np.testing.assert_allclose(action_b, action, rtol=1e-14, atol=1e-15)
+    np.testing.assert_allclose(psi_b, psi, rtol=1e-12, atol=1e-13)
+    # any leading batch shape: (2, 3) rows are the same as 6 rows
+    obs6, noise6 = random_obs(policy, rng, 6), random_noise(policy, rng, 6)
+    action6, psi6, _ = policy.sample_and_psi(theta, obs6, noise6)
+    action23, psi23, _ = policy.sample_and_psi(theta, obs6.reshape(2, 3, -1), noise6.reshape(2, 3, *noise6.shape[1:]))
+    assert psi23.shape == (2, 3, policy.num_params)
+    np.testing.assert_array_equal(action23.reshape(action6.shape), action6)
+    np.testing.assert_array_equal(psi23.reshape(6, -1), psi6)
+
+
+# --- the flat-parameter MLP: mlp_forward / mlp_backward -------------------------------------------------------
+
+
+@pytest.mark.parametrize("activation", ACTIVATIONS)
+@pytest.mark.parametrize("sizes", [(3, 2), (4, 6, 5, 3), (2, 7, 4)])
+def test_mlp_forward_and_backward_equal_torch_reference(sizes: tuple[int, ...], activation: str) -> None:
+    """mlp_forward against the torch reference's forward pass; mlp_backward(grad_out) against torch autograd of
+    ``grad_out . output`` (a vector-Jacobian product), for shared and per-sample theta and a 2-D batch."""
+    layout = MlpLayout(sizes, activation)
+    rng = np.random.default_rng(sum(sizes) + ACTIVATIONS.index(activation))
+    batch = (2, 3)
+    theta = rng.normal(size=layout.num_params)
+    thetas = rng.normal(size=(*batch, layout.num_params))
+    x = rng.normal(size=(*batch, sizes[0]))
+    grad_out = rng.normal(size=(*batch, sizes[-1]))
+    for th_arg in (theta, thetas):
+        x_before, g_before, theta_before = x.copy(), grad_out.copy(), th_arg.copy()
+        out, inputs = mlp_forward(layout, th_arg, x)
+        assert out.shape == (*batch, sizes[-1])
+        assert [h.shape for h in inputs] == [(*batch, n) for n in sizes[:-1]]
+        theta_t = th.tensor(np.broadcast_to(th_arg, (*batch, layout.num_params)), requires_grad=True)
+        out_ref, inputs_ref = ref.mlp_forward(sizes, activation, theta_t, x)
+        np.testing.assert_allclose(out, out_ref.detach().numpy(), rtol=1e-12, atol=1e-13)
+        for h, h_ref in zip(inputs, inputs_ref, strict=True):
+            np.testing.assert_allclose(h, h_ref.detach().numpy(), rtol=1e-12, atol=1e-13)
+        psi = mlp_backward(layout, th_arg, inputs, grad_out)
+        assert psi.shape == (*batch, layout.num_params)
+        (grad,) = th.autograd.grad((out_ref * th.as_tensor(grad_out)).sum(), theta_t)
+        np.testing.assert_allclose(psi, grad.numpy(), rtol=1e-12, atol=1e-12)
+        # one sample, unbatched
+        one = th_arg if th_arg.ndim == 1 else th_arg[1, 2]
+        out_1, inputs_1 = mlp_forward(layout, one, x[1, 2])
+        np.testing.assert_allclose(out_1, out[1, 2], rtol=1e-15, atol=1e-15)
+        np.testing.assert_allclose(
+            mlp_backward(layout, one, inputs_1, grad_out[1, 2]), psi[1, 2], rtol=1e-15, atol=1e-15
+        )
+        # pure: nothing written into the arguments
+        np.testing.assert_array_equal(x, x_before)
+        np.testing.assert_array_equal(grad_out, g_before)
+        np.testing.assert_array_equal(th_arg, theta_before)
 
 
 # --- the paper's network, by hand --------------------------------------------------------------------------
@@ -146,6 +205,7 @@ def hand_forward_paper(theta: np.ndarray, obs: np.ndarray) -> tuple[float, float
 
 def test_default_network_is_the_papers() -> None:
     policy = make_policy("paper")
+    assert policy.net_arch == list(DEFAULT_NET_ARCH) == [10]
     assert policy.layout.sizes == (3, 10, 2)
     assert policy.layout.activation == "sigmoid"
     assert policy.activation_fn == "sigmoid"
@@ -156,7 +216,7 @@ def test_default_network_is_the_papers() -> None:
     for _ in range(20):
         theta = random_theta(policy, rng) * 3.0
         obs = random_obs(policy, rng)
-        (mean, std, unit), _, _ = policy.distribution_params(theta, obs)
+        mean, std, unit = policy.distribution_params(theta, obs)
         assert 0.01 < float(std[0]) < 1.01
         assert -1.0 <= float(mean[0]) <= 1.0
         np.testing.assert_allclose(float(std[0]), float(unit[0]) + 0.01, rtol=1e-15)
@@ -168,11 +228,56 @@ def test_default_network_is_the_papers() -> None:
         np.testing.assert_allclose(float(policy.log_prob(theta, obs, np.array([a]))), hand_logp, rtol=1e-12)
 
 
+def test_net_arch_none_is_the_default_network() -> None:
+    """SB3 passes ``net_arch=None`` for "the default": the paper's one hidden layer of 10 units."""
+    th.manual_seed(0)
+    policy = I2NACPolicy(*paper_spaces(), net_arch=None)
+    assert policy.net_arch == [10]
+    assert policy.layout.sizes == (3, 10, 2)
+    assert policy.num_params == 62
+    assert policy._get_constructor_parameters()["net_arch"] == [10]  # saved as the explicit default
+    default = make_policy("paper")  # net_arch left out, the same seed
+    assert default.layout == policy.layout
+    assert th.equal(default.theta, policy.theta)
+    # other SB3 spaces too (Pendulum-v1-like observation, no angle dimension)
+    obs = spaces.Box(np.array([-1.0, -1.0, -8.0]), np.array([1.0, 1.0, 8.0]), dtype=np.float64)
+    assert I2NACPolicy(obs, spaces.Discrete(3), net_arch=None).layout.sizes == (3, 10, 3)
+
+
+def test_initial_theta_layout_and_keys() -> None:
+    """Hidden weights in U(-1/sqrt(fan_in), 1/sqrt(fan_in)), output weights that times init_scale, biases 0;
+    one row per key, each row a function of its key only."""
+    obs = spaces.Box(-1.0, 1.0, (4,), dtype=np.float64)
+    policy = I2NACPolicy(obs, spaces.Box(-1.0, 1.0, (2,), dtype=np.float32), net_arch=[30, 20], init_scale=0.5)
+    keys = np.arange(6, dtype=np.uint64).reshape(2, 3) * np.uint64(1_000_003)
+    thetas = policy.initial_theta(keys).numpy()
+    assert thetas.shape == (2, 3, policy.num_params)
+    np.testing.assert_array_equal(policy.initial_theta(keys[1:, 1:2]).numpy()[0, 0], thetas[1, 1])
+    assert len({row.tobytes() for row in thetas.reshape(6, -1)}) == 6  # distinct keys, distinct draws
+    start = 0
+    sizes = policy.layout.sizes
+    for layer, (n_in, n_out) in enumerate(zip(sizes[:-1], sizes[1:], strict=True)):
+        bound = (0.5 if layer == len(sizes) - 2 else 1.0) / math.sqrt(n_in)
+        weights = thetas[..., start : start + n_in * n_out]
+        biases = thetas[..., start + n_in * n_out : start + n_in * n_out + n_out]
+        assert np.all(np.abs(weights) <= bound)
+        assert np.abs(weights).max() > 0.9 * bound  # fills the range (6 x 600 or more draws per hidden layer)
+        np.testing.assert_array_equal(biases, 0.0)
+        start += n_in * n_out + n_out
+    assert start == policy.num_params
+    # no keys: one draw from torch's global generator (SB3's set_random_seed), shape (P,)
+    th.manual_seed(5)
+    first = policy.initial_theta()
+    th.manual_seed(5)
+    assert first.shape == (policy.num_params,) and first.dtype == th.float64
+    assert th.equal(policy.initial_theta(), first)
+
+
 def test_psi_stays_finite_when_units_saturate() -> None:
     policy = make_policy("paper")
     rng = np.random.default_rng(31)
     theta = random_theta(policy, rng) * 1e3
-    (mean, std, _), _, _ = policy.distribution_params(theta, np.array([0.3, 5.0]))
+    mean, std, _ = policy.distribution_params(theta, np.array([0.3, 5.0]))
     assert 0.01 <= float(std[0]) <= 1.01 and -1.0 <= float(mean[0]) <= 1.0
     _, psi, _ = policy.sample_and_psi(theta, np.array([0.3, 5.0]), np.array([1.0]))
     assert np.all(np.isfinite(psi))
@@ -204,7 +309,6 @@ def test_angle_embedding_paper_spaces() -> None:
     batch = np.array([[q, qdot], [-2.0, 7.0]])
     expected = np.array([[math.cos(q), math.sin(q), qdot], [math.cos(-2.0), math.sin(-2.0), 7.0]])
     np.testing.assert_allclose(policy.network_input(batch), expected, rtol=1e-15)
-    np.testing.assert_allclose(policy.network_input(th.as_tensor(batch)).numpy(), expected, rtol=1e-15)
 
 
 def test_angle_embedding_float32_paper_space() -> None:
@@ -284,7 +388,7 @@ def test_deterministic_predict_discrete_is_argmax() -> None:
     actions, _ = policy.predict(obs, deterministic=True)
     obs32 = obs.astype(np.float32).astype(np.float64)
     for b in range(6):
-        (probs,), _, _ = policy.distribution_params(theta, obs32[b])
+        (probs,) = policy.distribution_params(theta, obs32[b])
         np.testing.assert_allclose(probs.sum(), 1.0, rtol=1e-14)
         assert int(actions[b]) == int(np.argmax(probs))
         # log pi of every action is the log of a softmax over the logits (independent of probs above)
@@ -298,7 +402,7 @@ def test_discrete_inverse_cdf_sampling() -> None:
     rng = np.random.default_rng(42)
     theta = random_theta(policy, rng) * 2.0
     obs = np.array([0.2, -0.7, 0.5])
-    (probs,), _, _ = policy.distribution_params(theta, obs)
+    (probs,) = policy.distribution_params(theta, obs)
     cdf = np.cumsum(probs)
     assert np.all(probs > 1e-4)
     cases = [
@@ -321,8 +425,7 @@ def test_discrete_inverse_cdf_sampling() -> None:
     obs_b = np.tile(obs, (len(cases), 1))
     actions, _, _ = policy.sample_and_psi(theta, obs_b, noise)
     np.testing.assert_array_equal(actions, [e for _, e in cases])
-    actions_t, _, _ = policy.sample_and_psi(th.as_tensor(theta), th.as_tensor(obs_b), th.as_tensor(noise))
-    np.testing.assert_array_equal(actions_t.numpy(), [e for _, e in cases])
+    assert actions.dtype == np.int64
 
 
 def test_predict_values_is_linear_in_fourier_features() -> None:

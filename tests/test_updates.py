@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-import torch as th
 
 from sb3_i2nac.updates import (
     CRITICS,
@@ -108,21 +107,6 @@ def test_npg_update_batched_equals_loop(batch: tuple[int, ...]) -> None:
         one = npg_update(w[idx], e[idx], psi[idx], float(delta[idx]), 0.2, 0.7)
         np.testing.assert_allclose(got_scalar[idx], one, rtol=1e-13, atol=1e-14)
 
-    # torch float64 gives the same numbers
-    t = {k: th.as_tensor(v) for k, v in dict(w=w, e=e, psi=psi, delta=delta, alpha=alpha, beta=beta).items()}
-    got_t = npg_update(t["w"], t["e"], t["psi"], t["delta"], t["alpha"], t["beta"])
-    assert isinstance(got_t, th.Tensor) and got_t.dtype == th.float64
-    np.testing.assert_allclose(got_t.numpy(), got, rtol=1e-13, atol=1e-14)
-    got_t_scalar = npg_update(t["w"], t["e"], t["psi"], t["delta"], 0.2, 0.7)
-    np.testing.assert_allclose(got_t_scalar.numpy(), got_scalar, rtol=1e-13, atol=1e-14)
-
-
-def test_npg_update_torch_unbatched_equals_numpy() -> None:
-    rng = np.random.default_rng(12)
-    w, e, psi, delta = random_problem(rng, 6)
-    got = npg_update(th.as_tensor(w), th.as_tensor(e), th.as_tensor(psi), th.tensor(delta, dtype=th.float64), 0.3, 0.9)
-    np.testing.assert_allclose(got.numpy(), npg_update(w, e, psi, delta, 0.3, 0.9), rtol=1e-13, atol=1e-14)
-
 
 # --- fixed points ------------------------------------------------------------------------------------------
 
@@ -212,7 +196,7 @@ def test_theorem1_norms_equal_dense_spectral_norms(scale: float, n: int) -> None
             assert float(got.explicit) >= 1.0 and float(got.implicit) >= 1.0
 
 
-def test_theorem1_norms_batched_numpy_and_torch() -> None:
+def test_theorem1_norms_batched() -> None:
     rng = np.random.default_rng(41)
     batch, n = (2, 5), 6
     e = rng.normal(size=(*batch, n)) * rng.uniform(0.1, 20.0, size=(*batch, 1))
@@ -225,9 +209,6 @@ def test_theorem1_norms_batched_numpy_and_torch() -> None:
         explicit, implicit = dense_norms(e[idx], psi[idx], float(alpha[idx]), float(beta[idx]))
         np.testing.assert_allclose(got.explicit[idx], explicit, rtol=1e-8)
         np.testing.assert_allclose(got.implicit[idx], implicit, rtol=1e-8)
-    got_t = theorem1_norms(th.as_tensor(e), th.as_tensor(psi), th.as_tensor(alpha), th.as_tensor(beta))
-    np.testing.assert_allclose(got_t.explicit.numpy(), got.explicit, rtol=1e-12)
-    np.testing.assert_allclose(got_t.implicit.numpy(), got.implicit, rtol=1e-12)
     # scalar step sizes over a batch
     got_s = theorem1_norms(e, psi, 0.3, 0.6)
     for idx in np.ndindex(*batch):
@@ -280,13 +261,6 @@ def test_trace_update_hand_numbers() -> None:
     feats = np.array([[1.0, 1.0], [0.0, 1.0]])
     got = trace_update(traces, feats, np.array([0.5, 1.0]), np.array([0.5, 0.25]))
     np.testing.assert_allclose(got, [[1.25, 1.5], [1.0, 3.0]], rtol=0, atol=1e-15)
-    got_t = trace_update(
-        th.as_tensor(traces),
-        th.as_tensor(feats),
-        th.tensor([0.5, 1.0], dtype=th.float64),
-        th.tensor([0.5, 0.25], dtype=th.float64),
-    )
-    np.testing.assert_allclose(got_t.numpy(), [[1.25, 1.5], [1.0, 3.0]], rtol=0, atol=1e-15)
 
 
 def test_trace_is_discounted_sum_of_psi() -> None:
@@ -456,7 +430,7 @@ def test_normalized_td_equals_dense_solve(alpha_v: float, n: int) -> None:
 
 
 @pytest.mark.parametrize("batch", [(6,), (2, 3)])
-def test_critic_updates_batched_numpy_and_torch(batch: tuple[int, ...]) -> None:
+def test_critic_updates_batched(batch: tuple[int, ...]) -> None:
     rng = np.random.default_rng(13)
     n = 5
     v, z, phi = rng.normal(size=(3, *batch, n))
@@ -470,7 +444,6 @@ def test_critic_updates_batched_numpy_and_torch(batch: tuple[int, ...]) -> None:
         "normalized": lambda v, z, phi, d, a: normalized_td_lambda_update(v, z, d, a),
     }
     assert tuple(updates) == CRITICS
-    t = [th.as_tensor(x) for x in (v, z, phi, delta, alpha_v)]
     for name, update in updates.items():
         got = update(v, z, phi, delta, alpha_v)
         assert got.shape == (*batch, n)
@@ -479,11 +452,6 @@ def test_critic_updates_batched_numpy_and_torch(batch: tuple[int, ...]) -> None:
             np.testing.assert_allclose(got[idx], one, rtol=1e-13, atol=1e-14)
         # every critic step is TD(lambda)'s with the critic's step size
         np.testing.assert_array_equal(got, td_lambda_update(v, z, delta, critic_step_scale(name, z, phi, alpha_v)))
-        got_t = update(*t)
-        assert isinstance(got_t, th.Tensor) and got_t.dtype == th.float64
-        np.testing.assert_allclose(got_t.numpy(), got, rtol=1e-13, atol=1e-14)
-        scale_t = critic_step_scale(name, t[1], t[2], t[4])
-        np.testing.assert_allclose(scale_t.numpy(), critic_step_scale(name, z, phi, alpha_v), rtol=1e-14)
         # a scalar alpha_v broadcasts over the batch
         got_s = update(v, z, phi, delta, 0.3)
         for idx in np.ndindex(*batch):
@@ -625,8 +593,6 @@ def test_diverged() -> None:
     assert not bool(diverged(np.zeros(3), 0.0))
     mask = diverged(np.array([[3.0, 4.0], [np.nan, 1.0], [30.0, 40.0], [1.0, np.inf], [0.1, 0.1]]), 10.0)
     np.testing.assert_array_equal(mask, [False, True, True, True, False])
-    mask_t = diverged(th.tensor([[3.0, 4.0], [float("nan"), 1.0], [30.0, 40.0]], dtype=th.float64), 10.0)
-    assert mask_t.tolist() == [False, True, True]
     # a norm that overflows to inf from finite entries counts as diverged
     with np.errstate(over="ignore"):
         assert bool(diverged(np.array([1e200, 1e200]), 1e300))

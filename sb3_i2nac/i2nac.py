@@ -316,6 +316,7 @@ class I2NAC(OnPolicyAlgorithm):
         w_new, v_new, theta_new = np.empty(n_params), np.empty(n_features), np.empty(n_params)
         stats = np.zeros(5)  # sums of delta, delta^2, eta, critic step size; the norm of a diverged quantity
         nonterminal = np.ones(n_envs)
+        delta = np.empty(n_envs)  # the step's TD errors (a local callbacks can read, as psi, phi, e, z)
         if policy.is_discrete:
             bounds = (np.zeros(1),) * 4
         else:
@@ -353,7 +354,7 @@ class I2NAC(OnPolicyAlgorithm):
             code = K.sb3_update(
                 obs, new_obs64, next_obs, rewards, nonterminal, starts, psi, theta, w, v, e, z, *basis, *hyper,
                 alpha_theta, critic, update_policy, threshold,
-                x01, cos_table, sin_table, phi, phi_next, e_new, z_new, w_new, v_new, theta_new, stats,
+                x01, cos_table, sin_table, phi, phi_next, e_new, z_new, w_new, v_new, theta_new, delta, stats,
             )  # fmt: skip
             if code != -1:
                 self._raise_step_error(code, new_obs64, next_obs, rewards, stats[4], threshold)

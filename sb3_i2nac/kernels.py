@@ -209,7 +209,7 @@ def dot(x, y):
 def learner_step(
     theta, w, v, e, z, phi, phi_next, psi, reward, nonterminal,
     gamma, lam, alpha, alpha_v, beta, alpha_theta, critic, warm, threshold,
-    e_new, z_new, w_new, v_new, theta_new, stats,
+    e_new, z_new, w_new, v_new, theta_new, deltas, stats,
 ):  # fmt: skip
     """One update of one learner from ``n`` samples (rows; ``n = n_envs`` in the SB3 driver, 1 in the engine).
 
@@ -227,7 +227,8 @@ def learner_step(
     traces keep their last finite values) and the quantity's code (0 w, 1 theta, 2 v) is returned with its
     norm in ``stats[4]``; otherwise everything is applied in place and -1 returned.
 
-    ``stats[0..3] +=`` sums over rows of delta, delta^2, eta and the critic step size (for logging).
+    ``deltas[i]`` gets row i's TD error; ``stats[0..3] +=`` sums over rows of delta, delta^2, eta and the
+    critic step size (for logging).
     """
     n = e.shape[0]
     num_p = w.shape[0]
@@ -239,6 +240,7 @@ def learner_step(
         # critic: TD error at the old v, trace z (TD(lambda)), the critic's step size
         trace_update(z[i], phi[i], gl, zi)
         delta = td_error(reward[i], dot(v, phi_next[i]), dot(v, phi[i]), gamma, nonterminal[i])
+        deltas[i] = delta
         phi_z = dot(phi[i], zi) if critic == 1 else 0.0
         z_z = dot(zi, zi) if critic == 2 else 0.0
         scale = critic_scale(critic, alpha_v, phi_z, z_z)
@@ -578,7 +580,8 @@ NONFINITE_OBS, NONFINITE_REWARD = -2, -3
 def sb3_update(obs, new_obs, next_obs, reward, nonterminal, starts, psi, theta, w, v, e, z,
                coefficients, low, inv_width, bounded, has_unbounded, count, mean, m2,
                gamma, lam, alpha, alpha_v, beta, alpha_theta, critic, warm, threshold,
-               x01, cos_table, sin_table, phi, phi_next, e_new, z_new, w_new, v_new, theta_new, stats):  # fmt: skip
+               x01, cos_table, sin_table, phi, phi_next, e_new, z_new, w_new, v_new, theta_new,
+               deltas, stats):  # fmt: skip
     """One env step's update of the SB3 learner: checks, trace reset, normaliser, features, :func:`learner_step`.
 
     ``new_obs`` (what the envs return, also after a reset) and ``next_obs`` (``s_{t+1}``: the true last
@@ -608,7 +611,7 @@ def sb3_update(obs, new_obs, next_obs, reward, nonterminal, starts, psi, theta, 
     return learner_step(
         theta, w, v, e, z, phi, phi_next, psi, reward, nonterminal,
         gamma, lam, alpha, alpha_v, beta, alpha_theta, critic, warm, threshold,
-        e_new, z_new, w_new, v_new, theta_new, stats,
+        e_new, z_new, w_new, v_new, theta_new, deltas, stats,
     )  # fmt: skip
 
 
@@ -665,6 +668,7 @@ def population_run(
         v_new = np.empty(num_f)
         theta_new = np.empty(num_p)
         stats = np.zeros(5)
+        delta = np.empty(1)
         reward = np.empty(1)
         nonterminal = np.ones(1)
         obs = np.empty(d)
@@ -706,7 +710,7 @@ def population_run(
             code = learner_step(
                 theta[k], w[k], v[k], e_k, z_k, phi_k, phi_next, psi, reward, nonterminal,
                 gamma, lam, alpha[k], alpha_v[k], beta[k], alpha_theta[k], critic[k], warm, threshold,
-                e_new, z_new, w_new, v_new, theta_new, stats,
+                e_new, z_new, w_new, v_new, theta_new, delta, stats,
             )  # fmt: skip
             if code >= 0:
                 active[k] = False

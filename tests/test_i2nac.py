@@ -54,6 +54,15 @@ CRITIC_UPDATES = {
 }
 
 
+def _td_errors(step: dict, v_prev: np.ndarray, gamma: float) -> np.ndarray:
+    """The step's TD errors (at the critic weights before the step) from the rollout loop's locals."""
+    return U.td_error(step["rewards"], U.dot(step["phi_next"], v_prev), U.dot(step["phi"], v_prev), gamma,
+                      step["nonterminal"])  # fmt: skip
+
+
+LOCALS = ("e", "z", "phi", "phi_next", "psi", "rewards", "nonterminal", "theta", "v")
+
+
 @pytest.mark.parametrize("critic", U.CRITICS)
 def test_n_envs_updates_are_averaged(critic):
     """With n_envs = 2 each env keeps its own traces; the step's update is the mean of the envs' updates."""
@@ -64,7 +73,7 @@ def test_n_envs_updates_are_averaged(critic):
     class Grab(BaseCallback):
         def _on_step(self) -> bool:
             if "first" not in seen:
-                seen["first"] = {k: np.copy(self.locals[k]) for k in ("e", "z", "phi", "psi", "delta", "theta", "v")}
+                seen["first"] = {k: np.copy(self.locals[k]) for k in LOCALS}
                 seen["w0"] = np.zeros_like(seen["first"]["e"][0])
             return True
 
@@ -72,6 +81,7 @@ def test_n_envs_updates_are_averaged(critic):
     theta0 = model.policy.theta.detach().numpy().copy()
     model.learn(2, callback=Grab())
     first = seen["first"]
+    first["delta"] = _td_errors(first, v0, model.gamma)
     assert first["e"].shape == (2, model.policy.num_params)
     # first step of an episode: traces equal the features
     np.testing.assert_allclose(first["e"], first["psi"])
@@ -97,14 +107,14 @@ def test_critic_step_equals_updates_py(critic):
 
     class Grab(BaseCallback):
         def _on_step(self) -> bool:
-            steps.append({k: np.copy(self.locals[k]) for k in ("z", "phi", "delta", "v")})
+            steps.append({k: np.copy(self.locals[k]) for k in LOCALS})
             return True
 
     v_prev = model.policy.value_weights.detach().numpy().copy()
     model.learn(60, callback=Grab())
     explicit_differs = 0
     for step in steps:
-        z, phi, delta = step["z"][0], step["phi"][0], step["delta"][0]
+        z, phi, delta = step["z"][0], step["phi"][0], _td_errors(step, v_prev, model.gamma)[0]
         np.testing.assert_array_equal(step["v"], CRITIC_UPDATES[critic](v_prev, z, phi, delta, alpha_v))
         td = U.td_lambda_update(v_prev, z, delta, alpha_v)
         explicit_differs += not np.allclose(step["v"], td, rtol=1e-3, atol=0)

@@ -20,7 +20,7 @@ import sys
 import tempfile
 import time
 
-import torch as th
+import numba
 
 
 def main() -> None:
@@ -35,7 +35,6 @@ def main() -> None:
     parser.add_argument("--shard-size", type=int, default=256)
     parser.add_argument("--no-local", action="store_true", help="skip the local executor (--workers N)")
     args = parser.parse_args()
-    th.set_num_threads(1)  # the local executor's in-process run (--workers 1) uses one thread, as every worker does
     alphas = [1.0, 0.5, 0.1, 5e-2, 1e-2, 5e-3, 1e-3, 1e-4]
     config = {
         "name": "ray-scaling",
@@ -65,7 +64,7 @@ def main() -> None:
                         on_shard=lambda s, i, acc=seconds: acc.append(i["seconds"]),
                     )
                 else:
-                    run_grid(grid, out, progress=False, workers=cpus)
+                    run_grid(grid, out, progress=False, workers=cpus, threads=1 if cpus == 1 else None)
                 wall = time.perf_counter() - start
             row = {
                 "executor": executor,
@@ -89,7 +88,7 @@ def main() -> None:
                 "rows": rows,
                 "load_average_at_end": os.getloadavg(),
                 "cpu_count": os.cpu_count(),
-                "versions": {"torch": th.__version__, "python": platform.python_version()},
+                "versions": {"numba": numba.__version__, "python": platform.python_version()},
             },
             indent=2,
         )

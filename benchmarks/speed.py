@@ -1,8 +1,8 @@
-"""Speed benchmark: environment steps per second of ``model.learn`` on PendulumSwingUp-v0.
+"""Speed benchmark: environment steps per second of ``model.learn`` on PendulumSwingUp-v0 (or ``--env``).
 
 Compares I2NAC and INAC (this package) against SB3's A2C and PPO ("MlpPolicy", SB3 default
 hyperparameters, ``device="cpu"``) in one process, one environment (``n_envs = 1``). Every algorithm gets
-the plain ``"PendulumSwingUp-v0"`` id, so each wraps it the same way (Monitor + DummyVecEnv).
+the plain env id, so each wraps it the same way (Monitor + DummyVecEnv).
 
 Each run constructs the model (not timed) and then times ``model.learn(steps)``; the rate is
 ``model.num_timesteps / seconds``, since PPO rounds the budget up to whole rollouts of 2048 steps.
@@ -14,7 +14,10 @@ that the policy update ``theta += alpha_theta w`` is part of what is timed.
 
 Not a test: prints one JSON object on stdout (progress goes to stderr). Usage::
 
-    python benchmarks/speed.py [--steps 20000] [--repeats 3] [--warmup-episodes 0]
+    python benchmarks/speed.py [--steps 20000] [--repeats 3] [--warmup-episodes 0] [--env CartPole-v1]
+
+The first I2NAC/INAC model of the process loads (or, on a fresh machine, compiles) the kernels: a short
+untimed ``learn`` of each runs before the timed repeats.
 """
 
 from __future__ import annotations
@@ -39,20 +42,20 @@ ENV_ID = "PendulumSwingUp-v0"
 ALGOS = ("a2c", "ppo", "i2nac", "inac")
 
 
-def make_model(algo: str, seed: int, warmup_episodes: int) -> Any:
+def make_model(algo: str, seed: int, warmup_episodes: int, env_id: str = ENV_ID) -> Any:
     """The model for one timed run (constructed outside the timer)."""
     from stable_baselines3 import A2C, PPO
 
     if algo == "a2c":
-        return A2C("MlpPolicy", ENV_ID, device="cpu", seed=seed, verbose=0)
+        return A2C("MlpPolicy", env_id, device="cpu", seed=seed, verbose=0)
     if algo == "ppo":
-        return PPO("MlpPolicy", ENV_ID, device="cpu", seed=seed, verbose=0)
+        return PPO("MlpPolicy", env_id, device="cpu", seed=seed, verbose=0)
     cls = I2NAC if algo == "i2nac" else INAC
-    return cls("MlpPolicy", ENV_ID, warmup_episodes=warmup_episodes, device="cpu", seed=seed, verbose=0)
+    return cls("MlpPolicy", env_id, warmup_episodes=warmup_episodes, device="cpu", seed=seed, verbose=0)
 
 
-def time_learn(algo: str, steps: int, seed: int, warmup_episodes: int) -> dict[str, float]:
-    model = make_model(algo, seed, warmup_episodes)
+def time_learn(algo: str, steps: int, seed: int, warmup_episodes: int, env_id: str = ENV_ID) -> dict[str, float]:
+    model = make_model(algo, seed, warmup_episodes, env_id)
     start = time.perf_counter()
     model.learn(steps)
     seconds = time.perf_counter() - start
@@ -72,6 +75,7 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
     )
     parser.add_argument("--algos", nargs="+", choices=ALGOS, default=list(ALGOS), help="subset to time")
     parser.add_argument("--threads", type=int, default=1, help="torch.set_num_threads (default 1)")
+    parser.add_argument("--env", default=ENV_ID, help=f"gymnasium id (default {ENV_ID})")
     args = parser.parse_args(argv)
     if args.steps < 1 or args.repeats < 1 or args.warmup_episodes < 0:
         parser.error("--steps and --repeats must be >= 1, --warmup-episodes >= 0")
@@ -81,9 +85,12 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
     caught: list[str] = []
     with warnings.catch_warnings(record=True) as records:
         warnings.simplefilter("always")
+        for algo in args.algos:
+            if algo in ("i2nac", "inac"):
+                make_model(algo, 0, args.warmup_episodes, args.env).learn(200)  # load the compiled kernels
         for rep in range(args.repeats):
             for algo in args.algos:
-                result = time_learn(algo, args.steps, seed=rep, warmup_episodes=args.warmup_episodes)
+                result = time_learn(algo, args.steps, seed=rep, warmup_episodes=args.warmup_episodes, env_id=args.env)
                 runs[algo].append(result)
                 print(
                     f"[speed] repeat {rep + 1}/{args.repeats} {algo}: {result['steps_per_s']:.0f} steps/s "
@@ -117,7 +124,7 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
 
     out: dict[str, Any] = {
         "benchmark": "speed",
-        "env": ENV_ID,
+        "env": args.env,
         "n_envs": 1,
         "steps_requested": args.steps,
         "repeats": args.repeats,
@@ -125,8 +132,8 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
         "torch_threads": torch.get_num_threads(),
         "algorithms": algorithms,
         "ratios": ratios,
-        "target_i2nac_over_a2c": 3.0,
-        "target_met": ratios["i2nac/a2c"] >= 3.0 if "i2nac/a2c" in ratios else None,
+        "target_i2nac_over_a2c": 10.0,
+        "target_met": ratios["i2nac/a2c"] >= 10.0 if "i2nac/a2c" in ratios else None,
         "warnings": caught,
         "versions": {
             "python": platform.python_version(),

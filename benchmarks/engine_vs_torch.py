@@ -19,7 +19,6 @@ import re
 import shutil
 import statistics
 import sys
-import time
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -52,11 +51,11 @@ def main() -> None:
     sys.path.insert(0, str(copy))
     import numba
     import torch as th
+    from sb3_i2nac_old.sweep.grid import load_grid as load_grid_old
+    from sb3_i2nac_old.sweep.run import measure_throughput as measure_old
 
     from sb3_i2nac.sweep.grid import load_grid
     from sb3_i2nac.sweep.run import measure_throughput
-    from sb3_i2nac_old.sweep.grid import load_grid as load_grid_old
-    from sb3_i2nac_old.sweep.run import measure_throughput as measure_old
 
     grid_file = ROOT / "zoo_configs" / "paper_grid.yml"
     new_grid, old_grid = load_grid(grid_file), load_grid_old(grid_file)

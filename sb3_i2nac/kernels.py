@@ -386,6 +386,49 @@ def activation_derivative(activation, y):
 
 
 @kernel
+def dense_forward(theta, start, n_in, n_out, activation, hidden, acts, off):
+    """One layer: ``acts[off + n_in + j] = act(W_j . acts[off : off + n_in] + b_j)`` (linear unless
+    ``hidden``), with ``W`` (row-major ``(n_out, n_in)``) then ``b`` at ``theta[start:]``."""
+    nxt = off + n_in
+    bias = start + n_in * n_out
+    for j in range(n_out):
+        s = 0.0
+        row = start + j * n_in
+        for i in range(n_in):
+            s += theta[row + i] * acts[off + i]
+        o = s + theta[bias + j]
+        acts[nxt + j] = activate(activation, o) if hidden else o
+
+
+@kernel
+def dense_backward(theta, start, n_in, n_out, activation, acts, off, grad, grad_next, psi, propagate):
+    """One layer of the chain rule: ``d/db = grad``, ``d/dW = grad acts_in^T`` into ``psi``; if ``propagate``,
+    ``grad`` becomes the gradient w.r.t. the layer's input pre-activations, ``(W^T grad) * act'(acts_in)``."""
+    bias = start + n_in * n_out
+    for j in range(n_out):
+        g = grad[j]
+        psi[bias + j] = g
+        row = start + j * n_in
+        for i in range(n_in):
+            psi[row + i] = g * acts[off + i]
+    if propagate:
+        for i in range(n_in):
+            s = 0.0
+            for j in range(n_out):
+                s += theta[start + j * n_in + i] * grad[j]
+            grad_next[i] = s * activation_derivative(activation, acts[off + i])
+        for i in range(n_in):
+            grad[i] = grad_next[i]
+
+
+@kernel
+def is_paper_network(sizes):
+    """The paper's network, (cos q, sin q, qdot) -> 10 -> [mu, sigma]: the layer kernels get its sizes as
+    constants (the compiler unrolls their loops); any other network runs the same kernels with runtime sizes."""
+    return sizes.shape[0] == 3 and sizes[0] == 3 and sizes[1] == 10 and sizes[2] == 2
+
+
+@kernel
 def mlp_forward(theta, sizes, activation, acts):
     """Forward pass of the flat-parameter MLP. ``acts`` holds every layer's input then the output
     pre-activations, concatenated (length ``sum(sizes)``); its first ``sizes[0]`` entries are the input.
@@ -393,29 +436,29 @@ def mlp_forward(theta, sizes, activation, acts):
     Layer ``l`` maps ``sizes[l]`` to ``sizes[l+1]`` units with ``W_l`` (row-major ``(out, in)``) then ``b_l``
     in ``theta``; hidden layers use ``activation``, the output is linear.
     """
+    if is_paper_network(sizes):
+        dense_forward(theta, 0, 3, 10, activation, True, acts, 0)
+        dense_forward(theta, 40, 10, 2, activation, False, acts, 3)
+        return
     n_layers = sizes.shape[0] - 1
     p = 0
     off = 0
     for layer in range(n_layers):
         n_in = sizes[layer]
         n_out = sizes[layer + 1]
-        nxt = off + n_in
-        bias = p + n_in * n_out
-        for j in range(n_out):
-            s = 0.0
-            row = p + j * n_in
-            for i in range(n_in):
-                s += theta[row + i] * acts[off + i]
-            o = s + theta[bias + j]
-            acts[nxt + j] = activate(activation, o) if layer < n_layers - 1 else o
-        p = bias + n_out
-        off = nxt
+        dense_forward(theta, p, n_in, n_out, activation, layer < n_layers - 1, acts, off)
+        p += n_in * n_out + n_out
+        off += n_in
 
 
 @kernel
 def mlp_backward(theta, sizes, activation, acts, grad, grad_next, psi):
     """``psi = d(scalar)/d theta`` from ``grad`` = d(scalar)/d output (first ``sizes[-1]`` entries; overwritten),
     by the chain rule through :func:`mlp_forward`'s ``acts``. ``grad_next``: scratch of ``max(sizes)``."""
+    if is_paper_network(sizes):
+        dense_backward(theta, 40, 10, 2, activation, acts, 3, grad, grad_next, psi, True)
+        dense_backward(theta, 0, 3, 10, activation, acts, 0, grad, grad_next, psi, False)
+        return
     n_layers = sizes.shape[0] - 1
     p_end = psi.shape[0]
     off_end = 0
@@ -424,23 +467,9 @@ def mlp_backward(theta, sizes, activation, acts, grad, grad_next, psi):
     for layer in range(n_layers - 1, -1, -1):
         n_in = sizes[layer]
         n_out = sizes[layer + 1]
-        bias = p_end - n_out
-        start = bias - n_in * n_out
+        start = p_end - n_out - n_in * n_out
         off = off_end - n_in
-        for j in range(n_out):
-            g = grad[j]
-            psi[bias + j] = g  # d/d b_l
-            row = start + j * n_in
-            for i in range(n_in):
-                psi[row + i] = g * acts[off + i]  # d/d W_l: outer product
-        if layer > 0:
-            for i in range(n_in):
-                s = 0.0
-                for j in range(n_out):
-                    s += theta[start + j * n_in + i] * grad[j]
-                grad_next[i] = s * activation_derivative(activation, acts[off + i])
-            for i in range(n_in):
-                grad[i] = grad_next[i]
+        dense_backward(theta, start, n_in, n_out, activation, acts, off, grad, grad_next, psi, layer > 0)
         p_end = start
         off_end = off
 

@@ -1,11 +1,12 @@
-"""The tiny step-size grid the sweep tests share (imported by test_sweep, test_ray and test_cuda)."""
+"""The tiny step-size grid the sweep tests share (imported by test_sweep and test_ray)."""
 
 from __future__ import annotations
 
 import copy
 from typing import Any
 
-# 6 sets (NTD at two alphas, I2NAC at two alphas x two beta rules) x 2 runs; alpha = 1 diverges within episodes
+# 6 sets (NTD at two alphas, I2NAC at two alphas x two beta rules) x 2 runs; NTD at alpha = 1 diverges in its
+# first episode (I2NAC at alpha = 1 does not)
 TINY: dict[str, Any] = {
     "name": "tiny",
     "episodes": 3,

@@ -31,8 +31,9 @@ from sb3_i2nac.sweep.run import SHARD_KEYS, run_grid, shard_path
 needs_ray = pytest.mark.skipif(importlib.util.find_spec("ray") is None, reason="ray is not installed (.[ray])")
 needs_proc = pytest.mark.skipif(not Path("/proc/self/fd").exists(), reason="finds Ray's processes through /proc")
 
-# 12 runs in 4 shards of 3 learners; a shard takes a few seconds, so a test can kill a process mid-shard
-GRID = tiny(name="ray-test", episodes=4, shard_size=3, learner={"warmup_episodes": 1, "episode_steps": 800})
+# 12 runs in 4 shards of 3 learners; a shard takes about a second (1 to 3 learners that do not diverge x 4 episodes
+# of 100 000 steps on one numba thread), so a test can kill a process mid-shard
+GRID = tiny(name="ray-test", episodes=4, shard_size=3, learner={"warmup_episodes": 1, "episode_steps": 100_000})
 NUM_SHARDS = 4
 
 
@@ -217,7 +218,8 @@ def test_cli_ray_options_are_checked_before_compute(grid_file, tmp_path, capsys)
         ["--executor", "ray", "--workers", "2"],
         ["--executor", "ray", "--address", "auto", "--ray-num-cpus", "2"],
         ["--executor", "ray", "--shards-per-worker", "0"],
-        ["--executor", "ray", "--ray-gpus-per-shard", "0.5"],  # without --device cuda
+        ["--executor", "ray", "--threads", "2"],  # Ray tasks run one numba thread each
+        ["--executor", "ray", "--ray-gpus-per-shard", "0.5"],  # retired with the torch engine's CUDA path
     ):
         with pytest.raises(SystemExit) as exit_:
             cli_main(["run", str(grid_file), "--out", str(tmp_path / "o"), *flags])

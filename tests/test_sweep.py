@@ -67,7 +67,7 @@ def test_engine_step_equals_updates_by_hand(critic):
     assert pop.q[0] == q0 and pop.qdot[0] == 0.0 and not pop.e.any() and not pop.z.any()
     pop.step(5)
     theta, w, v, e, z = (getattr(pop, name).copy() for name in ("theta", "w", "v", "e", "z"))
-    q, qdot = pop.q.copy(), pop.qdot.copy()
+    q, qdot, phi_engine = pop.q.copy(), pop.qdot.copy(), pop._phi.copy()
     assert np.abs(v).sum() > 0 and np.abs(w).sum() > 0
     reward = pop.step()
 
@@ -77,14 +77,14 @@ def test_engine_step_equals_updates_by_hand(critic):
     action, psi, _ = policy.sample_and_psi(theta, obs, noise)
     q2, qd2, r = pendulum_step(q, qdot, action[..., 0], PendulumParams())
     phi = policy.value_basis.features(obs)
-    np.testing.assert_allclose(phi, pop._phi, rtol=1e-12, atol=1e-14)  # the engine's features of s, carried
+    np.testing.assert_allclose(phi, phi_engine, rtol=1e-12, atol=1e-14)  # the engine's features of s, carried
     phi2 = policy.value_basis.features(np.stack([q2, qd2], -1))
     gl = spec.gamma * spec.trace_lambda
     delta = r + spec.gamma * (phi2 * v).sum(-1) - (phi * v).sum(-1)  # TD error
     z = gl * z + phi  # critic trace
     e = gl * e + psi  # actor trace
     phi_z, z_z = (phi * z).sum(-1), (z * z).sum(-1)
-    assert float(phi_z) > 0  # the exact implicit solution, not its clipped branch
+    assert phi_z[0] > 0  # the exact implicit solution, not its clipped branch
     scale = {
         "td": alpha_v,
         "implicit": alpha_v / (1.0 + alpha_v * phi_z),  # implicit TD(lambda), Sherman-Morrison
@@ -125,7 +125,9 @@ def test_a_learner_of_a_population_equals_the_learner_alone():
     rewards.append(big.run_episode())
     episode, quantity = big.divergence_record()
     for i in range(k):
-        alone = Population(*(v[i : i + 1] for v in hyper.values()), spec, critic=critic[i : i + 1], keys=keys[i : i + 1])
+        alone = Population(
+            *(v[i : i + 1] for v in hyper.values()), spec, critic=critic[i : i + 1], keys=keys[i : i + 1]
+        )
         mine = [alone.run_episode() for _ in range(3)]
         np.testing.assert_array_equal(np.array(mine)[:, 0], np.array(rewards)[:, i], err_msg=str(i))
         assert (alone.diverged_episode[0], alone.diverged_quantity[0]) == (episode[i], quantity[i])
@@ -143,13 +145,28 @@ def test_results_do_not_depend_on_the_thread_count():
     try:
         for threads in (1, 2):
             numba.set_num_threads(threads)
-            pop = Population(*hyper, spec, seed=3, critic=["td", "implicit", "normalized", "td"] * 2 + ["td"])
+            pop = Population(*hyper, spec, seed=3, critic=["td", "implicit", "normalized"] * 2 + ["td"])
             out[threads] = np.array([pop.run_episode() for _ in range(3)]), pop
     finally:
         numba.set_num_threads(before)
     np.testing.assert_array_equal(out[1][0], out[2][0])
     assert np.isnan(out[1][0]).any()  # a learner diverged
     _assert_same_learners(out[1][1], slice(None), out[2][1], slice(None))
+
+
+def test_an_episode_in_pieces_equals_the_episode_in_one_call():
+    """reset_episode() and step(n) in pieces (noise at the episode's counters) end where run_episode() ends."""
+    spec = LearnerSpec(warmup_episodes=1, episode_steps=50)
+    hyper = ([1.0, 1e-2, 1.0, 1e-2], [1e-3] * 4, [1e-3] * 4, [0.0, 1e-2, 0.0, 1.0])
+    whole, pieces = Population(*hyper, spec, seed=0), Population(*hyper, spec, seed=0)
+    rewards = whole.run_episode()
+    pieces.reset_episode()
+    total = sum(pieces.step(n) for n in (1, 6, 20, 23))
+    assert pieces.steps_in_episode == 50 and (whole.diverged_episode == 0).any()  # NTD at alpha = 1 froze
+    _assert_same_learners(whole, slice(None), pieces, slice(None))
+    active = whole.active
+    np.testing.assert_allclose(rewards[active], total[active] / 50, rtol=1e-12)
+    assert np.isnan(rewards[~active]).all()
 
 
 def test_mixed_critics_equal_single_critic_populations():
@@ -342,7 +359,7 @@ def test_grid_fingerprints_do_not_change_without_critic():
         (lambda c: c["learner"].update(gamma=1.5), "learner.gamma"),
         (lambda c: c["algorithms"]["NTD"].update(critic="lstd"), "algorithms.NTD.critic"),
         (lambda c: c["algorithms"]["I2NAC"].update(critic=["implicit"]), "algorithms.I2NAC.critic"),
-        (lambda c: c["learner"].update(dtype="float16"), "learner.dtype"),
+        (lambda c: c["learner"].update(dtype="float32"), "dtype"),  # the retired float32 step: an unknown key
     ],
 )
 def test_bad_grid_fails_before_compute(mutate, key):
@@ -352,12 +369,29 @@ def test_bad_grid_fails_before_compute(mutate, key):
         parse_grid(config)
 
 
+def _results_by_run(grid) -> dict[tuple, tuple[np.ndarray, int, int]]:
+    """Every run of the grid (all shards), keyed by its set and repetition: (rewards, diverged episode and
+    quantity)."""
+    out = {}
+    for shard in range(grid.num_shards):
+        result = run_shard(grid, shard)
+        for row, run in enumerate(result["runs"]):
+            key = (grid.sets[run // grid.runs], int(run) % grid.runs)
+            out[key] = (result["rewards"][row], result["diverged_episode"][row], result["diverged_quantity"][row])
+    assert len(out) == grid.num_runs
+    return out
+
+
+def _assert_same_runs(a: dict, b: dict) -> None:
+    for key, (rewards, episode, quantity) in b.items():
+        np.testing.assert_array_equal(rewards, a[key][0], err_msg=str(key))
+        assert (episode, quantity) == a[key][1:], key
+
+
 def test_shards_depend_on_the_file_only():
     grid = parse_grid(TINY)
     assert grid.num_runs == 12 and grid.num_shards == 3
     assert [len(grid.shard_runs(i)) for i in range(3)] == [5, 5, 2]
-    assert len({grid.shard_seed(i) for i in range(3)}) == 3
-    assert parse_grid(TINY).shard_seed(2) == grid.shard_seed(2)
     a, b = run_shard(grid, 1), run_shard(parse_grid(TINY), 1)
     for key in a:
         np.testing.assert_array_equal(a[key], b[key])
@@ -366,6 +400,69 @@ def test_shards_depend_on_the_file_only():
     assert one_shard.num_shards == 1 and one_shard.fingerprint() != grid.fingerprint()
     with pytest.raises(GridError, match="shard_size"):
         parse_grid(TINY, shard_size=0)
+
+
+def test_run_keys_depend_on_seed_step_sizes_and_repetition_only():
+    grid = parse_grid(TINY)
+    runs = np.arange(grid.num_runs)
+    keys = grid.run_keys(runs)
+    assert keys.dtype == np.uint64 and keys.shape == (12,)
+    np.testing.assert_array_equal(keys, parse_grid(TINY, shard_size=3).run_keys(runs))  # not the shard
+    by_run = {}
+    for run, key in zip(runs, keys.tolist(), strict=True):
+        s = grid.sets[run // grid.runs]
+        by_run.setdefault((s.alpha, s.alpha_v, s.alpha_theta, int(run) % grid.runs), set()).add(key)
+        assert key == learner_key(grid.seed, s.alpha, s.alpha_v, s.alpha_theta, int(run) % grid.runs)
+    # two step-size triples x two repetitions: one key each, shared by NTD and both beta rules of I2NAC
+    assert len(by_run) == 4 and all(len(k) == 1 for k in by_run.values())
+    assert len({k for ks in by_run.values() for k in ks}) == 4
+    assert not set(parse_grid(tiny(seed=2)).run_keys(runs).tolist()) & set(keys.tolist())  # another seed
+
+
+def test_results_do_not_depend_on_the_shard_size():
+    """The same runs cut into shards of 5 (TINY's) and of 3: identical results per run."""
+    five = parse_grid(TINY)
+    three = parse_grid(TINY, shard_size=3)
+    assert (five.num_shards, three.num_shards) == (3, 4)
+    a, b = _results_by_run(five), _results_by_run(three)
+    assert any(episode >= 0 for _, episode, _ in a.values())  # divergence within shards of both sizes
+    _assert_same_runs(a, b)
+
+
+@pytest.mark.parametrize("selection", [dict(beta_rules=["alpha"]), dict(algorithms=["I2NAC"])])
+def test_a_slice_runs_as_in_the_whole_grid(selection):
+    """A slice of the grid (--beta-rules, --algorithms): its runs are the whole grid's same runs, bit for bit."""
+    whole, part = parse_grid(TINY), parse_grid(TINY, **selection)
+    assert part.num_runs < whole.num_runs
+    if "algorithms" in selection:
+        assert {s.algorithm for s in part.sets} == {"I2NAC"}
+    else:
+        assert {s.beta_rule for s in part.sets} == {"0", "alpha"}
+    a, b = _results_by_run(whole), _results_by_run(part)
+    assert set(b) < set(a)
+    _assert_same_runs(a, b)
+
+
+def test_algorithms_of_one_step_size_triple_share_theta0_and_noise():
+    """Common random numbers: NTD and I2NAC at the same (alpha, alpha_v, alpha_theta) and repetition start from
+    the same theta0 and see the same episode starts and noise, so with theta frozen (warm-up) their rewards are
+    identical; once the policy learns, the NPG estimates (eq. 6 vs eq. 9) make them differ."""
+    config = tiny(episodes=4, runs=2, shard_size=4, learner={"warmup_episodes": 2, "episode_steps": 100})
+    config["algorithms"] = {
+        "NTD": {"alpha": [1e-2], "alpha_v": [1e-3], "alpha_theta": [1e-2]},
+        "I2NAC": {"alpha": [1e-2], "alpha_v": [1e-3], "alpha_theta": [1e-2], "beta": [1]},
+    }
+    grid = parse_grid(config)
+    assert [s.algorithm for s in grid.sets] == ["NTD", "I2NAC"] and grid.num_shards == 1
+    ntd, i2nac = population_for(grid, np.array([0, 1])), population_for(grid, np.array([2, 3]))
+    np.testing.assert_array_equal(ntd.keys, i2nac.keys)
+    np.testing.assert_array_equal(ntd.theta, i2nac.theta)
+    assert not np.array_equal(ntd.theta[0], ntd.theta[1])  # the repetitions differ
+    rewards = run_shard(grid, 0)["rewards"]
+    assert np.isfinite(rewards).all()
+    np.testing.assert_array_equal(rewards[:2, :2], rewards[2:, :2])  # warm-up: the same trajectories
+    assert not (rewards[:2, 2:] == rewards[2:, 2:]).any()  # learning: other policies, other rewards
+    assert not np.array_equal(rewards[0], rewards[1])
 
 
 # --- store, resume, CLI, report --------------------------------------------------------------------------
@@ -399,8 +496,8 @@ def _kill_once_it_writes(cmd: list[str], marker: Path) -> None:
 
 
 def test_killed_run_resumes_to_identical_results(tmp_path):
-    # a grid whose shards take a noticeable time, so the run can be killed between shard files
-    learner = {"warmup_episodes": 1, "episode_steps": 400}
+    # a grid whose shards take about a second each, so the run can be killed between shard files
+    learner = {"warmup_episodes": 1, "episode_steps": 100_000}
     straight, resumed, cmd = _straight_run_and_cli(tmp_path, episodes=4, shard_size=3, learner=learner)
     _kill_once_it_writes(cmd, shard_path(resumed, 0))
     finished = sorted(p.name for p in (resumed / "shards").glob("*.npz"))
@@ -511,12 +608,15 @@ def test_tiny_grid_with_critics_runs_and_reports(tmp_path):
     assert critics.tolist() == [0] * 12 + [1] * 4 + [2] * 4
     run_grid(grid, tmp_path, progress=False)
     raw = load_results(tmp_path)
-    # the same step sizes, another critic: other rewards
+    # the same step sizes and random numbers, another critic: the same warm-up episode (theta frozen), then
+    # other rewards (the critic's TD errors drive w, and w the policy)
     ntd = [i for i, s in enumerate(grid.sets) if s.algorithm == "NTD"]
     implicit = [i for i, s in enumerate(grid.sets) if s.algorithm == "NTD_implicit"]
     rewards = raw["rewards"].reshape(len(grid.sets), grid.runs, grid.episodes)
-    assert not np.allclose(rewards[ntd], rewards[implicit], equal_nan=True)
-    # shards 0 and 1 (runs 0-9) are the same TD(lambda) runs with the same seeds as TINY's: same results
+    np.testing.assert_array_equal(rewards[ntd][..., 0], rewards[implicit][..., 0])
+    learned = np.isfinite(rewards[ntd][..., 1])
+    assert learned.any() and not (rewards[ntd][..., 1][learned] == rewards[implicit][..., 1][learned]).any()
+    # shards 0 and 1 (runs 0-9) are the same TD(lambda) runs with the same keys as TINY's: same results
     plain = [run_shard(parse_grid(base), shard) for shard in (0, 1)]
     for key in ("rewards", "diverged_episode", "diverged_quantity"):
         np.testing.assert_array_equal(raw[key][:10], np.concatenate([p[key] for p in plain]))
@@ -564,28 +664,6 @@ def test_algorithm_selection():
     assert out.returncode == 2 and "--algorithms: ['NAC'] not in" in out.stderr
 
 
-def test_float32_step_tracks_float64_and_keeps_theta_float64():
-    k = 6
-    steps = ([1e-2] * k, [1e-3] * k, [1e-7, 1e-4, 1e-3] * 2, [1e-2] * k)
-    critic = ["td"] * 3 + ["implicit"] * 3
-    out = {}
-    for dtype in ("float64", "float32"):
-        pop = Population(*steps, LearnerSpec(warmup_episodes=0, episode_steps=200, dtype=dtype), critic=critic)
-        start = pop.theta.clone()
-        rewards = np.array([pop.run_episode().numpy() for _ in range(3)])
-        assert pop.theta.dtype == th.float64 and pop.w.dtype == pop.v.dtype == pop.q.dtype == getattr(th, dtype)
-        out[dtype] = rewards, (pop.theta - start).norm(dim=1).numpy()
-    # the same random stream, rounding apart: rewards within 1e-4 after 600 steps (measured 1.2e-5)
-    np.testing.assert_allclose(out["float32"][0], out["float64"][0], atol=1e-4)
-    # theta moves as in float64 even at alpha_theta = 1e-7, a step below float32's resolution of theta
-    np.testing.assert_allclose(out["float32"][1], out["float64"][1], rtol=1e-3)
-    assert out["float64"][1].min() > 0
-    grid = parse_grid(TINY, dtype="float32")
-    assert grid.learner_spec().dtype == "float32" and grid.fingerprint() != parse_grid(TINY).fingerprint()
-    with pytest.raises(ValueError, match="dtype"):
-        LearnerSpec(dtype="half")
-
-
 def test_compacting_frozen_learners_changes_no_result():
     grid = parse_grid(TINY, episodes=4)
     a = run_shard(grid, 0, compact=False)
@@ -624,36 +702,55 @@ def test_stale_temp_files_of_a_killed_write_are_removed(tmp_path):
     assert sorted(p.name for p in (tmp_path / "shards").iterdir()) == ["shard_00000.npz", "shard_00001.npz"]
 
 
-def test_run_grid_computes_on_one_thread_and_restores_the_setting(tmp_path, monkeypatch):
+def test_run_grid_sets_the_numba_threads_and_restores_the_setting(tmp_path, monkeypatch):
     import sb3_i2nac.sweep.run as run_module
 
     seen = []
     real = run_module.run_shard
 
     def spy(*args, **kwargs):
-        seen.append(th.get_num_threads())
+        seen.append(numba.get_num_threads())
         return real(*args, **kwargs)
 
     monkeypatch.setattr(run_module, "run_shard", spy)
-    before = th.get_num_threads()
-    th.set_num_threads(2)
+    before = numba.get_num_threads()
+    numba.set_num_threads(2)
     try:
-        run_grid(parse_grid(TINY), tmp_path, progress=False, shards=[0, 1])
-        assert seen == [1, 1] and th.get_num_threads() == 2
+        grid = parse_grid(TINY)
+        run_grid(grid, tmp_path / "one", progress=False, shards=[0, 1], threads=1)
+        assert seen == [1, 1] and numba.get_num_threads() == 2
+        numba.set_num_threads(1)
+        run_grid(grid, tmp_path / "default", progress=False, shards=[0])  # threads=None: the setting as it is
+        assert seen == [1, 1, 1] and numba.get_num_threads() == 1
+        run_grid(grid, tmp_path / "two", progress=False, shards=[0, 1], threads=2)
+        assert seen == [1, 1, 1, 2, 2] and numba.get_num_threads() == 1
     finally:
-        th.set_num_threads(before)
+        numba.set_num_threads(before)
+    a, b = load_results(tmp_path / "one"), load_results(tmp_path / "two")  # 1 or 2 threads: the same numbers
+    for key in ("runs", "rewards", "diverged_episode", "diverged_quantity"):
+        np.testing.assert_array_equal(a[key], b[key])
 
 
-def test_compiled_shard_with_compaction_equals_eager():
-    """``compile=True`` through run_shard, with learners frozen and compacted away mid-shard, twice (a new
-    population, the same compiled step): the eager numbers."""
-    grid = parse_grid(TINY, episodes=4)
-    eager = run_shard(grid, 0)
-    assert (eager["diverged_episode"] >= 0).any() and (eager["diverged_episode"] < 0).any()
-    for result in (run_shard(grid, 0, compile=True), run_shard(grid, 0, compile=True)):
-        np.testing.assert_array_equal(result["diverged_episode"], eager["diverged_episode"])
-        np.testing.assert_array_equal(result["diverged_quantity"], eager["diverged_quantity"])
-        np.testing.assert_allclose(result["rewards"], eager["rewards"], rtol=1e-9, atol=1e-12)
+def test_cli_threads_option(tmp_path, capsys):
+    path = _write_tiny(tmp_path)
+    out = tmp_path / "cli"
+    assert cli_main(["run", str(path), "--out", str(out), "--no-progress", "--threads", "1"]) == 0
+    capsys.readouterr()
+    run_grid(load_grid(path), tmp_path / "api", progress=False)
+    a, b = load_results(tmp_path / "api"), load_results(out)
+    for key in ("runs", "rewards", "diverged_episode", "diverged_quantity"):
+        np.testing.assert_array_equal(a[key], b[key])
+    for flags, message in (
+        (["--workers", "2", "--threads", "2"], "--threads is for one local worker"),
+        (["--threads", "0"], "--threads must be >= 1"),
+        (["--compile"], "unrecognized arguments: --compile"),  # retired with the torch engine
+        (["--dtype", "float32"], "unrecognized arguments: --dtype"),
+        (["--device", "cpu"], "unrecognized arguments: --device"),
+    ):
+        with pytest.raises(SystemExit) as exit_:
+            cli_main(["run", str(path), "--out", str(tmp_path / "o"), *flags])
+        assert exit_.value.code == 2 and message in capsys.readouterr().err, flags
+    assert not (tmp_path / "o").exists()
 
 
 def test_run_grid_rejects_shards_outside_the_grid_and_runs_each_once(tmp_path):
@@ -682,9 +779,8 @@ def _stop_after(episodes: int):
     return hook
 
 
-@pytest.mark.parametrize("dtype", ["float64", "float32"])
-def test_checkpointed_shard_continues_bit_for_bit(tmp_path, dtype):
-    grid = parse_grid(TINY, episodes=5, dtype=dtype)
+def test_checkpointed_shard_continues_bit_for_bit(tmp_path):
+    grid = parse_grid(TINY, episodes=5)
     straight = run_shard(grid, 0)
     assert (straight["diverged_episode"] >= 0).any() and (straight["diverged_episode"] < 0).any()
     checkpoint = tmp_path / "shard_00000.npz"
@@ -735,8 +831,9 @@ def test_population_state_of_another_population_is_refused():
 
 
 def test_killed_run_continues_the_shard_in_flight(tmp_path):
-    # one shard that takes seconds; the driver is killed once its checkpoint exists
-    learner = {"warmup_episodes": 1, "episode_steps": 300}
+    # one shard that takes seconds (10 learners that do not diverge x 6 episodes of 50 000 steps, half a second
+    # each); the driver is killed once its checkpoint exists
+    learner = {"warmup_episodes": 1, "episode_steps": 50_000}
     straight, resumed, cmd = _straight_run_and_cli(tmp_path, episodes=6, shard_size=20, learner=learner)
     partial = resumed / "partial" / "shard_00000.npz"
     _kill_once_it_writes([*cmd, "--checkpoint-seconds", "0"], partial)
@@ -777,10 +874,8 @@ def test_shards_carry_the_code_that_computed_them_and_the_report_says_so(tmp_pat
     here = f"{run_module.code_fingerprint()} on cpu"
     assert load_results(tmp_path)["computed_by"] == {here: 1}
     write_report(tmp_path)
-    assert (
-        f"Computed by (code fingerprint: sources, torch, numpy; device): {here} (1 shards)."
-        in (tmp_path / "table1.md").read_text()
-    )
+    table = (tmp_path / "table1.md").read_text()
+    assert "Computed by (code fingerprint: sources, " in table and f"numpy; device): {here} (1 shards)." in table
     monkeypatch.setattr(run_module, "code_fingerprint", lambda: "other-code")  # the store resumed by other code
     run_grid(grid, tmp_path, progress=False)
     assert load_results(tmp_path)["computed_by"] == {here: 1, "other-code on cpu": grid.num_shards - 1}
@@ -813,7 +908,7 @@ def test_progress_of_worker_processes_adds_up_and_moves_every_episode(tmp_path, 
     # inside a worker: one message (shard, learner-steps) per episode
     messages = queue.Queue()
     monkeypatch.setattr(run_module, "_PROGRESS", messages)
-    run_module._worker((grid.config, tmp_path / "one", 1, "cpu", False, 120.0))
+    run_module._worker((grid.config, tmp_path / "one", 1, "cpu", 120.0))
     got = [messages.get_nowait() for _ in range(messages.qsize())]
     assert got == [(1, len(grid.shard_runs(1)) * steps)] * grid.episodes
 
@@ -839,10 +934,11 @@ def _alive(pid: int) -> bool:
         return False
 
 
-@pytest.mark.skipif(not Path("/proc/self/stat").exists(), reason="reads /proc")
 def _two_workers_computing(tmp_path: Path, out: Path) -> tuple[subprocess.Popen, list[int]]:
-    """A CLI run with 2 worker processes on shards that take about a minute, once its first checkpoint exists."""
-    path = _write_tiny(tmp_path, episodes=200, shard_size=6, learner={"warmup_episodes": 1, "episode_steps": 300})
+    """A CLI run with 2 worker processes on shards that take about a minute (4 to 6 learners that do not diverge
+    x 200 episodes of 50 000 steps), once its first checkpoint exists."""
+    learner = {"warmup_episodes": 1, "episode_steps": 50_000}
+    path = _write_tiny(tmp_path, episodes=200, shard_size=6, learner=learner)
     cmd = [sys.executable, "-m", "sb3_i2nac.sweep.cli", "run", str(path), "--out", str(out), "--no-progress"]
     cmd += ["--workers", "2", "--checkpoint-seconds", "0"]
     proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
@@ -852,6 +948,7 @@ def _two_workers_computing(tmp_path: Path, out: Path) -> tuple[subprocess.Popen,
     return proc, _children(proc.pid, "spawn_main")
 
 
+@pytest.mark.skipif(not Path("/proc/self/stat").exists(), reason="reads /proc")
 def test_workers_of_a_killed_driver_stop(tmp_path):
     # an orphaned worker would still be computing its shard long after the kill
     resumed = tmp_path / "resumed"
@@ -859,7 +956,7 @@ def test_workers_of_a_killed_driver_stop(tmp_path):
     proc.kill()
     proc.wait()
     assert len(workers) == 2
-    deadline = time.time() + 60  # generous: a worker may still be importing torch on a loaded machine
+    deadline = time.time() + 60  # generous: a worker may still be importing on a loaded machine
     while any(_alive(pid) for pid in workers) and time.time() < deadline:
         time.sleep(0.1)
     assert not any(_alive(pid) for pid in workers)  # no orphan goes on computing its shard

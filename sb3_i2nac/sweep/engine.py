@@ -195,12 +195,15 @@ class Population:
         return reward_sum
 
     def reset_episode(self) -> None:
-        """Start an episode: ``q0 = pi (2u - 1)`` from each learner's stream, ``qdot0 = 0``, traces zero."""
+        """Start episode :attr:`episode`: ``q0 = pi (2u - 1)`` with ``u`` from each learner's stream, ``qdot0 = 0``,
+        traces zero (the episode counter advances in :meth:`run_episode`)."""
         self._run(0, True)
 
     def step(self, n_steps: int = 1) -> np.ndarray:
-        """``n_steps`` env steps and updates of every active learner within the current episode; returns the
-        summed rewards (K,) (0 for a learner frozen before or during them)."""
+        """``n_steps`` env steps and updates of every active learner within the current episode (started by
+        :meth:`reset_episode`, which does not advance :attr:`episode`: :meth:`run_episode` does); returns the
+        summed rewards (K,): 0 for a learner frozen before these steps, the sum up to its last applied step for
+        one frozen during them (check :attr:`active`)."""
         return self._run(n_steps, False)
 
     def run_episode(self) -> np.ndarray:

@@ -265,7 +265,7 @@ def computed_by_line(computed_by: dict[str, int]) -> str:
     """One sentence on the code and device that computed the shards (``load_results``' ``computed_by``)."""
     listed = ", ".join(f"{code} ({n} shards)" for code, n in sorted(computed_by.items()))
     if len(computed_by) == 1:
-        return f"Computed by (code fingerprint: sources, torch, numpy; device): {listed}."
+        return f"Computed by (code fingerprint: sources and numerical libraries' versions; device): {listed}."
     return (
         f"**Computed by {len(computed_by)} code versions or devices**: {listed}; the store was resumed by other "
         "code or on another device, so its shards are not all bit-for-bit what one of them computes."

@@ -875,7 +875,10 @@ def test_shards_carry_the_code_that_computed_them_and_the_report_says_so(tmp_pat
     assert load_results(tmp_path)["computed_by"] == {here: 1}
     write_report(tmp_path)
     table = (tmp_path / "table1.md").read_text()
-    assert "Computed by (code fingerprint: sources, " in table and f"numpy; device): {here} (1 shards)." in table
+    assert (
+        f"Computed by (code fingerprint: sources and numerical libraries' versions; device): {here} (1 shards)."
+        in table
+    )
     monkeypatch.setattr(run_module, "code_fingerprint", lambda: "other-code")  # the store resumed by other code
     run_grid(grid, tmp_path, progress=False)
     assert load_results(tmp_path)["computed_by"] == {here: 1, "other-code on cpu": grid.num_shards - 1}

@@ -56,9 +56,9 @@ numba.config.CACHE_DIR = CACHE_DIR
 
 #: a kernel: compiled, cached, inlined into its callers at numba's IR level (LLVM does not inline across
 #: numba's separately compiled functions, and a call per equation per step costs more than the equation)
-kernel = njit(cache=True, nogil=True, inline="always")
+kernel = njit(cache=True, nogil=True, inline="always", error_model="numpy")
 #: an entry point called from Python (a driver's step): compiled and cached, not inlined
-entry = njit(cache=True, nogil=True)
+entry = njit(cache=True, nogil=True, error_model="numpy")
 
 # --- random numbers: SplitMix64, counter based -----------------------------------------------------------
 
@@ -647,7 +647,7 @@ def sb3_update(obs, new_obs, next_obs, reward, nonterminal, starts, psi, theta, 
 # --- driver 2: the population engine (K learners on K paper pendulums, prange) ----------------------------
 
 
-@njit(cache=True, nogil=True, parallel=True)
+@njit(cache=True, nogil=True, parallel=True, error_model="numpy")
 def population_run(
     n_steps, reset, episode, counter, warm,
     theta, w, v, e, z, q, qdot, phi,
@@ -706,9 +706,16 @@ def population_run(
         sin_table = np.empty((d, order + 1))
         unused = np.zeros(d)
         count = np.zeros(1)
+        # this learner's rows, as views made once (not per step)
+        theta_k = theta[k]
+        w_k = w[k]
+        v_k = v[k]
         e_k = e[k : k + 1]
         z_k = z[k : k + 1]
         phi_k = phi[k : k + 1]
+        phi_row = phi[k]
+        phi_next_row = phi_next[0]
+        psi_row = psi[0]
         if reset:
             q[k], qdot[k] = pendulum_reset(uniform(keys[k], STREAM_RESET, episode))
             for j in range(num_p):
@@ -718,15 +725,15 @@ def population_run(
             obs[0] = q[k]
             obs[1] = qdot[k]
             fourier_normalize(obs, low, inv_width, bounded, False, count, unused, unused, x01)
-            fourier_features(x01, coefficients, cos_table, sin_table, phi[k])
+            fourier_features(x01, coefficients, cos_table, sin_table, phi_row)
         total = 0.0
         for t in range(n_steps):
             noise[0] = standard_normal(keys[k], STREAM_NOISE, counter + t)
             obs[0] = q[k]
             obs[1] = qdot[k]
             policy_sample(
-                theta[k], obs, noise, sizes, activation, True, sigma0, angle_dims, other_dims,
-                acts, grad, grad_next, action, psi[0],
+                theta_k, obs, noise, sizes, activation, True, sigma0, angle_dims, other_dims,
+                acts, grad, grad_next, action, psi_row,
             )  # fmt: skip
             q_next, qdot_next, r = pendulum_transition(
                 q[k], qdot[k], action[0], env[0], env[1], env[2], env[3], env[4], env[5], env[6]
@@ -734,10 +741,10 @@ def population_run(
             obs[0] = q_next
             obs[1] = qdot_next
             fourier_normalize(obs, low, inv_width, bounded, False, count, unused, unused, x01)
-            fourier_features(x01, coefficients, cos_table, sin_table, phi_next[0])
+            fourier_features(x01, coefficients, cos_table, sin_table, phi_next_row)
             reward[0] = r
             code = learner_step(
-                theta[k], w[k], v[k], e_k, z_k, phi_k, phi_next, psi, reward, nonterminal,
+                theta_k, w_k, v_k, e_k, z_k, phi_k, phi_next, psi, reward, nonterminal,
                 gamma, lam, alpha[k], alpha_v[k], beta[k], alpha_theta[k], critic[k], warm, threshold,
                 e_new, z_new, w_new, v_new, theta_new, delta, stats,
             )  # fmt: skip
@@ -750,7 +757,7 @@ def population_run(
             q[k] = q_next
             qdot[k] = qdot_next
             for j in range(num_f):
-                phi[k, j] = phi_next[0, j]
+                phi_row[j] = phi_next_row[j]
         reward_sum[k] = total
 
 

@@ -101,7 +101,9 @@ class I2NAC(OnPolicyAlgorithm):
     :param fourier_order: order of the critic's Fourier basis (paper: 7)
     :param divergence_threshold: learning stops with :class:`sb3_i2nac.DivergenceError` when ``||w||``,
         ``||theta||`` or ``||v||`` (L2) is non-finite or exceeds this
-    :param n_steps: environment steps per env between two log dumps (no batch is collected)
+    :param n_steps: environment steps per env between two log dumps (no batch is collected). As in SB3's
+        on-policy algorithms, ``learn(total_timesteps)`` runs whole rounds of ``n_steps`` steps per env: it
+        stops at the first multiple of ``n_steps * n_envs`` at or beyond ``total_timesteps``
     :param stats_window_size: episodes averaged in ``rollout/ep_rew_mean``
     :param tensorboard_log: TensorBoard log folder (None: no TensorBoard)
     :param monitor_wrapper: wrap a created env in SB3's Monitor
@@ -329,10 +331,14 @@ class I2NAC(OnPolicyAlgorithm):
         n_steps = 0
         while n_steps < n_rollout_steps:
             starts = np.asarray(self._last_episode_starts, dtype=bool)  # traces restart with each episode
-            sum_std += K.sb3_act(
+            std = K.sb3_act(
                 theta, obs, self.noise_key, self.noise_counter, *net, *bounds,
                 acts, grad, grad_next, noise, action, env_action, psi,
             )  # fmt: skip
+            if std == K.NONFINITE_ACTION:
+                self._check_finite_parameters(f"at step {self.num_timesteps}")
+                raise ValueError(f"the policy produced a non-finite action at step {self.num_timesteps}")
+            sum_std += std
             self.noise_counter += n_envs * noise_per_row
             clipped_actions = env_action[:, 0].astype(np.int64) if policy.is_discrete else env_action
             new_obs, rewards, dones, infos = env.step(clipped_actions)
@@ -390,6 +396,39 @@ class I2NAC(OnPolicyAlgorithm):
         callback.update_locals(locals())
         callback.on_rollout_end()
         return True
+
+    def _check_finite_parameters(self, when: str) -> None:
+        """Raise a ``ValueError`` naming every learned array that holds a non-finite value."""
+        arrays = {
+            "policy.theta": self.policy.theta.detach().numpy(),
+            "policy.value_weights": self.policy.value_weights.detach().numpy(),
+            "npg_estimate (w)": self.npg_estimate,
+            "actor_trace (e)": self.actor_trace,
+            "critic_trace (z)": self.critic_trace,
+            "policy.value_basis.mean": self.policy.value_basis.mean.numpy(),
+            "policy.value_basis.m2": self.policy.value_basis.m2.numpy(),
+        }
+        bad = [name for name, x in arrays.items() if x is not None and not np.isfinite(x).all()]
+        if bad:
+            raise ValueError(
+                f"{type(self).__name__} {when}: non-finite values in {', '.join(bad)}; the model cannot act or "
+                "learn (a corrupted or hand-edited file?)"
+            )
+
+    def set_parameters(self, load_path_or_dict: Any, exact_match: bool = True, device: Any = "auto") -> None:
+        """SB3's ``set_parameters``, then a check that every learned array is finite (``ValueError`` naming it)."""
+        super().set_parameters(load_path_or_dict, exact_match=exact_match, device=device)
+        if not self.__dict__.get("_loading", False):  # inside load(), SB3 would take a ValueError for another one
+            self._check_finite_parameters("after set_parameters")
+
+    @classmethod
+    def load(cls, path: Any, env: GymEnv | None = None, device: Any = "auto", **kwargs: Any) -> Any:
+        """SB3's ``load``; a file whose learned arrays are not all finite is refused (``ValueError`` naming them)."""
+        kwargs["_loading"] = True  # SB3 sets the kwargs as attributes before it restores the parameters
+        model = super().load(path, env=env, device=device, **kwargs)
+        del model.__dict__["_loading"]
+        model._check_finite_parameters(f"loaded from {path}")
+        return model
 
     def _raise_step_error(
         self, code: int, new_obs: np.ndarray, next_obs: np.ndarray, rewards: np.ndarray, norm: float, threshold: float

@@ -571,12 +571,25 @@ def init_theta(key, sizes, init_scale, out):
 # --- driver 1: the SB3 algorithm (one learner, n_envs rows) -----------------------------------------------
 
 
+@kernel
+def all_finite(x):
+    for value in x.ravel():
+        if not math.isfinite(value):
+            return False
+    return True
+
+
+#: sb3_update's return codes besides the divergence codes 0, 1, 2 and -1 (applied); sb3_act's error value
+NONFINITE_OBS, NONFINITE_REWARD, NONFINITE_ACTION = -2, -3, -4.0
+
+
 @entry
 def sb3_act(theta, obs, key, counter, sizes, activation, gaussian, sigma0, angle_dims, other_dims,
             center, half_range, low, high, acts, grad, grad_next, noise, action, env_action, psi):  # fmt: skip
     """Noise, sample and psi for every env row of ``obs`` (noise counters from ``counter`` on, ``len(noise)``
     per row); ``env_action`` is the sample rescaled to the Box's bounds and clipped (the index for Discrete).
-    Returns the sum of sigma over rows and action dimensions."""
+    Returns the sum of sigma over rows and action dimensions, or :data:`NONFINITE_ACTION` (< 0) if a row's
+    action or psi is not finite (a policy with non-finite parameters): nothing is sent to the env then."""
     std_sum = 0.0
     per_row = noise.shape[0]
     for i in range(obs.shape[0]):
@@ -590,19 +603,9 @@ def sb3_act(theta, obs, key, counter, sizes, activation, gaussian, sigma0, angle
                 env_action[i, j] = min(max(center[j] + half_range[j] * action[i, j], low[j]), high[j])
             else:
                 env_action[i, j] = action[i, j]
+        if not (all_finite(action[i]) and all_finite(psi[i])):
+            return NONFINITE_ACTION
     return std_sum
-
-
-@kernel
-def all_finite(x):
-    for value in x.ravel():
-        if not math.isfinite(value):
-            return False
-    return True
-
-
-#: sb3_update's return codes besides the divergence codes 0, 1, 2 and -1 (applied)
-NONFINITE_OBS, NONFINITE_REWARD = -2, -3
 
 
 @entry

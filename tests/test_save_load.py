@@ -167,3 +167,41 @@ def test_load_kwargs_are_checked_like_constructor_arguments(tmp_path):
     assert loaded.npg_learning_rate == 1e-3 and loaded.learning_rate == 5e-5
     with pytest.raises(ValueError, match="critic_learning_rate"):
         I2NAC.load(tmp_path / "model", critic_learning_rate=-1.0)
+
+
+def test_non_finite_parameters_are_reported_at_load(tmp_path):
+    """A zip whose theta holds a nan (corrupted, hand-edited) is refused at load, naming the tensor."""
+    model = I2NAC("MlpPolicy", PAPER_ENV, seed=0, n_steps=10)
+    model.learn(10)
+    path = tmp_path / "model.zip"
+    model.save(path)
+    params = model.get_parameters()
+    params["policy"]["theta"][3] = float("nan")
+    with pytest.raises(ValueError, match=r"non-finite values in policy\.theta"):
+        model.set_parameters(params)
+    bad = tmp_path / "bad.zip"
+    with zipfile.ZipFile(path) as src, zipfile.ZipFile(bad, "w") as dst:
+        for item in src.infolist():
+            data = src.read(item.filename)
+            if item.filename == "policy.pth":
+                import io
+
+                state = th.load(io.BytesIO(data), weights_only=False)
+                state["value_weights"][0] = float("inf")
+                buffer = io.BytesIO()
+                th.save(state, buffer)
+                data = buffer.getvalue()
+            dst.writestr(item, data)
+    with pytest.raises(ValueError, match=r"non-finite values in policy\.value_weights"):
+        I2NAC.load(bad)
+    assert np.isfinite(I2NAC.load(path).policy.theta.numpy()).all()  # the intact file still loads
+
+
+def test_non_finite_action_is_the_policys_error_not_the_envs():
+    model = I2NAC("MlpPolicy", PAPER_ENV, seed=0, n_steps=10)
+    model.learn(10)
+    model.policy.theta.data[0] = float("nan")
+    steps = model.num_timesteps
+    with pytest.raises(ValueError, match=r"policy\.theta.*cannot act"):
+        model.learn(10, reset_num_timesteps=False)
+    assert model.num_timesteps == steps  # nothing was sent to the env

@@ -4,7 +4,7 @@ Not a test: prints one JSON object. Each configuration builds K learners with th
 library's default step sizes (none diverges: frozen learners would cost nothing and flatter the number), runs
 two steps (compiling or loading the kernel), then times ``--steps`` steps of all K in one kernel call.
 
-    python benchmarks/sweep_throughput.py [--k 256 1024 4096] [--steps 1000] [--threads 1 2] [--episodes 2000]
+    python benchmarks/sweep_throughput.py [--k 256 1024 4096] [--steps 3000] [--threads 1 2] [--episodes 2000]
 
 The projection assumes no learner diverges (an upper bound: a divergent learner costs nothing after it froze).
 """
@@ -30,7 +30,7 @@ def main() -> None:
 
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--k", type=int, nargs="+", default=[256, 1024, 4096])
-    parser.add_argument("--steps", type=int, default=1000)
+    parser.add_argument("--steps", type=int, default=3000)
     parser.add_argument("--threads", type=int, nargs="+", default=[1, 2])
     parser.add_argument("--episodes", type=int, default=None, help="episodes per run for the projection")
     parser.add_argument("--grid", default=str(ROOT / "zoo_configs" / "paper_grid.yml"))

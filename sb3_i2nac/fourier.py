@@ -119,9 +119,10 @@ def _integer_coefficients(coefficients: Any) -> np.ndarray:
 class FourierBasis(nn.Module):
     """Fourier value-function features over a Box observation space, with the normalisation above.
 
-    The coefficient matrix and the normaliser live in buffers, so they are saved with the policy. The
-    kernels read and write them through numpy views that share their memory (:meth:`arrays`), so the
-    running statistics the SB3 driver updates at every step are what is saved.
+    The running statistics of the normaliser are buffers saved with the policy; the coefficient matrix and
+    the bounds are rebuilt from the space (non-persistent buffers: ``get_parameters`` holds only learned
+    state). The kernels read and write them through numpy views that share their memory (:meth:`arrays`), so
+    the running statistics the SB3 driver updates at every step are what is saved.
 
     :param low: observation lower bounds (may hold ``-inf``)
     :param high: observation upper bounds (may hold ``inf``)
@@ -155,15 +156,35 @@ class FourierBasis(nn.Module):
         self.coupling = choose_coupling(dim, self.order, coupling, max_features)
         finite = np.isfinite(low) & np.isfinite(high)
         width = np.where(finite, high - low, 1.0)
-        self.register_buffer("coefficients", th.as_tensor(fourier_coefficients(dim, self.order, self.coupling)))
-        self.register_buffer("low", th.as_tensor(np.where(finite, low, 0.0)))
-        self.register_buffer("inv_width", th.as_tensor(1.0 / width))
-        self.register_buffer("bounded", th.as_tensor(finite))
+        # constants of the basis, rebuilt from the space and the arguments: not saved, not parameters
+        constants = {
+            "coefficients": fourier_coefficients(dim, self.order, self.coupling),
+            "low": np.where(finite, low, 0.0),
+            "inv_width": 1.0 / width,
+            "bounded": finite,
+        }
+        for name, value in constants.items():
+            self.register_buffer(name, th.as_tensor(value), persistent=False)
         # running statistics for unbounded dimensions (count, mean, M2 of Welford's algorithm)
         self.register_buffer("count", th.zeros((), dtype=th.float64))
         self.register_buffer("mean", th.zeros(dim, dtype=th.float64))
         self.register_buffer("m2", th.zeros(dim, dtype=th.float64))
         self._has_unbounded = not bool(finite.all())  # fixed at construction (a plain bool: no sync, compiles)
+
+    #: the buffers that are rebuilt, not loaded (files saved before they left the state dict still hold them)
+    CONSTANTS = ("coefficients", "low", "inv_width", "bounded")
+
+    def _load_from_state_dict(self, state_dict: dict, prefix: str, *args: Any, **kwargs: Any) -> None:
+        """Accept the basis' constants in old files (they were saved until 0.1.0's compiled step), if they equal
+        the ones rebuilt from the space; the running statistics load as usual."""
+        for name in self.CONSTANTS:
+            saved = state_dict.pop(prefix + name, None)
+            if saved is not None and not th.equal(saved.to(getattr(self, name).dtype), getattr(self, name)):
+                raise ValueError(
+                    f"the saved Fourier basis' {name} differs from the one this observation space and these "
+                    "arguments give (another space, order or coupling?)"
+                )
+        super()._load_from_state_dict(state_dict, prefix, *args, **kwargs)
 
     @property
     def num_features(self) -> int:

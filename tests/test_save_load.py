@@ -2,8 +2,10 @@
 
 from __future__ import annotations
 
+import io
 import json
 import zipfile
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -205,3 +207,33 @@ def test_non_finite_action_is_the_policys_error_not_the_envs():
     with pytest.raises(ValueError, match=r"policy\.theta.*cannot act"):
         model.learn(10, reset_num_timesteps=False)
     assert model.num_timesteps == steps  # nothing was sent to the env
+
+
+def test_parameters_hold_only_learned_state():
+    """get_parameters: theta, v and the normaliser's statistics, all float64; the basis' constants are rebuilt
+    from the space (generic tools that scale or average every tensor work: no bool or integer tensor)."""
+    model = I2NAC("MlpPolicy", "CartPole-v1", seed=0, n_steps=20)
+    model.learn(40)
+    params = model.get_parameters()["policy"]
+    assert set(params) == {"theta", "value_weights", "value_basis.count", "value_basis.mean", "value_basis.m2"}
+    assert all(t.dtype == th.float64 for t in params.values())
+    before = model.policy.value_basis.features(np.ones((1, 4)))
+    model.set_parameters({"policy": {name: t * 1.0 for name, t in params.items()}})
+    np.testing.assert_array_equal(model.policy.value_basis.features(np.ones((1, 4))), before)
+
+
+@pytest.mark.parametrize("env_id", [PAPER_ENV, "CartPole-v1"])
+def test_zips_saved_before_the_compiled_step_still_load_and_continue(env_id):
+    """Files of commit df46e3b hold the basis' constants in the state dict and a numpy Generator for the
+    action noise: they load with their parameters, statistics and counters, and training continues."""
+    name = "pendulumswingup" if env_id == PAPER_ENV else "cartpole"
+    path = Path(__file__).parent / "data" / f"i2nac_{name}_df46e3b.zip"
+    with zipfile.ZipFile(path) as archive:
+        saved = th.load(io.BytesIO(archive.read("policy.pth")), weights_only=False)
+    assert "value_basis.bounded" in saved  # the old format indeed
+    model = I2NAC.load(path, env=make_vec_env(env_id, n_envs=1, seed=0))
+    assert model.num_timesteps == 100 and isinstance(model.noise_key, int)
+    for key in ("theta", "value_weights", "value_basis.count", "value_basis.mean", "value_basis.m2"):
+        np.testing.assert_array_equal(model.get_parameters()["policy"][key].numpy(), saved[key].numpy(), err_msg=key)
+    model.learn(100, reset_num_timesteps=False)
+    assert model.num_timesteps == 200 and np.isfinite(model.policy.theta.numpy()).all()

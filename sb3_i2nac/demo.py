@@ -1,8 +1,17 @@
-"""``make demo``: train I2NAC on the paper's pendulum, save, evaluate and plot the learning curve.
+"""``make demo``: many I2NAC learners at once, the best one as an SB3 model, and a picture of it balancing.
 
-Run as ``python -m sb3_i2nac.demo [--timesteps N] [--out DIR] [--seed S]``. Writes, under ``--out``:
-the model (``i2nac_pendulum.zip``), the Monitor episode log (``monitor.csv``), the learning curve
-(``learning_curve.png``), the evaluation (``evaluation.json``) and TensorBoard logs (``tensorboard/``).
+Run as ``python -m sb3_i2nac.demo [--learners 32] [--episodes 2000] [--out DIR] [--seed S]``:
+
+1. the population engine trains ``--learners`` I2NAC learners on the paper's pendulum with the recommended
+   setting (:data:`RECOMMENDED`) for ``--episodes`` episodes (the first 100 without policy updates), one
+   compiled kernel call per episode, with a progress bar;
+2. ``learning_curves.png``: every learner's curve, their mean and spread (runs are bimodal: some learn to
+   swing up and balance, others settle into spinning, and the figure shows both);
+3. the best learner (highest mean reward over the last 10 % of episodes) becomes an ordinary SB3 model
+   (:meth:`~sb3_i2nac.sweep.engine.Population.to_model`), saved as ``i2nac_pendulum.zip``: ``I2NAC.load``,
+   ``predict`` and ``learn(..., reset_num_timesteps=False)`` take it;
+4. the loaded model is evaluated (10 deterministic episodes, ``evaluation.json``) and filmed from the hanging
+   position (``swing_up.gif``, from ``render_mode="rgb_array"``).
 """
 
 from __future__ import annotations
@@ -11,88 +20,166 @@ import argparse
 import json
 import time
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
-#: training budget of the demo, in env steps (1000-step episodes; the first 100 are warm-up)
-DEMO_TIMESTEPS = 500_000
+#: the demo's setting (I2NAC with the implicit TD(lambda) critic; the rest of the paper's settings): in the
+#: 2000-episode beta = alpha slice of the implicit-critic grid (docs/results/implicit_critic_beta_alpha_r10_e2000/,
+#: 10 runs per set) its 3x3x3 neighbourhood in (alpha, alpha_v, alpha_theta) has a mean final reward of 0.49,
+#: within 0.013 of the best neighbourhood, which sits at the grid's edge (alpha_v = 0.1); no run of that slice
+#: diverged. The library's defaults differ in alpha_v (1e-3) and the critic (TD(lambda) diverges at alpha_v >= 1e-2)
+RECOMMENDED: dict[str, Any] = {
+    "alpha": 1e-3,
+    "alpha_v": 1e-2,
+    "alpha_theta": 1e-4,
+    "beta": 1e-3,
+    "critic": "implicit",
+}
+#: a learner counts as swinging up and balancing when its final reward per step reaches this
+BALANCING = 0.8
 
 
-def plot_learning_curve(monitor_csv: Path, png: Path, warmup_episodes: int, window: int = 20) -> None:
-    """Average reward per step of each training episode, with a moving average, as a PNG."""
+def smooth(curve: np.ndarray, window: int) -> np.ndarray:
+    """Trailing moving average that keeps every point (the first ones average what exists so far)."""
+    sums = np.cumsum(np.insert(curve, 0, 0.0))
+    counts = np.minimum(np.arange(1, len(curve) + 1), window)
+    return (sums[1:] - sums[np.maximum(np.arange(1, len(curve) + 1) - window, 0)]) / counts
+
+
+def plot_curves(rewards: np.ndarray, png: Path, warmup_episodes: int, best: int) -> None:
+    """Every learner's average reward per episode (smoothed over 20 episodes), their mean and 10-90 % band."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
-    from stable_baselines3.common.monitor import load_results
 
-    df = load_results(str(monitor_csv.parent))
-    per_step = (df["r"] / df["l"]).to_numpy()
-    episodes = np.arange(1, len(per_step) + 1)
-    fig, ax = plt.subplots(figsize=(7, 4))
-    ax.plot(episodes, per_step, lw=0.6, alpha=0.4, label="episode")
-    if len(per_step) >= window:
-        smooth = np.convolve(per_step, np.ones(window) / window, mode="valid")
-        ax.plot(episodes[window - 1 :], smooth, lw=2, label=f"moving average ({window})")
+    episodes = np.arange(1, rewards.shape[1] + 1)
+    curves = np.array([smooth(r, 20) for r in rewards])
+    fig, ax = plt.subplots(figsize=(8, 4.5))
+    for i, curve in enumerate(curves):
+        ax.plot(episodes, curve, lw=0.6, alpha=0.35, color="tab:blue" if i != best else "tab:red")
+    ax.fill_between(episodes, *np.nanpercentile(curves, [10, 90], axis=0), color="tab:blue", alpha=0.15,
+                    label="10-90 % of learners")  # fmt: skip
+    ax.plot(episodes, np.nanmean(curves, axis=0), lw=2.2, color="navy", label=f"mean of {len(curves)} learners")
+    ax.plot(episodes, curves[best], lw=1.6, color="tab:red", label="best learner (exported)")
     ax.axvline(warmup_episodes, color="gray", ls="--", lw=1, label="end of warm-up")
+    ax.axhline(BALANCING, color="green", ls=":", lw=1, label=f"{BALANCING}: swing up and balance")
     ax.set_xlabel("episode")
-    ax.set_ylabel("average reward per step")
-    ax.set_title("I2NAC on PendulumSwingUp-v0")
-    ax.legend(loc="lower right")
+    ax.set_ylabel("average reward per step (20-episode mean)")
+    ax.set_title("I2NAC on PendulumSwingUp-v0: every learner")
+    ax.legend(loc="lower right", fontsize=8)
     fig.tight_layout()
-    fig.savefig(png, dpi=120)
+    fig.savefig(png, dpi=110)
     plt.close(fig)
 
 
+def film(model: Any, gif: Path, seconds: float = 12.0, every: int = 2) -> float:
+    """An episode of the deterministic policy from the hanging position, as an animated GIF; returns its average
+    reward per step."""
+    import gymnasium as gym
+    from PIL import Image
+
+    from envs import ENV_ID
+
+    env = gym.make(ENV_ID, render_mode="rgb_array")
+    obs, _ = env.reset(seed=0, options={"state": (np.pi, 0.0)})
+    steps = int(seconds * env.metadata["render_fps"])
+    frames, total = [], 0.0
+    for t in range(steps):
+        if t % every == 0:
+            frames.append(Image.fromarray(env.render()))
+        action, _ = model.predict(obs, deterministic=True)
+        obs, reward, _, _, _ = env.step(action)
+        total += float(reward)
+    env.close()
+    duration_ms = int(1000 * every / env.metadata["render_fps"])
+    frames[0].save(gif, save_all=True, append_images=frames[1:], duration=duration_ms, loop=0)
+    return total / steps
+
+
 def main(argv: list[str] | None = None) -> dict:
-    import torch as th
     from stable_baselines3.common.env_util import make_vec_env
     from stable_baselines3.common.evaluation import evaluate_policy
+    from tqdm import tqdm
 
     from sb3_i2nac import I2NAC
+    from sb3_i2nac.sweep.engine import LearnerSpec, Population
 
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--timesteps", type=int, default=DEMO_TIMESTEPS)
+    parser.add_argument("--learners", type=int, default=32, help="learners trained at once (seeds)")
+    parser.add_argument("--episodes", type=int, default=2000, help="episodes of 1000 steps per learner")
+    parser.add_argument("--warmup-episodes", type=int, default=100, help="episodes before the first policy update")
     parser.add_argument("--out", type=Path, default=Path("outputs/demo"))
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--eval-episodes", type=int, default=10)
     args = parser.parse_args(argv)
-    th.set_num_threads(1)
-
+    if args.learners < 1 or args.episodes < 1 or args.warmup_episodes < 0 or args.eval_episodes < 1:
+        parser.error("--learners, --episodes and --eval-episodes must be >= 1, --warmup-episodes >= 0")
     out: Path = args.out
     out.mkdir(parents=True, exist_ok=True)
-    env = make_vec_env("PendulumSwingUp-v0", n_envs=1, seed=args.seed, monitor_dir=str(out))
-    model = I2NAC("MlpPolicy", env, tensorboard_log=str(out / "tensorboard"), verbose=1, seed=args.seed)
+
+    k, rec = args.learners, RECOMMENDED
+    spec = LearnerSpec(warmup_episodes=args.warmup_episodes)
+    population = Population(
+        [rec["alpha"]] * k, [rec["alpha_v"]] * k, [rec["alpha_theta"]] * k, [rec["beta"]] * k, spec,
+        seed=args.seed, critic=rec["critic"],
+    )  # fmt: skip
+    print(f"training {k} I2NAC learners x {args.episodes} episodes ({k * args.episodes * 1000:.3g} steps): {rec}")
+    rewards = np.full((k, args.episodes), np.nan)
     start = time.time()
-    model.learn(args.timesteps, progress_bar=True, log_interval=10)  # a log table every 10 episodes
+    with tqdm(total=args.episodes, unit=" episodes", desc="population") as bar:
+        for episode in range(args.episodes):
+            rewards[:, episode] = population.run_episode()
+            bar.update(1)
+            bar.set_postfix(mean=f"{np.nanmean(rewards[:, episode]):.3f}", refresh=False)
     train_s = time.time() - start
+    tail = max(1, args.episodes // 10)
+    finals = np.nanmean(rewards[:, -tail:], axis=1)
+    diverged = int((~population.active).sum())
+    best = int(np.nanargmax(np.where(population.active, finals, -np.inf)))
+
+    png = out / "learning_curves.png"
+    plot_curves(rewards, png, spec.warmup_episodes, best)
+    np.save(out / "rewards.npy", rewards)
     model_path = out / "i2nac_pendulum.zip"
-    model.save(model_path)
+    population.to_model(best).save(model_path)
 
     loaded = I2NAC.load(model_path)
     eval_env = make_vec_env("PendulumSwingUp-v0", n_envs=1, seed=args.seed + 1000)
     mean_return, std_return = evaluate_policy(loaded, eval_env, n_eval_episodes=args.eval_episodes, deterministic=True)
     episode_len = eval_env.get_attr("spec")[0].max_episode_steps
-    png = out / "learning_curve.png"
-    plot_learning_curve(out / "monitor.csv", png, model.warmup_episodes)
+    gif = out / "swing_up.gif"
+    filmed = film(loaded, gif)
 
     result = {
-        "timesteps": model.num_timesteps,
-        "episodes": model.episodes_completed,
+        "setting": rec,
+        "learners": k,
+        "episodes": args.episodes,
+        "warmup_episodes": spec.warmup_episodes,
         "train_seconds": round(train_s, 1),
-        "steps_per_second": round(model.num_timesteps / train_s),
+        "learner_steps_per_second": round(k * args.episodes * spec.episode_steps / train_s),
+        "diverged_learners": diverged,
+        "final_reward_per_step": {  # mean over the last 10 % of episodes, per learner
+            "mean": float(np.nanmean(finals)),
+            "min": float(np.nanmin(finals)),
+            "max": float(np.nanmax(finals)),
+            f"learners_at_or_above_{BALANCING}": int(np.sum(finals >= BALANCING)),
+        },
+        "best_learner": best,
+        "best_final_reward_per_step": float(finals[best]),
         "eval_episodes": args.eval_episodes,
-        "eval_mean_return": float(mean_return),
-        "eval_std_return": float(std_return),
         "eval_avg_reward_per_step": float(mean_return) / episode_len,
+        "eval_std_return": float(std_return),
+        "filmed_avg_reward_per_step_from_hanging": filmed,
     }
     (out / "evaluation.json").write_text(json.dumps(result, indent=2) + "\n")
     print(json.dumps(result, indent=2))
-    print(f"model:           {model_path}")
-    print(f"learning curve:  {png}")
+    print(f"learning curves: {png}")
+    print(f"best learner:    {model_path}  (I2NAC.load; learn(..., reset_num_timesteps=False) continues it)")
+    print(f"animation:       {gif}")
     print(f"evaluation:      {out / 'evaluation.json'}")
-    print(f"episode log:     {out / 'monitor.csv'}")
-    print(f"TensorBoard:     tensorboard --logdir {out / 'tensorboard'}")
+    print(f"all rewards:     {out / 'rewards.npy'}  (learners x episodes)")
     return result
 
 

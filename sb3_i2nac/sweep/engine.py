@@ -30,6 +30,7 @@ from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
+import torch as th
 from gymnasium import spaces
 
 from envs import MAX_EPISODE_STEPS
@@ -270,6 +271,65 @@ class Population:
         self.episode = int(state["episode"])
         self.steps_in_episode = int(state["steps_in_episode"])
         self.num_learners = members
+
+    def to_model(self, learner: int, env: Any = None, **kwargs: Any) -> Any:
+        """Learner ``learner`` (an index of the original population) as an ordinary SB3 model.
+
+        An :class:`~sb3_i2nac.I2NAC` (``INAC`` for beta = 0) with this learner's step sizes, critic and the
+        population's settings, holding its ``theta``, ``v``, ``w``, traces, episode count (``num_timesteps`` =
+        episodes x episode steps) and random stream (its key, and the noise counter where the engine stands), so
+        ``model.predict``, ``save``/``load`` and ``learn(..., reset_num_timesteps=False)`` continue from where
+        the engine stopped (the next episode starts from the env's own reset). ``env``: what the model learns
+        on (default: ``PendulumSwingUp-v0`` with the population's pendulum constants); ``kwargs`` go to the
+        model (``tensorboard_log``, ``verbose``, ...). A frozen (diverged) learner cannot be exported.
+        """
+        import dataclasses
+
+        import gymnasium as gym
+
+        from envs import ENV_ID
+        from sb3_i2nac.i2nac import I2NAC, INAC
+
+        rows = np.flatnonzero(self.members == learner)
+        if not 0 <= learner < self.stream_size:
+            raise ValueError(f"learner must be in 0..{self.stream_size - 1}, got {learner}")
+        if rows.size == 0 or not self.active[rows[0]]:
+            raise ValueError(f"learner {learner} diverged (frozen at episode {self.divergence_record()[0][learner]})")
+        row = int(rows[0])
+        spec = self.spec
+        if env is None:
+            env = gym.make(ENV_ID, max_episode_steps=spec.episode_steps, **dataclasses.asdict(spec.env_params))
+        beta = float(self.beta[row])
+        cls = INAC if beta == 0 else I2NAC
+        hyper = {} if beta == 0 else {"beta": beta}
+        model = cls(
+            "MlpPolicy",
+            env,
+            learning_rate=float(self.alpha_theta[row]),
+            npg_learning_rate=float(self.alpha[row]),
+            critic_learning_rate=float(self.alpha_v[row]),
+            critic=CRITICS[int(self.critic[row])],
+            gamma=spec.gamma,
+            trace_lambda=spec.trace_lambda,
+            warmup_episodes=spec.warmup_episodes,
+            fourier_order=spec.fourier_order,
+            divergence_threshold=spec.divergence_threshold,
+            policy_kwargs=dict(spec.policy_kwargs) or None,
+            **hyper,
+            **kwargs,
+        )
+        if model.policy.num_params != self.theta.shape[1]:
+            raise ValueError("the env's spaces give another network than the population's (not the paper's pendulum?)")
+        model.policy.theta.data[:] = th.as_tensor(self.theta[row])
+        model.policy.value_weights.data[:] = th.as_tensor(self.v[row])
+        model.npg_estimate = self.w[row].copy()
+        model.actor_trace = np.repeat(self.e[row][None], model.n_envs, axis=0)
+        model.critic_trace = np.repeat(self.z[row][None], model.n_envs, axis=0)
+        model.episodes_completed = self.episode
+        model.num_timesteps = self.episode * spec.episode_steps + self.steps_in_episode
+        model.noise_key = int(self.keys[row])
+        model.noise_counter = model.num_timesteps  # one normal per step: the engine's noise counter
+        return model
 
     def divergence_record(self) -> tuple[np.ndarray, np.ndarray]:
         """``(diverged_episode, diverged_quantity)`` of all K original learners (-1: did not diverge)."""

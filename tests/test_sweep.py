@@ -1038,3 +1038,31 @@ def test_worker_processes_continue_a_checkpoint(tmp_path):
     a, b = load_results(straight), load_results(tmp_path / "two")
     for key in ("runs", "rewards", "diverged_episode", "diverged_quantity"):
         np.testing.assert_array_equal(a[key], b[key])
+
+
+def test_export_a_stored_run_as_an_sb3_model(tmp_path):
+    """i2nac-sweep export: a finished run's final theta, w, v become an I2NAC/INAC model that loads and learns;
+    a diverged run and an unknown set are refused with a message."""
+    from sb3_i2nac import INAC
+    from sb3_i2nac.sweep.cli import main as cli_main
+    from sb3_i2nac.sweep.run import export_run
+
+    grid = parse_grid(TINY)
+    run_grid(grid, tmp_path, progress=False)
+    results = load_results(tmp_path)
+    index = 3 * grid.runs + 1  # I2NAC beta = alpha at alpha = 1e-2, run 1: does not diverge
+    assert results["diverged_episode"][index] == -1
+    out = tmp_path / "model.zip"
+    assert cli_main(["export", str(tmp_path), "--set", "3", "--run", "1", "--out", str(out)]) == 0
+    model = I2NAC.load(out)
+    np.testing.assert_array_equal(model.policy.theta.numpy(), results["final_theta"][index])
+    np.testing.assert_array_equal(model.npg_estimate, results["final_w"][index])
+    np.testing.assert_array_equal(model.policy.value_weights.numpy(), results["final_v"][index])
+    hp = grid.sets[3]
+    assert (model.npg_learning_rate, model.beta, model.learning_rate) == (hp.alpha, hp.beta, hp.alpha_theta)
+    assert model.episodes_completed == grid.episodes and model.noise_key == int(grid.run_keys([index])[0])
+    assert isinstance(export_run(tmp_path, 1, 0), INAC)  # NTD at alpha = 1e-2
+    assert results["diverged_episode"][0] >= 0  # NTD at alpha = 1: diverged
+    with pytest.raises(ValueError, match="set 0, run 0 diverged"):
+        export_run(tmp_path, 0, 0)
+    assert cli_main(["export", str(tmp_path), "--set", "99", "--run", "0", "--out", str(out)]) == 2

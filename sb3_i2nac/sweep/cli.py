@@ -6,6 +6,7 @@ i2nac-sweep run CONFIG --out DIR [--episodes E] [--runs N]
                 [--executor local|ray] [--address auto|HOST:PORT] [--shards-per-worker N] [--ray-num-cpus N]
 i2nac-sweep report DIR   (table1.md/.csv, sets.csv, divergence.json, best_sets.json, curves_*.png)
 i2nac-sweep status DIR
+i2nac-sweep export DIR --set S --run R --out MODEL.zip   (a stored run's final state as an I2NAC/INAC model)
 """
 
 from __future__ import annotations
@@ -53,6 +54,11 @@ def main(argv: list[str] | None = None) -> int:
     report.add_argument("folder")
     status = sub.add_parser("status", help="finished shards and checkpoints of a results folder (computes nothing)")
     status.add_argument("folder")
+    export = sub.add_parser("export", help="a stored run's final state as an SB3 model zip (I2NAC.load takes it)")
+    export.add_argument("folder")
+    export.add_argument("--set", type=int, required=True, help="the set's index (sets.csv's 'set' column)")
+    export.add_argument("--run", type=int, required=True, help="the run of the set, 0..runs-1")
+    export.add_argument("--out", required=True, help="the model file to write (.zip)")
     args = parser.parse_args(argv)
 
     if args.command == "run":
@@ -146,6 +152,17 @@ def main(argv: list[str] | None = None) -> int:
             print(f"i2nac-sweep: {err}", file=sys.stderr)
             return 1
         print(json.dumps({"out": args.out, "shards_run": len(done), "num_shards": grid.num_shards}))
+        return 0
+
+    if args.command == "export":
+        from sb3_i2nac.sweep.run import export_run
+
+        try:
+            model = export_run(args.folder, args.set, args.run, args.out)
+        except (OSError, ValueError, KeyError) as err:
+            print(f"i2nac-sweep: {args.folder}: {err}", file=sys.stderr)
+            return 2
+        print(json.dumps({"model": args.out, "class": type(model).__name__, "episodes": model.episodes_completed}))
         return 0
 
     if args.command == "status":

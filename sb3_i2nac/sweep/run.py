@@ -7,9 +7,11 @@ The store is a folder::
 
 A shard file holds, for its runs (global run indices ``runs``): ``rewards`` (runs x episodes, average
 reward per step, nan after a divergence), ``diverged_episode`` (-1: never), ``diverged_quantity`` (index
-into :data:`~sb3_i2nac.sweep.engine.QUANTITIES`, -1: never). A killed run loses at most the shards in
-flight; rerun with the same arguments, it recomputes only the missing shards, and since a shard's
-random streams depend on the grid file alone, the results are bit-for-bit those of an uninterrupted run.
+into :data:`~sb3_i2nac.sweep.engine.QUANTITIES`, -1: never), and the final ``theta``, ``w`` and ``v`` of
+every run that did not diverge (``final_theta`` ..., nan rows otherwise; :func:`export_run`). A killed run
+loses at most the shards in flight; rerun with the same arguments, it recomputes only the missing shards,
+and since every run's random stream depends on the grid file alone, the results are bit-for-bit those of an
+uninterrupted run.
 
 A shard in flight is not lost either (local executor): every ``checkpoint_seconds`` its population's whole
 state and its rewards so far are written atomically to ``DIR/partial/shard_00000.npz``; a rerun continues
@@ -39,7 +41,10 @@ from sb3_i2nac.i2nac import DEFAULTS
 from sb3_i2nac.sweep.engine import Population
 from sb3_i2nac.sweep.grid import Grid, parse_grid
 
-SHARD_KEYS = ("runs", "rewards", "diverged_episode", "diverged_quantity")
+SHARD_KEYS = ("runs", "rewards", "diverged_episode", "diverged_quantity", "final_theta", "final_w", "final_v")
+#: the final parameters of every run (nan rows for a diverged one): what ``i2nac-sweep export`` turns into a model;
+#: shards stored before they existed lack them
+FINAL_KEYS = ("final_theta", "final_w", "final_v")
 #: drop frozen learners from a shard's computation once at most this fraction of the computed ones is active
 COMPACT_BELOW = 0.9
 
@@ -145,11 +150,19 @@ def run_shard(
         if on_episode is not None:
             on_episode(len(runs))
     diverged_episode, diverged_quantity = population.divergence_record()
+    finals = {}
+    for key, name in zip(FINAL_KEYS, ("theta", "w", "v"), strict=True):
+        values = getattr(population, name)
+        final = np.full((len(runs), values.shape[1]), np.nan)
+        keep = population.active
+        final[population.members[keep]] = values[keep]
+        finals[key] = final
     return {
         "runs": runs,
         "rewards": rewards,
         "diverged_episode": diverged_episode,
         "diverged_quantity": diverged_quantity,
+        **finals,
     }
 
 
@@ -486,11 +499,17 @@ def load_results(out: str | Path, grid: Grid | None = None) -> dict[str, Any]:
             continue
         with np.load(path) as data:
             for key in SHARD_KEYS:
-                parts[key].append(data[key])
+                if key in data.files:
+                    parts[key].append(data[key])
+                elif key in FINAL_KEYS:  # a shard stored before final states were: nothing to export
+                    parts[key].append(np.full((len(data["runs"]), 0), np.nan))
             code = str(data["code"]) if "code" in data.files else "unrecorded"  # shards stored before the stamp
         computed[code] = computed.get(code, 0) + 1
     if not parts["runs"]:
         raise FileNotFoundError(f"{out} holds no finished shard yet")
+    for key in FINAL_KEYS:  # shards with and without final states: the old ones get nan rows
+        width = max(part.shape[1] for part in parts[key])
+        parts[key] = [np.pad(p, ((0, 0), (0, width - p.shape[1])), constant_values=np.nan) for p in parts[key]]
     arrays = {key: np.concatenate(value) for key, value in parts.items()}
     arrays["config"] = manifest["config"]
     arrays["num_shards"] = manifest["num_shards"]
@@ -543,3 +562,38 @@ def measure_throughput(grid: Grid, num_learners: int, steps: int, threads: int =
     if not population.active.all():
         raise RuntimeError("a learner diverged during the throughput measurement; its steps were not computed")
     return k * steps / seconds
+
+
+def export_run(out: str | Path, set_index: int, run: int, path: str | Path | None = None, **kwargs: Any) -> Any:
+    """Run ``run`` (0..runs-1) of set ``set_index`` (``sets.csv``'s ``set``) of a store as an SB3 model.
+
+    The model (:meth:`~sb3_i2nac.sweep.engine.Population.to_model`) holds the run's final ``theta``, ``w`` and
+    ``v``, its step sizes, critic and random stream, and an episode count of the grid's episodes; it is saved
+    to ``path`` if given. A diverged run, or a store whose shards predate stored final states, raises
+    ``ValueError``; ``kwargs`` go to the model.
+    """
+    out = Path(out)
+    manifest = json.loads((out / "manifest.json").read_text())
+    grid = parse_grid(manifest["config"])
+    if not 0 <= set_index < len(grid.sets):
+        raise ValueError(f"set must be in 0..{len(grid.sets) - 1}, got {set_index}")
+    if not 0 <= run < grid.runs:
+        raise ValueError(f"run must be in 0..{grid.runs - 1}, got {run}")
+    index = set_index * grid.runs + run
+    shard = index // grid.shard_size
+    if not shard_path(out, shard).exists():
+        raise ValueError(f"shard {shard} (set {set_index}, run {run}) is not finished in {out}")
+    with np.load(shard_path(out, shard)) as data:
+        row = int(np.flatnonzero(data["runs"] == index)[0])
+        if any(key not in data.files for key in FINAL_KEYS):
+            raise ValueError(f"{shard_path(out, shard)} was stored before runs' final states were: rerun it to export")
+        if int(data["diverged_episode"][row]) >= 0:
+            raise ValueError(f"set {set_index}, run {run} diverged in episode {int(data['diverged_episode'][row])}")
+        final = {key: data[key][row] for key in FINAL_KEYS}
+    population = population_for(grid, np.array([index]))
+    population.theta[0], population.w[0], population.v[0] = final["final_theta"], final["final_w"], final["final_v"]
+    population.episode = grid.episodes
+    model = population.to_model(0, **kwargs)
+    if path is not None:
+        model.save(path)
+    return model

@@ -76,6 +76,42 @@ def _critic(value: Any) -> str:
     return str(value)
 
 
+class _StepBuffers:
+    """The scratch arrays of the SB3 driver's two kernel calls for ``n_envs`` rows."""
+
+    def __init__(self, policy: I2NACPolicy, n_envs: int) -> None:
+        n_params, n_features, obs_dim = policy.num_params, policy.value_basis.num_features, policy.obs_dim
+        per_row = 1 if policy.is_discrete else policy.action_dim
+        order = int(policy.value_basis.order)
+        self.n_envs = n_envs
+        self.acts = np.empty(sum(policy.layout.sizes))
+        self.grad, self.grad_next = np.empty(max(policy.layout.sizes)), np.empty(max(policy.layout.sizes))
+        self.noise = np.empty(per_row)
+        self.action, self.env_action = np.empty((n_envs, per_row)), np.empty((n_envs, per_row))
+        self.psi = np.empty((n_envs, n_params))
+        self.x01, self.cos_table, self.sin_table = (
+            np.empty(obs_dim),
+            np.empty((obs_dim, order + 1)),
+            np.empty((obs_dim, order + 1)),
+        )
+        self.phi, self.phi_next = np.empty((n_envs, n_features)), np.empty((n_envs, n_features))
+        self.e_new, self.z_new = np.empty((n_envs, n_params)), np.empty((n_envs, n_features))
+        self.w_new, self.v_new, self.theta_new = np.empty(n_params), np.empty(n_features), np.empty(n_params)
+        self.stats = np.zeros(5)  # sums of delta, delta^2, eta, critic step size; the norm of a diverged quantity
+        self.nonterminal = np.ones(n_envs)
+        self.delta = np.empty(n_envs)  # the step's TD errors
+        if policy.is_discrete:
+            self.bounds = (np.zeros(1),) * 4
+        else:
+            self.bounds = (policy._action_center, policy._action_half_range, policy._action_low, policy._action_high)
+        self.discrete = policy.is_discrete
+
+    @property
+    def clipped_actions(self) -> np.ndarray:
+        """What the envs take: the bounded Box action, or the Discrete index."""
+        return self.env_action[:, 0].astype(np.int64) if self.discrete else self.env_action
+
+
 class I2NAC(OnPolicyAlgorithm):
     """Implicit Incremental Natural Actor Critic (I2NAC), paper sections 3 and 5.
 
@@ -266,6 +302,9 @@ class I2NAC(OnPolicyAlgorithm):
         check_spaces(env.observation_space, env.action_space)
         return OnPolicyAlgorithm._wrap_env(env, verbose, monitor_wrapper)
 
+    def _excluded_save_params(self) -> list[str]:
+        return [*super()._excluded_save_params(), "_step_buffers"]
+
     def _get_torch_save_params(self) -> tuple[list[str], list[str]]:
         return ["policy"], []
 
@@ -290,60 +329,25 @@ class I2NAC(OnPolicyAlgorithm):
         vectorised step is one update with a mini-batch of ``n_envs`` samples.
         """
         assert self._last_obs is not None, "No previous observation was provided"
-        policy = self.policy
         n_envs = env.num_envs
-        self._ensure_traces(n_envs)
-        theta = policy.theta.detach().numpy()  # views: the kernels write into the policy's parameters
-        v = policy.value_weights.detach().numpy()
-        w, e, z = self.npg_estimate, self.actor_trace, self.critic_trace
-        net = policy.kernel_args()
-        basis = policy.value_basis._kernel_args()
-        critic = U.CRITICS.index(self.critic)
+        buf = self._buffers(n_envs)
         alpha_theta = float(self.lr_schedule(self._current_progress_remaining))
-        hyper = (self.gamma, self.trace_lambda, self.npg_learning_rate, self.critic_learning_rate, self.beta)
-        threshold = self.divergence_threshold
-        n_params, n_features, obs_dim = policy.num_params, policy.value_basis.num_features, policy.obs_dim
-        noise_per_row = 1 if policy.is_discrete else policy.action_dim
-        # scratch, allocated once per rollout
-        acts = np.empty(sum(policy.layout.sizes))
-        grad, grad_next = np.empty(max(policy.layout.sizes)), np.empty(max(policy.layout.sizes))
-        noise = np.empty(noise_per_row)
-        action = np.empty((n_envs, noise_per_row))
-        env_action = np.empty((n_envs, noise_per_row))
-        psi = np.empty((n_envs, n_params))
-        order = int(policy.value_basis.order)
-        x01, cos_table, sin_table = np.empty(obs_dim), np.empty((obs_dim, order + 1)), np.empty((obs_dim, order + 1))
-        phi, phi_next = np.empty((n_envs, n_features)), np.empty((n_envs, n_features))
-        e_new, z_new = np.empty((n_envs, n_params)), np.empty((n_envs, n_features))
-        w_new, v_new, theta_new = np.empty(n_params), np.empty(n_features), np.empty(n_params)
-        stats = np.zeros(5)  # sums of delta, delta^2, eta, critic step size; the norm of a diverged quantity
-        nonterminal = np.ones(n_envs)
-        delta = np.empty(n_envs)  # the step's TD errors (a local callbacks can read, as psi, phi, e, z)
-        if policy.is_discrete:
-            bounds = (np.zeros(1),) * 4
-        else:
-            bounds = (policy._action_center, policy._action_half_range, policy._action_low, policy._action_high)
-        obs = np.ascontiguousarray(self._last_obs, dtype=np.float64).reshape(n_envs, obs_dim)
+        obs = np.ascontiguousarray(self._last_obs, dtype=np.float64).reshape(n_envs, self.policy.obs_dim)
         self._check_obs(obs, "reset")
+        nonterminal, psi, e, z = buf.nonterminal, buf.psi, self.actor_trace, self.critic_trace
+        phi, phi_next, delta, action = buf.phi, buf.phi_next, buf.delta, buf.action  # callbacks' locals
+        theta, v, w = self.policy.theta.detach().numpy(), self.policy.value_weights.detach().numpy(), self.npg_estimate
+        buf.stats[:] = 0.0
         sum_std = 0.0
 
         callback.on_rollout_start()
         n_steps = 0
         while n_steps < n_rollout_steps:
             starts = np.asarray(self._last_episode_starts, dtype=bool)  # traces restart with each episode
-            std = K.sb3_act(
-                theta, obs, self.noise_key, self.noise_counter, *net, *bounds,
-                acts, grad, grad_next, noise, action, env_action, psi,
-            )  # fmt: skip
-            if std == K.NONFINITE_ACTION:
-                self._check_finite_parameters(f"at step {self.num_timesteps}")
-                raise ValueError(f"the policy produced a non-finite action at step {self.num_timesteps}")
-            sum_std += std
-            self.noise_counter += n_envs * noise_per_row
-            clipped_actions = env_action[:, 0].astype(np.int64) if policy.is_discrete else env_action
-            new_obs, rewards, dones, infos = env.step(clipped_actions)
+            sum_std += self._act_rows(obs, buf)
+            new_obs, rewards, dones, infos = env.step(buf.clipped_actions)
             self.num_timesteps += n_envs
-            new_obs64 = np.ascontiguousarray(new_obs, dtype=np.float64).reshape(n_envs, obs_dim)
+            new_obs64 = np.ascontiguousarray(new_obs, dtype=np.float64).reshape(n_envs, self.policy.obs_dim)
             rewards = np.ascontiguousarray(rewards, dtype=np.float64)
 
             # s_{t+1}: the true last observation where an episode ended (SB3's terminal_observation)
@@ -356,14 +360,7 @@ class I2NAC(OnPolicyAlgorithm):
                         next_obs[i] = np.asarray(infos[i]["terminal_observation"], dtype=np.float64).reshape(-1)
                     if not infos[i].get("TimeLimit.truncated", False):
                         nonterminal[i] = 0.0
-            update_policy = self.warmup_done and alpha_theta > 0
-            code = K.sb3_update(
-                obs, new_obs64, next_obs, rewards, nonterminal, starts, psi, theta, w, v, e, z, *basis, *hyper,
-                alpha_theta, critic, update_policy, threshold,
-                x01, cos_table, sin_table, phi, phi_next, e_new, z_new, w_new, v_new, theta_new, delta, stats,
-            )  # fmt: skip
-            if code != -1:
-                self._raise_step_error(code, new_obs64, next_obs, rewards, stats[4], threshold)
+            self._update_rows(obs, new_obs64, next_obs, rewards, starts, alpha_theta, buf)
             self.episodes_completed += int(dones.sum())
 
             self._last_obs = new_obs  # type: ignore[assignment]
@@ -375,6 +372,7 @@ class I2NAC(OnPolicyAlgorithm):
             if not callback.on_step():
                 return False
 
+        stats, policy = buf.stats, self.policy
         count = n_steps * n_envs
         norms = U.theorem1_norms(e, psi, self.npg_learning_rate, self.beta)
         rec = self.logger.record
@@ -396,6 +394,99 @@ class I2NAC(OnPolicyAlgorithm):
         callback.update_locals(locals())
         callback.on_rollout_end()
         return True
+
+    # --- learning in the user's own loop -----------------------------------------------------------------
+
+    def act(self, observation: Any) -> Any:
+        """The action for ``observation`` (one env), sampled from the policy with the model's own noise stream,
+        as :meth:`learn` samples it; remembered for the next :meth:`observe`.
+
+        Together, ``action = model.act(obs)``, the user's own transition, and ``model.observe(reward, next_obs,
+        terminated, truncated)`` perform exactly the step :meth:`learn` performs (critic, traces, NPG estimate,
+        warm-up-gated policy step, divergence check), for a control loop that is not a gym ``VecEnv``. A
+        learning-rate schedule is read at progress 1 (no total budget is known); nothing is logged.
+
+        :return: a Box action (shape of the action space, rescaled to its bounds and clipped) or a Discrete index
+        """
+        obs = np.ascontiguousarray(observation, dtype=np.float64).reshape(1, self.policy.obs_dim)
+        self._check_obs(obs, "act")
+        buf = self._buffers(1)
+        self._act_rows(obs, buf)
+        self._pending_obs = obs.copy()
+        if self.policy.is_discrete:
+            return int(buf.clipped_actions[0])
+        return buf.clipped_actions[0].reshape(self.action_space.shape).copy()
+
+    def observe(self, reward: float, next_observation: Any, terminated: bool, truncated: bool) -> None:
+        """Learn from the transition that followed the last :meth:`act`: ``reward``, the next observation, and
+        whether the episode ended (``terminated``: no bootstrap from ``next_observation``; ``truncated``, e.g.
+        a time limit: bootstrap from it). After either, the next :meth:`act` starts a new episode (the traces
+        restart). Counts ``num_timesteps`` and episodes; raises :class:`DivergenceError` (the model keeps its
+        last finite parameters), or ``ValueError`` for a non-finite reward or observation (nothing applied).
+        """
+        obs = self.__dict__.get("_pending_obs")
+        if obs is None:
+            raise RuntimeError("observe() needs an act(observation) before it (one observe per act)")
+        next_obs = np.ascontiguousarray(next_observation, dtype=np.float64).reshape(1, self.policy.obs_dim)
+        buf = self._buffers(1)
+        buf.nonterminal[0] = 0.0 if terminated else 1.0
+        starts = np.array([self.__dict__.get("_episode_start", True)])
+        self.num_timesteps += 1
+        self._update_rows(obs, next_obs, next_obs, np.array([float(reward)]), starts,
+                          float(self.lr_schedule(self._current_progress_remaining)), buf)  # fmt: skip
+        self._pending_obs = None
+        done = bool(terminated or truncated)
+        self.episodes_completed += int(done)
+        self._episode_start = done
+
+    def _buffers(self, n_envs: int) -> _StepBuffers:
+        """The kernels' scratch for ``n_envs`` rows (made once, kept until the sizes change; not saved)."""
+        self._ensure_traces(n_envs)
+        buf = self.__dict__.get("_step_buffers")
+        if buf is None or buf.n_envs != n_envs or buf.psi.shape[1] != self.policy.num_params:
+            buf = _StepBuffers(self.policy, n_envs)
+            self.__dict__["_step_buffers"] = buf
+        return buf
+
+    def _act_rows(self, obs: np.ndarray, buf: _StepBuffers) -> float:
+        """Noise, action and psi for every row of ``obs`` (:func:`~sb3_i2nac.kernels.sb3_act`): into ``buf``
+        (``buf.clipped_actions`` is what the env takes); returns the sum of sigma; advances the noise counter."""
+        policy = self.policy
+        std = K.sb3_act(
+            policy.theta.detach().numpy(), obs, self.noise_key, self.noise_counter, *policy.kernel_args(),
+            *buf.bounds, buf.acts, buf.grad, buf.grad_next, buf.noise, buf.action, buf.env_action, buf.psi,
+        )  # fmt: skip
+        if std == K.NONFINITE_ACTION:
+            self._check_finite_parameters(f"at step {self.num_timesteps}")
+            raise ValueError(f"the policy produced a non-finite action at step {self.num_timesteps}")
+        self.noise_counter += obs.shape[0] * buf.noise.shape[0]
+        return std
+
+    def _update_rows(
+        self,
+        obs: np.ndarray,
+        new_obs: np.ndarray,
+        next_obs: np.ndarray,
+        rewards: np.ndarray,
+        starts: np.ndarray,
+        alpha_theta: float,
+        buf: _StepBuffers,
+    ) -> None:
+        """The learner step from the rows' ``(s, a, r, s')`` (:func:`~sb3_i2nac.kernels.sb3_update`, over
+        :func:`~sb3_i2nac.kernels.learner_step`), with ``buf.psi`` from :meth:`_act_rows` and
+        ``buf.nonterminal``; raises (nothing applied) on a non-finite input or a divergence."""
+        policy = self.policy
+        code = K.sb3_update(
+            obs, new_obs, next_obs, rewards, buf.nonterminal, starts, buf.psi, policy.theta.detach().numpy(),
+            self.npg_estimate, policy.value_weights.detach().numpy(), self.actor_trace, self.critic_trace,
+            *policy.value_basis._kernel_args(), self.gamma, self.trace_lambda, self.npg_learning_rate,
+            self.critic_learning_rate, self.beta, alpha_theta, U.CRITICS.index(self.critic),
+            self.warmup_done and alpha_theta > 0, self.divergence_threshold,
+            buf.x01, buf.cos_table, buf.sin_table, buf.phi, buf.phi_next, buf.e_new, buf.z_new, buf.w_new,
+            buf.v_new, buf.theta_new, buf.delta, buf.stats,
+        )  # fmt: skip
+        if code != -1:
+            self._raise_step_error(code, new_obs, next_obs, rewards, buf.stats[4], self.divergence_threshold)
 
     def _check_finite_parameters(self, when: str) -> None:
         """Raise a ``ValueError`` naming every learned array that holds a non-finite value."""
@@ -443,8 +534,9 @@ class I2NAC(OnPolicyAlgorithm):
                 "no parameter was updated with it"
             )
         err = U.DivergenceError(K.QUANTITIES[code], self.num_timesteps, self.episodes_completed, norm, threshold)
-        self.logger.record("train/diverged", 1)
-        self.logger.dump(step=self.num_timesteps)
+        if self.__dict__.get("_logger") is not None:  # learn() set one up (act/observe do not log)
+            self.logger.record("train/diverged", 1)
+            self.logger.dump(step=self.num_timesteps)
         if self.verbose >= 1:
             print(err, file=sys.stderr)
         raise err

@@ -40,3 +40,14 @@ def test_update_rules_example_runs():
     exec(compile(block, "README update rules", "exec"), namespace)
     assert namespace["w"].shape == (4,) and namespace["norms"].implicit >= 1.0
     assert namespace["v_implicit"].shape == namespace["v_normalized"].shape == (8,)
+
+
+def test_own_loop_example_runs(tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    block = next(block for block in _python_blocks() if "model.observe(" in block)
+    namespace: dict = {}
+    exec(
+        compile("import gymnasium as gym\nfrom sb3_i2nac import I2NAC\n" + block, "README own loop", "exec"), namespace
+    )
+    assert namespace["model"].num_timesteps == 5_000 and namespace["model"].episodes_completed == 5
+    assert (tmp_path / "own_loop.zip").exists()

@@ -105,6 +105,12 @@ class _StepBuffers:
         else:
             self.bounds = (policy._action_center, policy._action_half_range, policy._action_low, policy._action_high)
         self.discrete = policy.is_discrete
+        # the kernels' views of the policy (its parameters are updated in place, so the views stay valid)
+        self.policy = policy
+        self.theta = policy.theta.detach().numpy()
+        self.v = policy.value_weights.detach().numpy()
+        self.net = policy.kernel_args()
+        self.basis = policy.value_basis._kernel_args()
 
     @property
     def clipped_actions(self) -> np.ndarray:
@@ -443,7 +449,7 @@ class I2NAC(OnPolicyAlgorithm):
         """The kernels' scratch for ``n_envs`` rows (made once, kept until the sizes change; not saved)."""
         self._ensure_traces(n_envs)
         buf = self.__dict__.get("_step_buffers")
-        if buf is None or buf.n_envs != n_envs or buf.psi.shape[1] != self.policy.num_params:
+        if buf is None or buf.n_envs != n_envs or buf.policy is not self.policy:
             buf = _StepBuffers(self.policy, n_envs)
             self.__dict__["_step_buffers"] = buf
         return buf
@@ -451,9 +457,8 @@ class I2NAC(OnPolicyAlgorithm):
     def _act_rows(self, obs: np.ndarray, buf: _StepBuffers) -> float:
         """Noise, action and psi for every row of ``obs`` (:func:`~sb3_i2nac.kernels.sb3_act`): into ``buf``
         (``buf.clipped_actions`` is what the env takes); returns the sum of sigma; advances the noise counter."""
-        policy = self.policy
         std = K.sb3_act(
-            policy.theta.detach().numpy(), obs, self.noise_key, self.noise_counter, *policy.kernel_args(),
+            buf.theta, obs, self.noise_key, self.noise_counter, *buf.net,
             *buf.bounds, buf.acts, buf.grad, buf.grad_next, buf.noise, buf.action, buf.env_action, buf.psi,
         )  # fmt: skip
         if std == K.NONFINITE_ACTION:
@@ -475,11 +480,10 @@ class I2NAC(OnPolicyAlgorithm):
         """The learner step from the rows' ``(s, a, r, s')`` (:func:`~sb3_i2nac.kernels.sb3_update`, over
         :func:`~sb3_i2nac.kernels.learner_step`), with ``buf.psi`` from :meth:`_act_rows` and
         ``buf.nonterminal``; raises (nothing applied) on a non-finite input or a divergence."""
-        policy = self.policy
         code = K.sb3_update(
-            obs, new_obs, next_obs, rewards, buf.nonterminal, starts, buf.psi, policy.theta.detach().numpy(),
-            self.npg_estimate, policy.value_weights.detach().numpy(), self.actor_trace, self.critic_trace,
-            *policy.value_basis._kernel_args(), self.gamma, self.trace_lambda, self.npg_learning_rate,
+            obs, new_obs, next_obs, rewards, buf.nonterminal, starts, buf.psi, buf.theta,
+            self.npg_estimate, buf.v, self.actor_trace, self.critic_trace,
+            *buf.basis, self.gamma, self.trace_lambda, self.npg_learning_rate,
             self.critic_learning_rate, self.beta, alpha_theta, U.CRITICS.index(self.critic),
             self.warmup_done and alpha_theta > 0, self.divergence_threshold,
             buf.x01, buf.cos_table, buf.sin_table, buf.phi, buf.phi_next, buf.e_new, buf.z_new, buf.w_new,

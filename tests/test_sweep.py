@@ -1066,3 +1066,39 @@ def test_export_a_stored_run_as_an_sb3_model(tmp_path):
     with pytest.raises(ValueError, match="set 0, run 0 diverged"):
         export_run(tmp_path, 0, 0)
     assert cli_main(["export", str(tmp_path), "--set", "99", "--run", "0", "--out", str(out)]) == 2
+
+
+def test_report_writes_every_set_as_a_tensorboard_hparams_run(tmp_path):
+    from tensorboard.backend.event_processing.event_multiplexer import EventMultiplexer
+    from tensorboard.plugins.hparams import plugin_data_pb2
+
+    from sb3_i2nac.sweep.cli import main as cli_main
+
+    grid = parse_grid(TINY)
+    store, logdir = tmp_path / "store", tmp_path / "tb"
+    run_grid(grid, store, progress=False)
+    assert cli_main(["report", str(store), "--tensorboard", str(logdir)]) == 0
+    rows = {int(r["set"]): r for r in csv.DictReader(open(store / "sets.csv"))}
+    assert sorted(p.name for p in logdir.iterdir()) == [f"set_{i:05d}" for i in range(len(grid.sets))]
+    for set_index in (0, 3):  # NTD at alpha = 1 (divergent) and I2NAC at alpha = 1e-2 (not)
+        multiplexer = EventMultiplexer().AddRunsFromDirectory(str(logdir / f"set_{set_index:05d}"))
+        multiplexer.Reload()
+        (accumulator,) = [multiplexer.GetAccumulator(run) for run in multiplexer.Runs()]
+        scalars = {tag: [e.value for e in accumulator.Scalars(tag)] for tag in accumulator.Tags()["scalars"]}
+        info = [
+            plugin_data_pb2.HParamsPluginData.FromString(raw).session_start_info
+            for raw in accumulator.PluginTagToContent("hparams").values()
+            if plugin_data_pb2.HParamsPluginData.FromString(raw).HasField("session_start_info")
+        ][0]
+        hparams = {k: v.number_value if v.HasField("number_value") else v.string_value for k, v in info.hparams.items()}
+        row = rows[set_index]
+        assert hparams["alpha"] == float(row["alpha"]) and hparams["beta"] == float(row["beta"])
+        assert hparams["algorithm"] == row["label"] and hparams["critic"] == row["critic"]
+        assert scalars["divergent"] == [float(row["divergent"] == "True")]
+        assert scalars["diverged_runs"] == [float(row["diverged_runs"])]
+        if row["divergent"] == "True":
+            assert hparams["first_quantity"] in {"w", "theta", "v"} and np.isnan(scalars["final_reward"][0])
+        else:
+            assert hparams["first_quantity"] == "none"
+            assert scalars["final_reward"][0] == pytest.approx(float(row["final_reward"]))
+            assert len(scalars["set/mean_reward"]) == 2  # episodes 1 and 3 of 3: every 10th and the last

@@ -4,7 +4,8 @@ i2nac-sweep run CONFIG --out DIR [--episodes E] [--runs N]
                 [--algorithms NAME ...] [--beta-rules RULE ...] [--shard-size K] [--no-progress]
                 [--workers N] [--threads T] [--checkpoint-seconds S]
                 [--executor local|ray] [--address auto|HOST:PORT] [--shards-per-worker N] [--ray-num-cpus N]
-i2nac-sweep report DIR   (table1.md/.csv, sets.csv, divergence.json, best_sets.json, curves_*.png)
+i2nac-sweep report DIR [--tensorboard LOGDIR] (table1.md/.csv, sets.csv, divergence.json, best_sets.json,
+                curves_*.png; every set as a TensorBoard run with its hyperparameters and outcome)
 i2nac-sweep status DIR
 i2nac-sweep export DIR --set S --run R --out MODEL.zip   (a stored run's final state as an I2NAC/INAC model)
 """
@@ -52,6 +53,9 @@ def main(argv: list[str] | None = None) -> int:
     ray_opts.add_argument("--ray-max-retries", type=int, default=None, help="reruns of a task whose worker died (3)")
     report = sub.add_parser("report", help="write Table 1, figures and breakdowns into the results folder")
     report.add_argument("folder")
+    report.add_argument(
+        "--tensorboard", default=None, metavar="LOGDIR", help="also write every set as a TensorBoard HParams run"
+    )
     status = sub.add_parser("status", help="finished shards and checkpoints of a results folder (computes nothing)")
     status.add_argument("folder")
     export = sub.add_parser("export", help="a stored run's final state as an SB3 model zip (I2NAC.load takes it)")
@@ -178,7 +182,12 @@ def main(argv: list[str] | None = None) -> int:
     from sb3_i2nac.sweep.report import write_report
 
     result = write_report(args.folder)
-    print(json.dumps({"table1": result["table"], "figures": result["figures"]}, indent=2))
+    summary = {"table1": result["table"], "figures": result["figures"]}
+    if args.tensorboard is not None:
+        from sb3_i2nac.sweep.report import write_tensorboard
+
+        summary["tensorboard"] = {"logdir": args.tensorboard, "sets": write_tensorboard(args.folder, args.tensorboard)}
+    print(json.dumps(summary, indent=2))
     return 0
 
 

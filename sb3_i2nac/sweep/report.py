@@ -361,3 +361,40 @@ def write_report(folder: str | Path) -> dict[str, Any]:
         "by_step_size": by_step_size,
         "figures": [str(p) for p in figures],
     }
+
+
+def write_tensorboard(folder: str | Path, logdir: str | Path, every: int = 10) -> int:
+    """Every finished set of a store as a TensorBoard run, for the HParams dashboard: returns the sets written.
+
+    Run ``LOGDIR/set_00042`` holds the set's mean learning curve (scalar ``set/mean_reward`` per episode, every
+    ``every``-th episode and the last, up to its first divergence) and, through the HParams plugin, its step
+    sizes, algorithm, critic and beta rule as hyperparameters and its outcome as metrics: ``final_reward``
+    (nan for a divergent set), ``divergent`` (0/1), ``diverged_runs``, ``first_diverged_episode`` (-1: none);
+    the quantity that diverged first is the hyperparameter ``first_quantity`` ("none", "w", "theta", "v"), so
+    sets can be filtered by it. ``tensorboard --logdir LOGDIR`` shows them.
+    """
+    from torch.utils.tensorboard import SummaryWriter
+
+    if every < 1:
+        raise ValueError(f"every must be >= 1, got {every}")
+    results = load_results(Path(folder))
+    grid = parse_grid(results["config"])
+    rows = set_summaries(grid, results)
+    logdir = Path(logdir)
+    for row in rows:
+        quantities = row["diverged_quantities"]
+        first = max(quantities, key=quantities.get) if quantities else "none"
+        hparams = {key: row[key] for key in ("alpha", "alpha_v", "alpha_theta", "beta")}
+        hparams.update(algorithm=row["label"], critic=row["critic"], beta_rule=row["beta_rule"], first_quantity=first)
+        metrics = {
+            "final_reward": row["final_reward"],
+            "divergent": float(row["divergent"]),
+            "diverged_runs": float(row["diverged_runs"]),
+            "first_diverged_episode": float(row["first_diverged_episode"]),
+        }
+        with SummaryWriter(str(logdir / f"set_{row['set']:05d}")) as writer:
+            curve = row["curve"]
+            for episode in sorted({*range(0, len(curve), every), len(curve) - 1} - {-1}):
+                writer.add_scalar("set/mean_reward", float(curve[episode]), episode + 1)
+            writer.add_hparams(hparams, metrics, run_name=".")
+    return len(rows)

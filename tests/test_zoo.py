@@ -362,3 +362,21 @@ def test_optimize_with_every_trial_pruned_exits_1_with_a_message(tmp_path):
     assert "no trial of the study has completed" in proc.stderr and "Traceback" not in proc.stderr
     (trial,) = optuna.load_study(study_name="all-pruned", storage=storage).trials
     assert trial.state == optuna.trial.TrialState.PRUNED
+
+
+@needs_zoo
+def test_enjoy_runs_a_model_exported_from_the_engine(tmp_path):
+    """A learner of the population engine, exported with Population.to_model, in the zoo's layout: enjoy runs it."""
+    from sb3_i2nac.sweep.engine import LearnerSpec, Population
+
+    population = Population([1e-3], [1e-2], [1e-4], [1e-3], LearnerSpec(warmup_episodes=1), seed=0, critic="implicit")
+    population.run_episode()
+    run = tmp_path / "logs" / "i2nac" / f"{PAPER_ENV}_1"
+    run.mkdir(parents=True)
+    population.to_model(0).save(run / f"{PAPER_ENV}.zip")
+    proc = run_zoo(
+        "enjoy", "--algo", "i2nac", "--env", PAPER_ENV, "-f", "logs", "--exp-id", "1", "--no-render", "-n", "1000",
+        "--num-threads", "1", "--deterministic", cwd=tmp_path,
+    )  # fmt: skip
+    assert f"Loading logs/i2nac/{PAPER_ENV}_1/{PAPER_ENV}.zip" in proc.stdout
+    assert "1 Episodes" in proc.stdout and "Mean episode length: 1000.00" in proc.stdout

@@ -104,7 +104,6 @@ class _StepBuffers:
             self.bounds = (np.zeros(1),) * 4
         else:
             self.bounds = (policy._action_center, policy._action_half_range, policy._action_low, policy._action_high)
-        self.discrete = policy.is_discrete
         # the kernels' views of the policy (its parameters are updated in place, so the views stay valid)
         self.policy = policy
         self.theta = policy.theta.detach().numpy()
@@ -115,7 +114,7 @@ class _StepBuffers:
     @property
     def clipped_actions(self) -> np.ndarray:
         """What the envs take: the bounded Box action, or the Discrete index."""
-        return self.env_action[:, 0].astype(np.int64) if self.discrete else self.env_action
+        return self.env_action[:, 0].astype(np.int64) if self.policy.is_discrete else self.env_action
 
 
 class I2NAC(OnPolicyAlgorithm):

@@ -59,9 +59,9 @@ numba.config.CACHE_DIR = CACHE_DIR
 kernel = njit(cache=True, nogil=True, inline="always", error_model="numpy")
 #: an entry point called from Python (a driver's step): compiled and cached, not inlined
 entry = njit(cache=True, nogil=True, error_model="numpy")
-#: a hot loop that allocates nothing: compiled without numba's reference counting (``_nrt=False``). With it,
-#: every array a kernel inlined into the loop receives costs an atomic incref/decref call per step, which
-#: measured as half of the learner step's time
+#: a driver's step called from Python that allocates nothing: compiled without numba's reference counting
+#: (``_nrt=False``), which costs an atomic incref/decref call per array a kernel inlined into it receives (half
+#: of a learner step's time in a plain loop, measured; the parallel engine loop showed no such cost)
 hot = njit(cache=True, nogil=True, error_model="numpy", _nrt=False)
 
 # --- random numbers: SplitMix64, counter based -----------------------------------------------------------
@@ -656,78 +656,6 @@ def sb3_update(obs, new_obs, next_obs, reward, nonterminal, starts, psi, theta, 
 # --- driver 2: the population engine (K learners on K paper pendulums, prange) ----------------------------
 
 
-@hot
-def learner_run(
-    k, n_steps, reset, episode, counter, warm,
-    theta, w, v, e, z, q, qdot, phi,
-    alpha, alpha_v, alpha_theta, beta, critic, keys,
-    active, diverged_episode, diverged_quantity,
-    gamma, lam, threshold, sizes, activation, sigma0, angle_dims, other_dims,
-    coefficients, low, inv_width, env,
-    acts, grad, grad_next, noise, action, psi, phi_next, e_new, z_new, w_new, v_new, theta_new,
-    deltas, stats, reward, nonterminal, obs, x01, cos_table, sin_table, unused, count, bounded,
-):  # fmt: skip
-    """``n_steps`` steps of learner ``k`` on its pendulum (the body of :func:`population_run`); returns its
-    summed reward. Compiled without reference counting: it allocates nothing (the last 23 arguments are its
-    scratch) and runs every kernel inlined, so no per-step bookkeeping of the arrays it touches remains."""
-    num_p = theta.shape[1]
-    num_f = v.shape[1]
-    key = keys[k]
-    # this learner's rows, as views made once (not per step)
-    theta_k = theta[k]
-    w_k = w[k]
-    v_k = v[k]
-    e_k = e[k : k + 1]
-    z_k = z[k : k + 1]
-    phi_k = phi[k : k + 1]
-    phi_row = phi[k]
-    phi_next_row = phi_next[0]
-    psi_row = psi[0]
-    if reset:
-        q[k], qdot[k] = pendulum_reset(uniform(key, STREAM_RESET, episode))
-        for j in range(num_p):
-            e[k, j] = 0.0
-        for j in range(num_f):
-            z[k, j] = 0.0
-        obs[0] = q[k]
-        obs[1] = qdot[k]
-        fourier_normalize(obs, low, inv_width, bounded, False, count, unused, unused, x01)
-        fourier_features(x01, coefficients, cos_table, sin_table, phi_row)
-    total = 0.0
-    for t in range(n_steps):
-        noise[0] = standard_normal(key, STREAM_NOISE, counter + t)
-        obs[0] = q[k]
-        obs[1] = qdot[k]
-        policy_sample(
-            theta_k, obs, noise, sizes, activation, True, sigma0, angle_dims, other_dims,
-            acts, grad, grad_next, action, psi_row,
-        )  # fmt: skip
-        q_next, qdot_next, r = pendulum_transition(
-            q[k], qdot[k], action[0], env[0], env[1], env[2], env[3], env[4], env[5], env[6]
-        )
-        obs[0] = q_next
-        obs[1] = qdot_next
-        fourier_normalize(obs, low, inv_width, bounded, False, count, unused, unused, x01)
-        fourier_features(x01, coefficients, cos_table, sin_table, phi_next_row)
-        reward[0] = r
-        code = learner_step(
-            theta_k, w_k, v_k, e_k, z_k, phi_k, phi_next, psi, reward, nonterminal,
-            gamma, lam, alpha[k], alpha_v[k], beta[k], alpha_theta[k], critic[k], warm, threshold,
-            e_new, z_new, w_new, v_new, theta_new, deltas, stats,
-        )  # fmt: skip
-        if code >= 0:
-            active[k] = False
-            diverged_episode[k] = episode
-            diverged_quantity[k] = code
-            break
-        total += r
-        q[k] = q_next
-        qdot[k] = qdot_next
-        for j in range(num_f):
-            phi_row[j] = phi_next_row[j]
-    return total
-
-
 @njit(cache=True, nogil=True, parallel=True, error_model="numpy")
 def population_run(
     n_steps, reset, episode, counter, warm,
@@ -745,7 +673,6 @@ def population_run(
     :func:`learner_step`. A learner that diverges is frozen at once (``active`` false, episode and quantity
     recorded, nothing of the offending update applied). ``reward_sum`` gets each learner's summed reward.
     ``env``: the pendulum's constants (mass, length, gravity, friction, dt, max_speed, torque_scale).
-    Each learner's steps are :func:`learner_run`, with scratch allocated here once per call.
     """
     k_total = theta.shape[0]
     num_p = theta.shape[1]
@@ -760,23 +687,87 @@ def population_run(
     for s in sizes:
         n_acts += s
         widest = max(widest, s)
+    bounded = np.ones(d, dtype=np.bool_)  # the paper's observation space is a box
     for k in prange(k_total):
         reward_sum[k] = 0.0
         if not active[k]:
             continue
-        reward_sum[k] = learner_run(
-            k, n_steps, reset, episode, counter, warm,
-            theta, w, v, e, z, q, qdot, phi,
-            alpha, alpha_v, alpha_theta, beta, critic, keys,
-            active, diverged_episode, diverged_quantity,
-            gamma, lam, threshold, sizes, activation, sigma0, angle_dims, other_dims,
-            coefficients, low, inv_width, env,
-            np.empty(n_acts), np.empty(widest), np.empty(widest), np.empty(1), np.empty(1),
-            np.empty((1, num_p)), np.empty((1, num_f)), np.empty((1, num_p)), np.empty((1, num_f)),
-            np.empty(num_p), np.empty(num_f), np.empty(num_p), np.empty(1), np.zeros(5), np.empty(1),
-            np.ones(1), np.empty(d), np.empty(d), np.empty((d, order + 1)), np.empty((d, order + 1)),
-            np.zeros(d), np.zeros(1), np.ones(d, dtype=np.bool_),
-        )  # fmt: skip
+        # scratch of this learner, allocated once per call (not per step)
+        acts = np.empty(n_acts)
+        grad = np.empty(widest)
+        grad_next = np.empty(widest)
+        noise = np.empty(1)
+        action = np.empty(1)
+        psi = np.empty((1, num_p))
+        phi_next = np.empty((1, num_f))
+        e_new = np.empty((1, num_p))
+        z_new = np.empty((1, num_f))
+        w_new = np.empty(num_p)
+        v_new = np.empty(num_f)
+        theta_new = np.empty(num_p)
+        stats = np.zeros(5)
+        delta = np.empty(1)
+        reward = np.empty(1)
+        nonterminal = np.ones(1)
+        obs = np.empty(d)
+        x01 = np.empty(d)
+        cos_table = np.empty((d, order + 1))
+        sin_table = np.empty((d, order + 1))
+        unused = np.zeros(d)
+        count = np.zeros(1)
+        # this learner's rows, as views made once (not per step)
+        theta_k = theta[k]
+        w_k = w[k]
+        v_k = v[k]
+        e_k = e[k : k + 1]
+        z_k = z[k : k + 1]
+        phi_k = phi[k : k + 1]
+        phi_row = phi[k]
+        phi_next_row = phi_next[0]
+        psi_row = psi[0]
+        if reset:
+            q[k], qdot[k] = pendulum_reset(uniform(keys[k], STREAM_RESET, episode))
+            for j in range(num_p):
+                e[k, j] = 0.0
+            for j in range(num_f):
+                z[k, j] = 0.0
+            obs[0] = q[k]
+            obs[1] = qdot[k]
+            fourier_normalize(obs, low, inv_width, bounded, False, count, unused, unused, x01)
+            fourier_features(x01, coefficients, cos_table, sin_table, phi_row)
+        total = 0.0
+        for t in range(n_steps):
+            noise[0] = standard_normal(keys[k], STREAM_NOISE, counter + t)
+            obs[0] = q[k]
+            obs[1] = qdot[k]
+            policy_sample(
+                theta_k, obs, noise, sizes, activation, True, sigma0, angle_dims, other_dims,
+                acts, grad, grad_next, action, psi_row,
+            )  # fmt: skip
+            q_next, qdot_next, r = pendulum_transition(
+                q[k], qdot[k], action[0], env[0], env[1], env[2], env[3], env[4], env[5], env[6]
+            )
+            obs[0] = q_next
+            obs[1] = qdot_next
+            fourier_normalize(obs, low, inv_width, bounded, False, count, unused, unused, x01)
+            fourier_features(x01, coefficients, cos_table, sin_table, phi_next_row)
+            reward[0] = r
+            code = learner_step(
+                theta_k, w_k, v_k, e_k, z_k, phi_k, phi_next, psi, reward, nonterminal,
+                gamma, lam, alpha[k], alpha_v[k], beta[k], alpha_theta[k], critic[k], warm, threshold,
+                e_new, z_new, w_new, v_new, theta_new, delta, stats,
+            )  # fmt: skip
+            if code >= 0:
+                active[k] = False
+                diverged_episode[k] = episode
+                diverged_quantity[k] = code
+                break
+            total += r
+            q[k] = q_next
+            qdot[k] = qdot_next
+            for j in range(num_f):
+                phi_row[j] = phi_next_row[j]
+        reward_sum[k] = total
 
 
 # --- numpy's view of the same kernels: (g)ufuncs over any broadcast leading batch shape ---------------------

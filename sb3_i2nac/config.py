@@ -27,10 +27,16 @@ DEFAULTS: dict[str, Any] = {
     "divergence_threshold": 1e8,
     "n_steps": 1000,
     "critic": "td",  # TD(lambda); "implicit" / "normalized": CRITICS
+    "policy_step": "natural",  # theta += alpha_theta w (the paper); "kl": POLICY_STEPS
+    "fisher_rate": 1e-3,  # rate of the running w^T F w of the "kl" policy step
 }
 
 #: the critic's step, by name (its index is the kernels' code): TD(lambda), implicit TD(lambda), normalised
 CRITICS = ("td", "implicit", "normalized")
+
+#: the policy step, by name (its index is the kernels' code): the paper's ``theta += alpha_theta w``, or the
+#: step bounded in KL ``theta += alpha_theta w / sqrt(w^T F w)`` (kernels.policy_step_size; docs/math.md)
+POLICY_STEPS = ("natural", "kl")
 
 
 def nonnegative(name: str, value: Any) -> float:
@@ -81,6 +87,21 @@ def critic_name(value: Any) -> str:
     return str(value)
 
 
+def policy_step_name(value: Any) -> str:
+    """One of :data:`POLICY_STEPS`."""
+    if value not in POLICY_STEPS:
+        raise ValueError(f"policy_step must be one of {', '.join(map(repr, POLICY_STEPS))}, got {value!r}")
+    return str(value)
+
+
+def rate(name: str, value: Any) -> float:
+    """The rate of a running mean: a number in (0, 1]."""
+    number = unit_interval(name, value)
+    if not number > 0:
+        raise ValueError(f"{name} must be in (0, 1], got {value!r}")
+    return number
+
+
 @dataclass(frozen=True)
 class LearnerSpec:
     """The settings a population of learners shares (their step sizes, beta and critic are per learner),
@@ -92,6 +113,8 @@ class LearnerSpec:
     :param fourier_order: order of the critic's Fourier basis, >= 0
     :param divergence_threshold: a norm of ``w``, ``theta`` or ``v`` above this is a divergence, > 0
     :param episode_steps: steps per episode, >= 1
+    :param policy_step: the policy step, one of :data:`POLICY_STEPS`
+    :param fisher_rate: the rate of the "kl" step's running ``w^T F w``, in (0, 1]
     :param policy_kwargs: options of :class:`~sb3_i2nac.policies.I2NACPolicy` (``net_arch``, ``init_scale``, ...)
     :param env_params: the pendulum's constants
     """
@@ -102,6 +125,8 @@ class LearnerSpec:
     fourier_order: int = DEFAULTS["fourier_order"]
     divergence_threshold: float = DEFAULTS["divergence_threshold"]
     episode_steps: int = MAX_EPISODE_STEPS
+    policy_step: str = DEFAULTS["policy_step"]
+    fisher_rate: float = DEFAULTS["fisher_rate"]
     policy_kwargs: dict[str, Any] = field(default_factory=dict)
     env_params: PendulumParams = field(default_factory=PendulumParams)
 
@@ -113,6 +138,8 @@ class LearnerSpec:
             "fourier_order": count("fourier_order", self.fourier_order),
             "divergence_threshold": threshold("divergence_threshold", self.divergence_threshold),
             "episode_steps": count("episode_steps", self.episode_steps, 1),
+            "policy_step": policy_step_name(self.policy_step),
+            "fisher_rate": rate("fisher_rate", self.fisher_rate),
         }
         if not isinstance(self.policy_kwargs, dict):
             raise ValueError(f"policy_kwargs must be a mapping, got {self.policy_kwargs!r}")

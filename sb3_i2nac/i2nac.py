@@ -60,7 +60,7 @@ class _StepBuffers:
         self.phi, self.phi_next = np.empty((n_envs, n_features)), np.empty((n_envs, n_features))
         self.e_new, self.z_new = np.empty((n_envs, n_params)), np.empty((n_envs, n_features))
         self.w_new, self.v_new, self.theta_new = np.empty(n_params), np.empty(n_features), np.empty(n_params)
-        self.stats = np.zeros(5)  # sums of delta, delta^2, eta, critic step size; the norm of a diverged quantity
+        self.stats = np.zeros(6)  # sums of delta, delta^2, eta, critic step size; a diverged norm; policy step
         self.nonterminal = np.ones(n_envs)
         self.delta = np.empty(n_envs)  # the step's TD errors
         if policy.is_discrete:
@@ -105,6 +105,10 @@ class I2NAC(OnPolicyAlgorithm):
     :param fourier_order: order of the critic's Fourier basis (paper: 7)
     :param divergence_threshold: learning stops with :class:`sb3_i2nac.DivergenceError` when ``||w||``,
         ``||theta||`` or ``||v||`` (L2) is non-finite or exceeds this
+    :param policy_step: "natural" (the paper: ``theta += learning_rate w``) or "kl" (the step bounded in KL:
+        ``theta += learning_rate w / sqrt(w^T F w)``, with ``w^T F w = E[(psi^T w)^2]`` a running estimate, so
+        ``learning_rate`` is the RMS change of ``log pi(a|s)`` per step, whatever the scale of ``w``)
+    :param fisher_rate: the rate of the "kl" step's running ``w^T F w``, in (0, 1]
     :param n_steps: environment steps per env between two log dumps (no batch is collected). As in SB3's
         on-policy algorithms, ``learn(total_timesteps)`` runs whole rounds of ``n_steps`` steps per env: it
         stops at the first multiple of ``n_steps * n_envs`` at or beyond ``total_timesteps``
@@ -137,6 +141,8 @@ class I2NAC(OnPolicyAlgorithm):
         divergence_threshold: float = DEFAULTS["divergence_threshold"],
         n_steps: int = DEFAULTS["n_steps"],
         critic: str = DEFAULTS["critic"],
+        policy_step: str = DEFAULTS["policy_step"],
+        fisher_rate: float = DEFAULTS["fisher_rate"],
         stats_window_size: int = 100,
         tensorboard_log: str | None = None,
         monitor_wrapper: bool = True,
@@ -160,6 +166,8 @@ class I2NAC(OnPolicyAlgorithm):
             warmup_episodes=warmup_episodes,
             fourier_order=fourier_order,
             divergence_threshold=divergence_threshold,
+            policy_step=policy_step,
+            fisher_rate=fisher_rate,
         )
         gamma, trace_lambda, threshold = shared.gamma, shared.trace_lambda, shared.divergence_threshold
         warmup_episodes, fourier_order = shared.warmup_episodes, shared.fourier_order
@@ -212,8 +220,10 @@ class I2NAC(OnPolicyAlgorithm):
         self.fourier_order = int(fourier_order)
         self.divergence_threshold = threshold
         self.critic = critic
+        self.policy_step, self.fisher_rate = shared.policy_step, shared.fisher_rate
         # learner state beyond the policy's parameters (theta, v and the Fourier normaliser live in the policy)
         self.npg_estimate: np.ndarray | None = None  # w
+        self.fisher_estimate = np.zeros(2)  # the "kl" policy step's running w^T F w: [mean, weight]
         self.actor_trace: np.ndarray | None = None  # e, one row per env
         self.critic_trace: np.ndarray | None = None  # z, one row per env
         self.episodes_completed = 0
@@ -236,6 +246,13 @@ class I2NAC(OnPolicyAlgorithm):
         for name in ("gamma", "trace_lambda"):
             setattr(self, name, C.unit_interval(name, getattr(self, name)))
         self.critic = C.critic_name(self.critic)
+        # a zip saved before the "kl" policy step existed has the paper's step
+        self.policy_step = C.policy_step_name(self.__dict__.get("policy_step", DEFAULTS["policy_step"]))
+        self.fisher_rate = C.rate("fisher_rate", self.__dict__.get("fisher_rate", DEFAULTS["fisher_rate"]))
+        fisher = np.asarray(self.__dict__.get("fisher_estimate", np.zeros(2)), dtype=np.float64)
+        if fisher.shape != (2,) or not (np.isfinite(fisher).all() and (fisher >= 0).all()):
+            raise ValueError(f"fisher_estimate must be 2 finite numbers >= 0, got {fisher!r}")
+        self.fisher_estimate = fisher.copy()
         self._setup_lr_schedule()
         self.set_random_seed(self.seed)
         check_spaces(self.observation_space, self.action_space)
@@ -358,6 +375,7 @@ class I2NAC(OnPolicyAlgorithm):
         rec("train/warmup_done", int(self.warmup_done))
         rec("train/episodes", self.episodes_completed)
         rec("train/learning_rate", alpha_theta)
+        rec("train/policy_step_size", stats[5] / n_steps)  # the scalar of theta += step w, mean over steps
         callback.update_locals(locals())
         callback.on_rollout_end()
         return True
@@ -447,7 +465,7 @@ class I2NAC(OnPolicyAlgorithm):
             *buf.basis, self.gamma, self.trace_lambda, self.npg_learning_rate,
             self.critic_learning_rate, self.beta, alpha_theta, U.CRITICS.index(self.critic),
             self.warmup_done and alpha_theta > 0, self.divergence_threshold,
-            buf.x01, buf.cos_table, buf.sin_table, buf.phi, buf.phi_next, buf.e_new, buf.z_new, buf.w_new,
+            C.POLICY_STEPS.index(self.policy_step), self.fisher_rate, self.fisher_estimate, buf.x01, buf.cos_table, buf.sin_table, buf.phi, buf.phi_next, buf.e_new, buf.z_new, buf.w_new,
             buf.v_new, buf.theta_new, buf.delta, buf.stats,
         )  # fmt: skip
         if code != -1:

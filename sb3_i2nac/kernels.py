@@ -179,6 +179,30 @@ def theorem1_norm(step, c, d):
     return max(math.sqrt(max(top, 0.0)), 1.0)
 
 
+@kernel
+def fisher_update(mean, weight, rate, sample):
+    """Running estimate of ``w^T F w = E[(psi^T w)^2]`` (F the Fisher matrix of the policy): an exponential
+    mean of ``sample = (psi_t^T w_t)^2`` with rate ``rate`` and its weight ``1 - (1 - rate)^t`` (so that
+    ``mean / weight`` is unbiased from the first step, as in Adam). Returns the new ``(mean, weight)``."""
+    return (1.0 - rate) * mean + rate * sample, (1.0 - rate) * weight + rate
+
+
+@kernel
+def policy_step_size(policy_step, alpha_theta, fisher_mean, fisher_weight):
+    """The scalar of the policy step ``theta += step w`` (``config.POLICY_STEPS`` order).
+
+    0 ("natural", the paper): ``alpha_theta``. 1 ("kl"): ``alpha_theta / sqrt(w^T F w)`` with the running
+    estimate of :func:`fisher_update`, so that ``psi^T (theta' - theta)``, the change of ``log pi(a|s)``, has
+    RMS ``alpha_theta`` whatever the scale of ``w``: a step of KL ``alpha_theta^2 / 2`` (to second order).
+    0 while the estimate is 0 (``w = 0``: no direction yet).
+    """
+    if policy_step == 1:
+        if fisher_mean > 0.0:
+            return alpha_theta / math.sqrt(fisher_mean / fisher_weight)
+        return 0.0
+    return alpha_theta
+
+
 #: the learned quantities by divergence code (:func:`learner_step`'s return value; the engine's record)
 QUANTITIES = ("w", "theta", "v")
 
@@ -212,7 +236,7 @@ def dot(x, y):
 @kernel
 def learner_step(
     theta, w, v, e, z, phi, phi_next, psi, reward, nonterminal,
-    gamma, lam, alpha, alpha_v, beta, alpha_theta, critic, warm, threshold,
+    gamma, lam, alpha, alpha_v, beta, alpha_theta, critic, warm, threshold, policy_step, fisher_rate, fisher,
     e_new, z_new, w_new, v_new, theta_new, deltas, stats,
 ):  # fmt: skip
     """One update of one learner from ``n`` samples (rows; ``n = n_envs`` in the SB3 driver, 1 in the engine).
@@ -225,14 +249,16 @@ def learner_step(
     - NPG estimate, eq. (9) in O(n): ``w + alpha eta_i (delta_i - w^T psi_i) e_i``, ``eta_i = 1/(1+beta|e_i|^2)``
       (eq. 8 solved by Sherman-Morrison; beta = 0 is NTD's eq. 6)
 
-    and the new ``v``, ``w`` are the means over rows; then ``theta + alpha_theta w_new`` if ``warm`` (the policy
-    is frozen during warm-up). Divergence (non-finite, or an L2 norm above ``threshold``) of ``w``, ``theta``,
+    and the new ``v``, ``w`` are the means over rows; then ``theta + step w_new`` if ``warm`` (the policy is
+    frozen during warm-up), ``step`` by :func:`policy_step_size`: ``alpha_theta`` (``policy_step`` 0, the paper)
+    or ``alpha_theta / sqrt(w^T F w)`` (1, "kl"), the Fisher estimate ``fisher = [mean, weight]`` updated with
+    the rows' mean of ``(psi_i^T w_new)^2`` at every step, warm-up included. Divergence (non-finite, or an L2 norm above ``threshold``) of ``w``, ``theta``,
     ``v`` is checked in that order BEFORE anything is written: on divergence nothing changes (parameters and
     traces keep their last finite values) and the quantity's code (0 w, 1 theta, 2 v) is returned with its
     norm in ``stats[4]``; otherwise everything is applied in place and -1 returned.
 
     ``deltas[i]`` gets row i's TD error; ``stats[0..3] +=`` sums over rows of delta, delta^2, eta and the
-    critic step size (for logging).
+    critic step size, ``stats[5] +=`` the policy step size (for logging).
     """
     n = e.shape[0]
     num_p = w.shape[0]
@@ -269,7 +295,17 @@ def learner_step(
             v_new[j] /= n
         for j in range(num_p):
             w_new[j] /= n
-    axpy(theta, alpha_theta if warm else 0.0, w_new, theta_new)  # the policy step, after warm-up
+    fisher_mean = fisher[0]
+    fisher_weight = fisher[1]
+    if policy_step == 1:
+        sample = 0.0
+        for i in range(n):
+            w_psi = dot(w_new, psi[i])
+            sample += w_psi * w_psi
+        fisher_mean, fisher_weight = fisher_update(fisher_mean, fisher_weight, fisher_rate, sample / n)
+    step_theta = policy_step_size(policy_step, alpha_theta, fisher_mean, fisher_weight) if warm else 0.0
+    stats[5] += step_theta
+    axpy(theta, step_theta, w_new, theta_new)  # the policy step, after warm-up
     # check before apply: w, theta, v (the order of the divergence record)
     w_w = dot(w_new, w_new)
     if is_diverged(w_w, threshold):
@@ -288,6 +324,8 @@ def learner_step(
         theta[j] = theta_new[j]
     for j in range(num_f):
         v[j] = v_new[j]
+    fisher[0] = fisher_mean
+    fisher[1] = fisher_weight
     for i in range(n):
         for j in range(num_p):
             e[i, j] = e_new[i, j]
@@ -617,6 +655,7 @@ def sb3_act(theta, obs, key, counter, sizes, activation, gaussian, sigma0, angle
 def sb3_update(obs, new_obs, next_obs, reward, nonterminal, starts, psi, theta, w, v, e, z,
                coefficients, low, inv_width, bounded, has_unbounded, count, mean, m2,
                gamma, lam, alpha, alpha_v, beta, alpha_theta, critic, warm, threshold,
+               policy_step, fisher_rate, fisher,
                x01, cos_table, sin_table, phi, phi_next, e_new, z_new, w_new, v_new, theta_new,
                deltas, stats):  # fmt: skip
     """One env step's update of the SB3 learner: checks, trace reset, normaliser, features, :func:`learner_step`.
@@ -648,7 +687,7 @@ def sb3_update(obs, new_obs, next_obs, reward, nonterminal, starts, psi, theta, 
         fourier_features(x01, coefficients, cos_table, sin_table, phi_next[i])
     return learner_step(
         theta, w, v, e, z, phi, phi_next, psi, reward, nonterminal,
-        gamma, lam, alpha, alpha_v, beta, alpha_theta, critic, warm, threshold,
+        gamma, lam, alpha, alpha_v, beta, alpha_theta, critic, warm, threshold, policy_step, fisher_rate, fisher,
         e_new, z_new, w_new, v_new, theta_new, deltas, stats,
     )  # fmt: skip
 
@@ -659,10 +698,10 @@ def sb3_update(obs, new_obs, next_obs, reward, nonterminal, starts, psi, theta, 
 @njit(cache=True, nogil=True, parallel=True, error_model="numpy")
 def population_run(
     n_steps, reset, episode, counter, warm,
-    theta, w, v, e, z, q, qdot, phi,
+    theta, w, v, e, z, q, qdot, phi, fisher,
     alpha, alpha_v, alpha_theta, beta, critic, keys,
     active, diverged_episode, diverged_quantity, reward_sum,
-    gamma, lam, threshold, sizes, activation, sigma0, angle_dims, other_dims,
+    gamma, lam, threshold, policy_step, fisher_rate, sizes, activation, sigma0, angle_dims, other_dims,
     coefficients, low, inv_width, env,
 ):  # fmt: skip
     """``n_steps`` steps of every active learner (``prange`` over learners), each on its own pendulum.
@@ -672,7 +711,9 @@ def population_run(
     ``t``; then the pendulum step (:func:`envs.pendulum.pendulum_transition`, never terminal) and
     :func:`learner_step`. A learner that diverges is frozen at once (``active`` false, episode and quantity
     recorded, nothing of the offending update applied). ``reward_sum`` gets each learner's summed reward.
-    ``env``: the pendulum's constants (mass, length, gravity, friction, dt, max_speed, torque_scale).
+    ``env``: the pendulum's constants (mass, length, gravity, friction, dt, max_speed, torque_scale);
+    ``fisher``: each learner's ``[mean, weight]`` of :func:`fisher_update` (shape (K, 2)), used and updated
+    with ``policy_step`` 1 ("kl").
     """
     k_total = theta.shape[0]
     num_p = theta.shape[1]
@@ -705,7 +746,7 @@ def population_run(
         w_new = np.empty(num_p)
         v_new = np.empty(num_f)
         theta_new = np.empty(num_p)
-        stats = np.zeros(5)
+        stats = np.zeros(6)
         delta = np.empty(1)
         reward = np.empty(1)
         nonterminal = np.ones(1)
@@ -755,7 +796,7 @@ def population_run(
             code = learner_step(
                 theta_k, w_k, v_k, e_k, z_k, phi_k, phi_next, psi, reward, nonterminal,
                 gamma, lam, alpha[k], alpha_v[k], beta[k], alpha_theta[k], critic[k], warm, threshold,
-                e_new, z_new, w_new, v_new, theta_new, delta, stats,
+                policy_step, fisher_rate, fisher[k], e_new, z_new, w_new, v_new, theta_new, delta, stats,
             )  # fmt: skip
             if code >= 0:
                 active[k] = False

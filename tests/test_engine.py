@@ -200,22 +200,32 @@ def test_population_is_cpu_only_and_checks_its_arguments():
         assert isinstance(getattr(pop, name), np.ndarray) and getattr(pop, name).dtype == np.float64, name
 
 
-def test_engine_step_agrees_with_sb3_i2nac():
+@pytest.mark.parametrize("policy_step", ["natural", "kl"])
+def test_engine_step_agrees_with_sb3_i2nac(policy_step):
     """One SB3 I2NAC step and one engine step from the same state, observation and noise give the same update."""
-    model = I2NAC("MlpPolicy", "PendulumSwingUp-v0", seed=3, warmup_episodes=0, n_steps=1)
+    model = I2NAC(
+        "MlpPolicy", "PendulumSwingUp-v0", seed=3, warmup_episodes=0, n_steps=1, policy_step=policy_step,
+        fisher_rate=0.3,
+    )  # fmt: skip
     model.learn(50)  # some non-trivial state
     theta, v = model.policy.theta.detach().numpy().copy(), model.policy.value_weights.detach().numpy().copy()
     w, e, z = (np.array(x) for x in (model.npg_estimate, model.actor_trace, model.critic_trace))
+    fisher = model.fisher_estimate.copy()
+    assert (fisher > 0).all() == (policy_step == "kl")  # only the kl step keeps the estimate
     obs = np.asarray(model._last_obs, dtype=np.float64)  # float32 observation, as the driver sees it
     key, counter = model.noise_key, model.noise_counter  # the model's next action noise
     model.learn(1, reset_num_timesteps=False)
 
-    spec = LearnerSpec(warmup_episodes=0, gamma=model.gamma, trace_lambda=model.trace_lambda, episode_steps=10**6)
+    spec = LearnerSpec(
+        warmup_episodes=0, gamma=model.gamma, trace_lambda=model.trace_lambda, episode_steps=10**6,
+        policy_step=policy_step, fisher_rate=0.3,
+    )  # fmt: skip
     pop = Population(
         [model.npg_learning_rate], [model.critic_learning_rate], [model.learning_rate], [model.beta], spec, keys=[key]
     )
     pop.reset_episode()
     pop.theta[:], pop.v[:], pop.w[:], pop.e[:], pop.z[:] = theta, v, w, e, z
+    pop.fisher[:] = fisher
     pop.q[:], pop.qdot[:] = obs[:, 0], obs[:, 1]
     pop._phi[:] = pop.policy.value_basis.features(obs)
     pop.steps_in_episode = counter  # episode 0: the noise counter is the step within the episode
@@ -225,6 +235,7 @@ def test_engine_step_agrees_with_sb3_i2nac():
     np.testing.assert_allclose(pop.v[0], model.policy.value_weights.detach().numpy(), rtol=1e-4, atol=1e-7)
     np.testing.assert_allclose(pop.theta[0], model.policy.theta.detach().numpy(), rtol=1e-6, atol=1e-9)
     assert not np.allclose(pop.theta[0], theta, rtol=1e-12, atol=0)  # the step moved theta
+    np.testing.assert_allclose(pop.fisher[0], model.fisher_estimate, rtol=1e-4)
 
 
 def test_divergence_freezes_the_learner_and_records_it():

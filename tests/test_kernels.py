@@ -100,10 +100,19 @@ def reference_step(model, before: dict, obs, next_obs, rewards, nonterminal, noi
         matrix = np.eye(w.shape[0]) + beta * np.outer(e[i], e[i])
         w_rows.append(w + alpha * np.linalg.solve(matrix, (delta[i] - w @ psis[i]) * e[i]))
     w_new = np.mean(w_rows, axis=0)
+    fisher = before["fisher"].copy()
+    if model.policy_step == "kl":  # theta += alpha_theta w / sqrt(w^T F w), the running mean of (psi^T w)^2
+        rho = model.fisher_rate
+        sample = np.mean([(psi @ w_new) ** 2 for psi in psis])
+        fisher = np.array([(1 - rho) * fisher[0] + rho * sample, (1 - rho) * fisher[1] + rho])
+        step = alpha_theta / np.sqrt(fisher[0] / fisher[1])
+    else:
+        step = alpha_theta
     return {
         "action": np.array(actions),
         "psi": np.array(psis),
-        "theta": theta + alpha_theta * w_new,
+        "theta": theta + step * w_new,
+        "fisher": fisher,
         "w": w_new,
         "v": v_new,
         "e": e,
@@ -126,6 +135,7 @@ class Record(BaseCallback):
             {
                 "theta": model.policy.theta.detach().numpy().copy(),
                 "w": model.npg_estimate.copy(),
+                "fisher": model.fisher_estimate.copy(),
                 "v": model.policy.value_weights.detach().numpy().copy(),
                 "e": loc["e"].copy(),
                 "z": loc["z"].copy(),
@@ -146,14 +156,18 @@ class Record(BaseCallback):
         return True
 
 
-@pytest.mark.parametrize("n_envs", [1, 3])
-@pytest.mark.parametrize("env_name", list(ENVS))
-@pytest.mark.parametrize("critic", CRITICS)
-def test_compiled_step_equals_numpy_reference(critic, env_name, n_envs):
+CASES = [(critic, env_name, n_envs, "natural") for critic in CRITICS for env_name in ENVS for n_envs in (1, 3)]
+# the policy step bounded in KL, on the paper's pendulum (the step does not depend on the policy's head)
+CASES += [("implicit", next(iter(ENVS)), n_envs, "kl") for n_envs in (1, 3)]
+
+
+@pytest.mark.parametrize(("critic", "env_name", "n_envs", "policy_step"), CASES)
+def test_compiled_step_equals_numpy_reference(critic, env_name, n_envs, policy_step):
     venv = make_vec_env(ENVS[env_name], n_envs=n_envs, seed=11)
     model = I2NAC(
-        "MlpPolicy", venv, seed=3, warmup_episodes=0, n_steps=8, critic=critic, critic_learning_rate=0.05, beta=0.2
-    )
+        "MlpPolicy", venv, seed=3, warmup_episodes=0, n_steps=8, critic=critic, critic_learning_rate=0.05, beta=0.2,
+        policy_step=policy_step, fisher_rate=0.3,
+    )  # fmt: skip
     model.npg_learning_rate = 0.05  # large steps: the critics and beta make a visible difference
     record = Record()
     model.learn(8, callback=record)
@@ -173,7 +187,7 @@ def test_compiled_step_equals_numpy_reference(critic, env_name, n_envs):
         expected = reference_step(
             model, before, before["obs"], after["next_obs"], after["rewards"], after["nonterminal"], noise
         )
-        for name in ("psi", "delta", "theta", "w", "v", "e", "z"):
+        for name in ("psi", "delta", "theta", "w", "v", "e", "z", "fisher"):
             np.testing.assert_allclose(after[name], expected[name], rtol=1e-12, atol=1e-12, err_msg=name)
         got_action = after["action"][:, 0] if model.policy.is_discrete else after["action"]
         np.testing.assert_allclose(got_action, np.asarray(expected["action"]).reshape(got_action.shape), atol=1e-12)

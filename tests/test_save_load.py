@@ -12,7 +12,7 @@ import pytest
 import torch as th
 from stable_baselines3.common.env_util import make_vec_env
 
-from sb3_i2nac import I2NAC, INAC
+from sb3_i2nac import DEFAULTS, I2NAC, INAC
 
 MODELS = [I2NAC, INAC]
 PAPER_ENV = "PendulumSwingUp-v0"
@@ -110,6 +110,38 @@ def test_critic_survives_save_load_and_is_used(tmp_path, critic):
     other.learn(500, reset_num_timesteps=False)
     assert other.critic == "td"
     assert not np.array_equal(_state(other)["v"], _state(loaded)["v"])
+
+
+def test_kl_policy_step_survives_save_load_and_old_files_get_the_natural_step(tmp_path):
+    """policy_step, fisher_rate and the running w^T F w are saved; a loaded model continues exactly as the
+    original; a file saved before the option existed loads with the paper's step."""
+    model = I2NAC("MlpPolicy", PAPER_ENV, seed=0, warmup_episodes=0, n_steps=250, policy_step="kl", fisher_rate=0.01)
+    model.learn(500)
+    assert (model.fisher_estimate > 0).all()
+    model.save(tmp_path / "model")
+    loaded = I2NAC.load(tmp_path / "model", env=make_vec_env(PAPER_ENV, n_envs=1))
+    assert (loaded.policy_step, loaded.fisher_rate) == ("kl", 0.01)
+    np.testing.assert_array_equal(loaded.fisher_estimate, model.fisher_estimate)
+    model.set_env(make_vec_env(PAPER_ENV, n_envs=1))
+    for m in (model, loaded):
+        m.env.seed(7)
+        m.learn(500, reset_num_timesteps=False)
+    _assert_same_state(_state(model), _state(loaded))
+    np.testing.assert_array_equal(loaded.fisher_estimate, model.fisher_estimate)
+    with zipfile.ZipFile(tmp_path / "model.zip") as src, zipfile.ZipFile(tmp_path / "old.zip", "w") as dst:
+        for item in src.infolist():
+            payload = src.read(item.filename)
+            if item.filename == "data":
+                data = json.loads(payload)
+                for key in ("policy_step", "fisher_rate", "fisher_estimate"):
+                    del data[key]
+                payload = json.dumps(data).encode()
+            dst.writestr(item, payload)
+    old = I2NAC.load(tmp_path / "old.zip")
+    assert (old.policy_step, old.fisher_rate) == ("natural", DEFAULTS["fisher_rate"])
+    np.testing.assert_array_equal(old.fisher_estimate, np.zeros(2))
+    with pytest.raises(ValueError, match="policy_step must be one of"):
+        I2NAC.load(tmp_path / "model", policy_step="adam")
 
 
 def test_load_checks_critic_and_defaults_it_for_old_files(tmp_path):

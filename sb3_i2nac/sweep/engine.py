@@ -32,7 +32,7 @@ import torch as th
 
 from envs.pendulum import pendulum_spaces
 from sb3_i2nac import kernels as K
-from sb3_i2nac.config import CRITICS, LearnerSpec
+from sb3_i2nac.config import CRITICS, POLICY_STEPS, LearnerSpec
 from sb3_i2nac.policies import I2NACPolicy
 
 __all__ = ["CRITICS", "QUANTITIES", "LearnerSpec", "Population", "critic_codes", "divergence_record_of", "learner_key"]
@@ -128,6 +128,7 @@ class Population:
         self.q = np.zeros(k)
         self.qdot = np.zeros(k)
         self._phi = np.zeros((k, n_features))
+        self.fisher = np.zeros((k, 2))  # the "kl" policy step's running w^T F w: [mean, weight]
         self.episode = 0
         self.steps_in_episode = 0  # noise counter = episode * episode_steps + steps_in_episode
         # learners still computed: all K, until compact() drops frozen ones (members = their original indices)
@@ -144,6 +145,8 @@ class Population:
             self.spec.gamma,
             self.spec.trace_lambda,
             self.spec.divergence_threshold,
+            POLICY_STEPS.index(self.spec.policy_step),
+            self.spec.fisher_rate,
             net[0],
             net[1],
             net[3],
@@ -164,7 +167,7 @@ class Population:
         counter = self.episode * self.spec.episode_steps + (0 if reset else self.steps_in_episode)
         K.population_run(
             n_steps, reset, self.episode, counter, warm,
-            self.theta, self.w, self.v, self.e, self.z, self.q, self.qdot, self._phi,
+            self.theta, self.w, self.v, self.e, self.z, self.q, self.qdot, self._phi, self.fisher,
             self.alpha, self.alpha_v, self.alpha_theta, self.beta, self.critic, self.keys,
             self.active, self.diverged_episode, self.diverged_quantity, reward_sum,
             *self._constants,
@@ -221,7 +224,7 @@ class Population:
     #: the arrays with one row per computed learner (what compact() shrinks)
     LEARNER_ARRAYS = (
         "alpha", "alpha_v", "alpha_theta", "beta", "critic", "keys", "theta", "w", "v", "e", "z", "q", "qdot",
-        "_phi", "members", "active", "diverged_episode", "diverged_quantity",
+        "_phi", "fisher", "members", "active", "diverged_episode", "diverged_quantity",
     )  # fmt: skip
     #: every array the population's future depends on (what :meth:`state_dict` saves); the last two have one
     #: row per original learner
@@ -277,6 +280,11 @@ class Population:
         diverged_episode = np.asarray(diverged_episode, dtype=np.int64).reshape(-1)
         if self.episode != 0 or self.num_learners != k:
             raise ValueError("continue_from needs a fresh population")
+        if self.spec.policy_step != "natural":
+            raise ValueError(
+                f"continue_from: the {self.spec.policy_step!r} policy step's running w^T F w is not in a store's "
+                "final state, so its runs cannot be continued bit for bit"
+            )
         if diverged_episode.shape[0] != k or not 0 < int(episodes):
             raise ValueError(
                 f"continue_from: {diverged_episode.shape[0]} records for {k} learners, episodes {episodes}"
@@ -337,6 +345,8 @@ class Population:
             warmup_episodes=spec.warmup_episodes,
             fourier_order=spec.fourier_order,
             divergence_threshold=spec.divergence_threshold,
+            policy_step=spec.policy_step,
+            fisher_rate=spec.fisher_rate,
             policy_kwargs=dict(spec.policy_kwargs) or None,
             **hyper,
             **kwargs,
@@ -346,6 +356,7 @@ class Population:
         model.policy.theta.data[:] = th.as_tensor(self.theta[row])
         model.policy.value_weights.data[:] = th.as_tensor(self.v[row])
         model.npg_estimate = self.w[row].copy()
+        model.fisher_estimate = self.fisher[row].copy()
         model.actor_trace = np.repeat(self.e[row][None], model.n_envs, axis=0)
         model.critic_trace = np.repeat(self.z[row][None], model.n_envs, axis=0)
         model.episodes_completed = self.episode

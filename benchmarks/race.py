@@ -1,0 +1,292 @@
+"""The race: how soon does each algorithm swing the pendulum up and balance it, on one core?
+
+For each contender and seed, on ``PendulumSwingUp-v0``: train with one ``model.learn(budget)`` call; every
+``eval_every`` env steps a callback pauses the clocks and evaluates the deterministic policy (10 episodes on
+its own env, seeded ``10_000 + seed``; score = mean return / 1000, the average reward per step, at most 1).
+The run stops at the first evaluation that scores ``>= 0.8`` (*reached*), at the budget, or at a divergence.
+Each run records the evaluations, and at the one that reached: the env steps, and the training time on two
+clocks, both without the evaluations: the process CPU time (``time.process_time``; one thread: torch and
+numba are pinned to one) and the wall time. On an otherwise idle machine both agree; beside other work only
+the CPU time stays meaningful.
+
+Contenders (:data:`CONTENDERS`): SB3 PPO with its defaults and with rl-zoo3's tuned ``Pendulum-v1``
+hyperparameters, SB3 SAC with rl-zoo3's tuned ``Pendulum-v1`` hyperparameters (read from the installed
+rl_zoo3's ``hyperparams/*.yml``: one source of truth), I2NAC with the library's defaults and with the best set
+of the 2000-episode I2NAC beta = alpha grid (read from its committed ``best_sets.json``).
+
+Each (contender, seed) writes ``<out>/<contender>/seed_<k>.json`` when it ends, and an existing file is not run
+again: a race split over sessions resumes. ``--report`` summarises every file present into ``<out>/race.json``
+(per contender: the fraction of seeds that reached with a Wilson interval, the medians over the seeds that
+reached, and the median over all seeds, which is "not reached" unless more than half reached) and a figure
+``<out>/race.png`` (every seed's evaluations against training CPU seconds).
+
+    python benchmarks/race.py --contenders ppo_default i2nac_default --seeds 0 1 2 --out docs/bench/race
+    python benchmarks/race.py --report --out docs/bench/race
+"""
+
+from __future__ import annotations
+
+import os
+
+os.environ.setdefault("NUMBA_NUM_THREADS", "1")  # before numba is imported: one core per run
+
+import argparse
+import json
+import math
+import platform
+import statistics
+import sys
+import time
+import traceback
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Callable
+
+import gymnasium as gym
+import numpy as np
+import torch
+import yaml
+from stable_baselines3.common.callbacks import BaseCallback
+from stable_baselines3.common.env_util import make_vec_env
+from stable_baselines3.common.evaluation import evaluate_policy
+from stable_baselines3.common.monitor import Monitor
+
+import sb3_i2nac  # registers PendulumSwingUp-v0
+from sb3_i2nac import I2NAC, DivergenceError
+from sb3_i2nac.sweep.stats import wilson_interval
+
+ENV_ID = "PendulumSwingUp-v0"
+EPISODE_LENGTH = 1000
+TARGET = 0.8
+EVAL_EPISODES = 10
+ROOT = Path(__file__).resolve().parents[1]
+GRID_BEST = ROOT / "docs/results/i2nac_beta_alpha_r10_e2000/best_sets.json"
+
+
+def zoo_hyperparams(algo: str, env_id: str = "Pendulum-v1") -> dict[str, Any]:
+    """rl-zoo3's tuned hyperparameters for ``env_id`` from the installed package's yml (``!!float`` read)."""
+    import rl_zoo3
+
+    path = Path(rl_zoo3.__file__).parent / "hyperparams" / f"{algo}.yml"
+    return dict(yaml.load(path.read_text(), Loader=yaml.UnsafeLoader)[env_id])
+
+
+def grid_best() -> dict[str, float]:
+    """The best set (highest mean final reward of 10 runs) of the 2000-episode I2NAC beta = alpha grid."""
+    best = json.loads(GRID_BEST.read_text())["I2NAC beta=alpha"][0]
+    return {
+        "npg_learning_rate": best["alpha"],
+        "critic_learning_rate": best["alpha_v"],
+        "learning_rate": best["alpha_theta"],
+        "beta": best["beta"],
+    }
+
+
+@dataclass(frozen=True)
+class Contender:
+    """How to build one contender's model for a seed, its env-step budget and evaluation interval."""
+
+    make: Callable[[int], Any]
+    budget: int
+    eval_every: int
+    hyperparameters: Callable[[], Any]
+
+
+def _sb3(algo: str, seed: int, extra: dict[str, Any]) -> Any:
+    from stable_baselines3 import PPO, SAC
+
+    cls = {"ppo": PPO, "sac": SAC}[algo]
+    kwargs = {k: v for k, v in extra.items() if k not in ("n_envs", "n_timesteps", "policy", "callback")}
+    env = make_vec_env(ENV_ID, n_envs=int(extra.get("n_envs", 1)), seed=seed)
+    return cls("MlpPolicy", env, device="cpu", seed=seed, **kwargs)
+
+
+def _i2nac(seed: int, kwargs: dict[str, Any]) -> Any:
+    return I2NAC("MlpPolicy", make_vec_env(ENV_ID, n_envs=1, seed=seed), device="cpu", seed=seed, **kwargs)
+
+
+CONTENDERS: dict[str, Contender] = {
+    "ppo_default": Contender(lambda s: _sb3("ppo", s, {}), 3_000_000, 50_000, lambda: "SB3 PPO defaults"),
+    "ppo_zoo": Contender(
+        lambda s: _sb3("ppo", s, zoo_hyperparams("ppo")), 3_000_000, 50_000, lambda: zoo_hyperparams("ppo")
+    ),
+    "sac_zoo": Contender(
+        lambda s: _sb3("sac", s, zoo_hyperparams("sac")), 100_000, 10_000, lambda: zoo_hyperparams("sac")
+    ),
+    "i2nac_default": Contender(lambda s: _i2nac(s, {}), 3_000_000, 50_000, lambda: "sb3_i2nac.DEFAULTS"),
+    "i2nac_grid_best": Contender(lambda s: _i2nac(s, grid_best()), 3_000_000, 50_000, grid_best),
+}
+
+
+class RaceCallback(BaseCallback):
+    """Evaluates at every multiple of ``eval_every`` env steps with the clocks paused; stops at ``TARGET``."""
+
+    def __init__(self, eval_env: Any, eval_every: int) -> None:
+        super().__init__()
+        self.eval_env, self.eval_every = eval_env, eval_every
+        self.next_eval = eval_every
+        self.paused_cpu = self.paused_wall = 0.0
+        self.evaluations: list[dict[str, float]] = []
+        self.reached: dict[str, float] | None = None
+
+    def _on_training_start(self) -> None:
+        self.cpu0, self.wall0 = time.process_time(), time.perf_counter()
+
+    def clocks(self) -> tuple[float, float]:
+        return (time.process_time() - self.cpu0 - self.paused_cpu, time.perf_counter() - self.wall0 - self.paused_wall)
+
+    def _on_step(self) -> bool:
+        if self.num_timesteps < self.next_eval:
+            return True
+        cpu, wall = self.clocks()
+        cpu_in, wall_in = time.process_time(), time.perf_counter()
+        mean_return, _ = evaluate_policy(self.model, self.eval_env, n_eval_episodes=EVAL_EPISODES, deterministic=True)
+        self.paused_cpu += time.process_time() - cpu_in
+        self.paused_wall += time.perf_counter() - wall_in
+        score = float(mean_return) / EPISODE_LENGTH
+        point = {"steps": int(self.num_timesteps), "cpu_s": cpu, "wall_s": wall, "score": score}
+        self.evaluations.append(point)
+        print(f"[race]   {point}", file=sys.stderr, flush=True)
+        while self.next_eval <= self.num_timesteps:
+            self.next_eval += self.eval_every
+        if score >= TARGET:
+            self.reached = point
+            return False
+        return True
+
+
+def run_one(name: str, seed: int) -> dict[str, Any]:
+    contender = CONTENDERS[name]
+    torch.manual_seed(seed)
+    model = contender.make(seed)
+    eval_env = Monitor(gym.make(ENV_ID))
+    eval_env.reset(seed=10_000 + seed)
+    callback = RaceCallback(eval_env, contender.eval_every)
+    result: dict[str, Any] = {"contender": name, "seed": seed, "budget": contender.budget,
+                              "eval_every": contender.eval_every, "diverged": False}  # fmt: skip
+    try:
+        model.learn(contender.budget, callback=callback)
+    except DivergenceError as err:
+        result.update(diverged=True, message=str(err))
+    except Exception as err:  # noqa: BLE001  (one run's crash is recorded, not fatal)
+        result.update(error=f"{type(err).__name__}: {err}", traceback=traceback.format_exc())
+    cpu, wall = callback.clocks()
+    result.update(
+        reached=callback.reached is not None,
+        at=callback.reached,
+        steps_done=int(model.num_timesteps),
+        train_cpu_s=cpu,
+        train_wall_s=wall,
+        evaluations=callback.evaluations,
+        hyperparameters=contender.hyperparameters(),
+    )
+    return result
+
+
+def _median(values: list[float]) -> float | None:
+    return statistics.median(values) if values else None
+
+
+def summarise(runs: list[dict[str, Any]]) -> dict[str, Any]:
+    n, reached = len(runs), [r for r in runs if r["reached"]]
+    low, high = wilson_interval(len(reached), n)
+
+    def median_all(key: str) -> float | None:
+        # "not reached" counts as +infinity: the median over all seeds exists only if more than half reached
+        values = sorted(r["at"][key] if r["reached"] else math.inf for r in runs)
+        mid = statistics.median(values) if values else math.inf
+        return None if math.isinf(mid) else mid
+
+    return {
+        "seeds": sorted(r["seed"] for r in runs),
+        "reached": len(reached),
+        "fraction": len(reached) / n,
+        "fraction_95ci": [low, high],
+        "diverged": sum(r["diverged"] for r in runs),
+        "errors": sum("error" in r for r in runs),
+        "median_of_reached": {k: _median([r["at"][k] for r in reached]) for k in ("steps", "cpu_s", "wall_s")},
+        "median_of_all": {k: median_all(k) for k in ("steps", "cpu_s", "wall_s")},
+        "budget": runs[0]["budget"],
+        "eval_every": runs[0]["eval_every"],
+        "hyperparameters": runs[0]["hyperparameters"],
+    }
+
+
+def report(out: Path) -> dict[str, Any]:
+    contenders: dict[str, Any] = {}
+    runs_of: dict[str, list[dict[str, Any]]] = {}
+    for folder in sorted(p for p in out.iterdir() if p.is_dir()):
+        runs = [json.loads(f.read_text()) for f in sorted(folder.glob("seed_*.json"))]
+        if runs:
+            runs_of[folder.name] = runs
+            contenders[folder.name] = summarise(runs)
+    result = {"benchmark": "race", "env": ENV_ID, "target": TARGET, "eval_episodes": EVAL_EPISODES,
+              "contenders": contenders}  # fmt: skip
+    (out / "race.json").write_text(json.dumps(result, indent=2) + "\n")
+    plot(runs_of, out / "race.png")
+    return result
+
+
+def plot(runs_of: dict[str, list[dict[str, Any]]], path: Path) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(9, 5))
+    colours = plt.rcParams["axes.prop_cycle"].by_key()["color"]
+    for i, (name, runs) in enumerate(runs_of.items()):
+        colour = colours[i % len(colours)]
+        for j, run in enumerate(runs):
+            ev = run["evaluations"]
+            if not ev:
+                continue
+            ax.plot([p["cpu_s"] for p in ev], [p["score"] for p in ev], color=colour, alpha=0.5, lw=1,
+                    label=f"{name} ({sum(r['reached'] for r in runs)}/{len(runs)} reached)" if j == 0 else None)
+            if run["reached"]:
+                ax.plot(run["at"]["cpu_s"], run["at"]["score"], "o", color=colour, ms=4)
+            elif run["diverged"]:
+                ax.plot(ev[-1]["cpu_s"], ev[-1]["score"], "x", color=colour, ms=6)
+    ax.axhline(TARGET, color="k", ls="--", lw=0.8)
+    ax.set(xscale="log", xlabel="training CPU seconds (one core; evaluations excluded)",
+           ylabel=f"deterministic evaluation, average reward per step ({EVAL_EPISODES} episodes)",
+           title=f"{ENV_ID}: time to reach {TARGET} (dot: reached; x: diverged)")  # fmt: skip
+    ax.legend(fontsize=8, loc="lower right")
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def main(argv: list[str] | None = None) -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--contenders", nargs="+", choices=sorted(CONTENDERS), default=[])
+    parser.add_argument("--seeds", type=int, nargs="+", default=list(range(10)))
+    parser.add_argument("--out", type=Path, default=Path("docs/bench/race"))
+    parser.add_argument("--report", action="store_true", help="summarise the runs in --out (after any runs)")
+    args = parser.parse_args(argv)
+    if not args.contenders and not args.report:
+        parser.error("give --contenders to run, or --report")
+    torch.set_num_threads(1)
+    for name in args.contenders:
+        for seed in args.seeds:
+            path = args.out / name / f"seed_{seed}.json"
+            if path.exists():
+                print(f"[race] {name} seed {seed}: done before ({path})", file=sys.stderr, flush=True)
+                continue
+            print(f"[race] {name} seed {seed} ...", file=sys.stderr, flush=True)
+            result = run_one(name, seed)
+            result["machine"] = {"processor": platform.processor(), "cpu_count": os.cpu_count(),
+                                 "torch": torch.__version__, "numpy": np.__version__,
+                                 "sb3_i2nac": sb3_i2nac.__version__}  # fmt: skip
+            path.parent.mkdir(parents=True, exist_ok=True)
+            tmp = path.with_suffix(".tmp")
+            tmp.write_text(json.dumps(result, indent=2) + "\n")
+            tmp.replace(path)
+            print(f"[race] {name} seed {seed}: reached={result['reached']} at={result['at']} "
+                  f"cpu={result['train_cpu_s']:.0f} s", file=sys.stderr, flush=True)  # fmt: skip
+    if args.report:
+        print(json.dumps(report(args.out), indent=2))
+
+
+if __name__ == "__main__":
+    main()

@@ -263,3 +263,11 @@ def test_population_state_of_another_population_is_refused():
     del state["theta"]
     with pytest.raises(ValueError, match=r"lacks \['theta'\]"):
         small.load_state_dict(state)
+
+
+def test_kl_policy_step_runs_are_not_continued_from_final_states():
+    """A store keeps theta, w, v of each run, not the kl step's running w^T F w: continuing would not be the
+    same run, so it is refused with the reason."""
+    pop = Population([1e-2], [1e-3], [1e-3], [1e-2], LearnerSpec(policy_step="kl"), seed=0)
+    with pytest.raises(ValueError, match="'kl' policy step's running w\\^T F w is not in a store"):
+        pop.continue_from(5, np.full(1, -1), np.full(1, -1), pop.theta, pop.w, pop.v)

@@ -1,0 +1,103 @@
+"""How many runs of each set of a results store learn to swing up and balance, and how soon.
+
+For every hyperparameter set of a store (``i2nac-sweep run``'s folder): the runs whose training reward (the
+trailing mean over ``--window`` episodes of the average reward per step, exploration noise and random starts
+included) reaches ``--threshold``, the median episode at which they first do, and the set's mean final reward
+(last 10 % of episodes, as the report's). A run that diverged does not reach after its divergence.
+
+This is the store's proxy for the race (``benchmarks/race.py``), which evaluates the deterministic policy
+instead: the training reward of a balancing run is lower than its deterministic evaluation (noise), so a
+threshold of 0.8 here is the stricter test.
+
+Prints a markdown table (best sets first) and, with ``--json``, writes the per-set numbers.
+
+    python benchmarks/reach.py results/swingup_r10_e3000 [--threshold 0.8] [--window 100] [--json reach.json]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import statistics
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from sb3_i2nac.sweep.grid import parse_grid
+from sb3_i2nac.sweep.report import trailing_mean
+from sb3_i2nac.sweep.store import load_results
+
+
+def reach(store: str | Path, threshold: float = 0.8, window: int = 100) -> list[dict[str, Any]]:
+    results = load_results(store)
+    grid = parse_grid(results["config"])
+    rows = []
+    by_set: dict[int, list[int]] = {}
+    for row, run in enumerate(results["runs"]):
+        by_set.setdefault(int(run) // grid.runs, []).append(row)
+    tail = max(1, grid.episodes // 10)
+    for set_index, members in sorted(by_set.items()):
+        hs = grid.sets[set_index]
+        firsts, finals = [], []
+        for row in members:
+            # nan from a divergence on: the trailing mean is nan there (never reached after it)
+            smooth = trailing_mean(results["rewards"][row], window)[window - 1 :]  # full windows only
+            hit = np.flatnonzero(np.nan_to_num(smooth, nan=-np.inf) >= threshold) + window - 1
+            firsts.append(int(hit[0]) + 1 if hit.size else None)
+            finals.append(float(np.mean(results["rewards"][row][-tail:])))  # nan if it diverged
+        reached = [f for f in firsts if f is not None]
+        rows.append(
+            {
+                "set": set_index,
+                "algorithm": hs.algorithm,
+                "alpha": hs.alpha,
+                "alpha_v": hs.alpha_v,
+                "alpha_theta": hs.alpha_theta,
+                "beta": hs.beta,
+                "runs": len(members),
+                "reached": len(reached),
+                "median_episode_reached": statistics.median(reached) if reached else None,
+                "diverged_runs": int((results["diverged_episode"][members] >= 0).sum()),
+                "final_reward": float(np.mean(finals)) if np.isfinite(finals).all() else None,
+                "first_episode_reached": firsts,
+            }
+        )
+    rows.sort(key=lambda r: (-r["reached"], r["median_episode_reached"] or np.inf))
+    return rows
+
+
+def table(rows: list[dict[str, Any]], threshold: float, window: int) -> str:
+    lines = [
+        f"| algorithm | alpha | alpha_v | alpha_theta | beta | runs reaching {threshold} ({window}-episode mean) "
+        "| median episode | diverged runs | mean final reward |",
+        "|---|---|---|---|---|---|---|---|---|",
+    ]
+    for r in rows:
+        median = "—" if r["median_episode_reached"] is None else f"{r['median_episode_reached']:g}"
+        final = "—" if r["final_reward"] is None else f"{r['final_reward']:.3f}"
+        lines.append(
+            f"| {r['algorithm']} | {r['alpha']:g} | {r['alpha_v']:g} | {r['alpha_theta']:g} | {r['beta']:g} | "
+            f"{r['reached']}/{r['runs']} | {median} | {r['diverged_runs']} | {final} |"
+        )
+    return "\n".join(lines)
+
+
+def main(argv: list[str] | None = None) -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("store")
+    parser.add_argument("--threshold", type=float, default=0.8)
+    parser.add_argument("--window", type=int, default=100)
+    parser.add_argument("--json", type=Path, default=None)
+    args = parser.parse_args(argv)
+    if args.window < 1:
+        parser.error("--window must be >= 1")
+    rows = reach(args.store, args.threshold, args.window)
+    if args.json:
+        args.json.write_text(json.dumps({"store": str(args.store), "threshold": args.threshold,
+                                         "window": args.window, "sets": rows}, indent=2) + "\n")  # fmt: skip
+    print(table(rows, args.threshold, args.window))
+
+
+if __name__ == "__main__":
+    main()

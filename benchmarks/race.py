@@ -11,8 +11,9 @@ the CPU time stays meaningful.
 
 Contenders (:data:`CONTENDERS`): SB3 PPO with its defaults and with rl-zoo3's tuned ``Pendulum-v1``
 hyperparameters, SB3 SAC with rl-zoo3's tuned ``Pendulum-v1`` hyperparameters (read from the installed
-rl_zoo3's ``hyperparams/*.yml``: one source of truth), I2NAC with the library's defaults and with the best set
-of the 2000-episode I2NAC beta = alpha grid (read from its committed ``best_sets.json``).
+rl_zoo3's ``hyperparams/*.yml``: one source of truth), I2NAC with the library's defaults, with the best set
+of the 2000-episode I2NAC beta = alpha grid and with the best set of the small-policy-step grid
+(``zoo_configs/swingup_grid.yml``), both read from their committed ``best_sets.json``.
 
 Each (contender, seed) writes ``<out>/<contender>/seed_<k>.json`` when it ends, and an existing file is not run
 again: a race split over sessions resumes. ``--report`` summarises every file present into ``<out>/race.json``
@@ -61,6 +62,7 @@ TARGET = 0.8
 EVAL_EPISODES = 10
 ROOT = Path(__file__).resolve().parents[1]
 GRID_BEST = ROOT / "docs/results/i2nac_beta_alpha_r10_e2000/best_sets.json"
+SWINGUP_BEST = ROOT / "docs/results/swingup_r10_e3000/best_sets.json"
 
 
 def zoo_hyperparams(algo: str, env_id: str = "Pendulum-v1") -> dict[str, Any]:
@@ -71,15 +73,26 @@ def zoo_hyperparams(algo: str, env_id: str = "Pendulum-v1") -> dict[str, Any]:
     return dict(yaml.load(path.read_text(), Loader=yaml.UnsafeLoader)[env_id])
 
 
-def grid_best() -> dict[str, float]:
-    """The best set (highest mean final reward of 10 runs) of the 2000-episode I2NAC beta = alpha grid."""
-    best = json.loads(GRID_BEST.read_text())["I2NAC beta=alpha"][0]
+def best_set(path: Path, group: str, **extra: Any) -> dict[str, Any]:
+    """The best set (highest mean final reward of 10 runs) of a committed grid report, as I2NAC arguments."""
+    best = json.loads(path.read_text())[group][0]
     return {
         "npg_learning_rate": best["alpha"],
         "critic_learning_rate": best["alpha_v"],
         "learning_rate": best["alpha_theta"],
         "beta": best["beta"],
+        **extra,
     }
+
+
+def grid_best() -> dict[str, Any]:
+    """The best set of the paper's 2000-episode I2NAC beta = alpha grid (TD(lambda) critic)."""
+    return best_set(GRID_BEST, "I2NAC beta=alpha")
+
+
+def swingup_best() -> dict[str, Any]:
+    """The best set of the small-policy-step grid (zoo_configs/swingup_grid.yml, implicit critic)."""
+    return best_set(SWINGUP_BEST, "I2NAC+implicit critic beta=alpha", critic="implicit")
 
 
 @dataclass(frozen=True)
@@ -115,6 +128,7 @@ CONTENDERS: dict[str, Contender] = {
     ),
     "i2nac_default": Contender(lambda s: _i2nac(s, {}), 3_000_000, 50_000, lambda: "sb3_i2nac.DEFAULTS"),
     "i2nac_grid_best": Contender(lambda s: _i2nac(s, grid_best()), 3_000_000, 50_000, grid_best),
+    "i2nac_swingup_best": Contender(lambda s: _i2nac(s, swingup_best()), 3_000_000, 50_000, swingup_best),
 }
 
 

@@ -13,7 +13,9 @@ Contenders (:data:`CONTENDERS`): SB3 PPO with its defaults and with rl-zoo3's tu
 hyperparameters, SB3 SAC with rl-zoo3's tuned ``Pendulum-v1`` hyperparameters (read from the installed
 rl_zoo3's ``hyperparams/*.yml``: one source of truth), I2NAC with the library's defaults, with the best set
 of the 2000-episode I2NAC beta = alpha grid and with the best set of the small-policy-step grid
-(``zoo_configs/swingup_grid.yml``), both read from their committed ``best_sets.json``.
+(``zoo_configs/swingup_grid.yml``), both read from their committed ``best_sets.json``, and that last set
+trained by the population engine (one learner: the compiled pendulum inside the kernel's loop, no gym env and
+no SB3 loop), exported to an SB3 model for each evaluation.
 
 Each (contender, seed) writes ``<out>/<contender>/seed_<k>.json`` when it ends, and an existing file is not run
 again: a race split over sessions resumes. ``--report`` summarises every file present into ``<out>/race.json``
@@ -97,12 +99,25 @@ def swingup_best() -> dict[str, Any]:
 
 @dataclass(frozen=True)
 class Contender:
-    """How to build one contender's model for a seed, its env-step budget and evaluation interval."""
+    """How to build one contender's model for a seed, its env-step budget and evaluation interval; ``engine``:
+    ``make`` builds a one-learner engine population instead of an SB3 model (:func:`run_engine`)."""
 
     make: Callable[[int], Any]
     budget: int
     eval_every: int
     hyperparameters: Callable[[], Any]
+    engine: bool = False
+
+
+def _engine(seed: int, kwargs: dict[str, Any]) -> Any:
+    """One I2NAC learner of the population engine (the compiled driver with the pendulum inside its loop)."""
+    from sb3_i2nac.config import LearnerSpec
+    from sb3_i2nac.sweep.engine import Population
+
+    return Population(
+        [kwargs["npg_learning_rate"]], [kwargs["critic_learning_rate"]], [kwargs["learning_rate"]],
+        [kwargs["beta"]], LearnerSpec(), seed=seed, critic=kwargs.get("critic", "td"),
+    )  # fmt: skip
 
 
 def _sb3(algo: str, seed: int, extra: dict[str, Any]) -> Any:
@@ -129,6 +144,11 @@ CONTENDERS: dict[str, Contender] = {
     "i2nac_default": Contender(lambda s: _i2nac(s, {}), 3_000_000, 50_000, lambda: "sb3_i2nac.DEFAULTS"),
     "i2nac_grid_best": Contender(lambda s: _i2nac(s, grid_best()), 3_000_000, 50_000, grid_best),
     "i2nac_swingup_best": Contender(lambda s: _i2nac(s, swingup_best()), 3_000_000, 50_000, swingup_best),
+    # the same learner trained by the population engine (K = 1): the env is the compiled pendulum inside the
+    # kernel's loop, no gym env, no SB3 loop; evaluated as an SB3 model (Population.to_model) like the others
+    "i2nac_swingup_best_engine": Contender(
+        lambda s: _engine(s, swingup_best()), 3_000_000, 50_000, swingup_best, engine=True
+    ),
 }
 
 
@@ -169,12 +189,44 @@ class RaceCallback(BaseCallback):
         return True
 
 
+def run_engine(contender: Contender, seed: int, eval_env: Any) -> dict[str, Any]:
+    """Train a one-learner engine population episode by episode, evaluating its SB3 export every
+    ``eval_every`` steps with the clocks paused (the same evaluation as the SB3 contenders)."""
+    population = contender.make(seed)
+    steps_per_episode = population.spec.episode_steps
+    cpu = wall = 0.0
+    evaluations, reached, diverged, steps = [], None, False, 0
+    while steps < contender.budget and reached is None:
+        cpu_in, wall_in = time.process_time(), time.perf_counter()
+        for _ in range(max(1, contender.eval_every // steps_per_episode)):
+            population.run_episode()
+            steps += steps_per_episode
+        cpu += time.process_time() - cpu_in
+        wall += time.perf_counter() - wall_in
+        if not population.active[0]:
+            diverged = True
+            break
+        mean_return, _ = evaluate_policy(population.to_model(0), eval_env, n_eval_episodes=EVAL_EPISODES,
+                                         deterministic=True)  # fmt: skip
+        point = {"steps": steps, "cpu_s": cpu, "wall_s": wall, "score": float(mean_return) / EPISODE_LENGTH}
+        evaluations.append(point)
+        print(f"[race]   {point}", file=sys.stderr, flush=True)
+        if point["score"] >= TARGET:
+            reached = point
+    return {"diverged": diverged, "reached": reached is not None, "at": reached, "steps_done": steps,
+            "train_cpu_s": cpu, "train_wall_s": wall, "evaluations": evaluations}  # fmt: skip
+
+
 def run_one(name: str, seed: int) -> dict[str, Any]:
     contender = CONTENDERS[name]
     torch.manual_seed(seed)
-    model = contender.make(seed)
     eval_env = Monitor(gym.make(ENV_ID))
     eval_env.reset(seed=10_000 + seed)
+    if contender.engine:
+        result = {"contender": name, "seed": seed, "budget": contender.budget, "eval_every": contender.eval_every}
+        result.update(run_engine(contender, seed, eval_env), hyperparameters=contender.hyperparameters())
+        return result
+    model = contender.make(seed)
     callback = RaceCallback(eval_env, contender.eval_every)
     result: dict[str, Any] = {"contender": name, "seed": seed, "budget": contender.budget,
                               "eval_every": contender.eval_every, "diverged": False}  # fmt: skip
@@ -281,8 +333,8 @@ def main(argv: list[str] | None = None) -> None:
     if not args.contenders and not args.report:
         parser.error("give --contenders to run, or --report")
     torch.set_num_threads(1)
-    for name in args.contenders:
-        for seed in args.seeds:
+    for seed in args.seeds:  # interleaved (seed 0 of every contender, then seed 1, ...): drifts of the
+        for name in args.contenders:  # machine's speed fall on all contenders alike
             path = args.out / name / f"seed_{seed}.json"
             if path.exists():
                 print(f"[race] {name} seed {seed}: done before ({path})", file=sys.stderr, flush=True)

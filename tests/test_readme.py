@@ -122,3 +122,24 @@ def test_results_table_recomputed_from_sets_csv():
     for line in expected:
         assert line in text, line
     assert f"{len(ntd)} sets × 10 runs × 2000 episodes" in text and "where both survive [" in text
+
+
+def test_race_table_recomputed_from_race_json():
+    """The README's race table, from the committed docs/bench/race/race.json."""
+    import json
+
+    race = json.loads((ROOT / "docs" / "bench" / "race" / "race.json").read_text())["contenders"]
+    text = README.read_text()
+    rows = {
+        "ppo_default": "PPO, SB3 defaults",
+        "i2nac_swingup_best": "I2NAC, α = β = 5e-3, α_v = 5e-3, α_θ = 1e-5, implicit critic",
+        "i2nac_swingup_best_engine": "the same, population engine (one learner)",
+    }
+    for name, label in rows.items():
+        c = race[name]
+        assert len(c["seeds"]) == 5
+        cpu = c["median_of_reached"]["cpu_s"]
+        cell = f"{cpu:.0f}" if cpu >= 10 else f"{cpu:.1f}"
+        line = f"| {label} | {c['reached']} / {len(c['seeds'])} | {c['median_of_reached']['steps']:,.0f} | {cell} |"
+        assert line in text, line
+    assert race["i2nac_swingup_best"]["hyperparameters"]["learning_rate"] == 1e-5

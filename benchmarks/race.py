@@ -152,6 +152,15 @@ CONTENDERS: dict[str, Contender] = {
 }
 
 
+def evaluate(model: Any, eval_env: Any, steps: int, cpu: float, wall: float) -> dict[str, float]:
+    """The race's evaluation point: ``EVAL_EPISODES`` deterministic episodes of ``model``, scored as the
+    average reward per step, at ``steps`` env steps and the training clocks ``cpu`` / ``wall``."""
+    mean_return, _ = evaluate_policy(model, eval_env, n_eval_episodes=EVAL_EPISODES, deterministic=True)
+    point = {"steps": int(steps), "cpu_s": cpu, "wall_s": wall, "score": float(mean_return) / EPISODE_LENGTH}
+    print(f"[race]   {point}", file=sys.stderr, flush=True)
+    return point
+
+
 class RaceCallback(BaseCallback):
     """Evaluates at every multiple of ``eval_every`` env steps with the clocks paused; stops at ``TARGET``."""
 
@@ -172,18 +181,14 @@ class RaceCallback(BaseCallback):
     def _on_step(self) -> bool:
         if self.num_timesteps < self.next_eval:
             return True
-        cpu, wall = self.clocks()
         cpu_in, wall_in = time.process_time(), time.perf_counter()
-        mean_return, _ = evaluate_policy(self.model, self.eval_env, n_eval_episodes=EVAL_EPISODES, deterministic=True)
+        point = evaluate(self.model, self.eval_env, self.num_timesteps, *self.clocks())
         self.paused_cpu += time.process_time() - cpu_in
         self.paused_wall += time.perf_counter() - wall_in
-        score = float(mean_return) / EPISODE_LENGTH
-        point = {"steps": int(self.num_timesteps), "cpu_s": cpu, "wall_s": wall, "score": score}
         self.evaluations.append(point)
-        print(f"[race]   {point}", file=sys.stderr, flush=True)
         while self.next_eval <= self.num_timesteps:
             self.next_eval += self.eval_every
-        if score >= TARGET:
+        if point["score"] >= TARGET:
             self.reached = point
             return False
         return True
@@ -206,11 +211,8 @@ def run_engine(contender: Contender, seed: int, eval_env: Any) -> dict[str, Any]
         if not population.active[0]:
             diverged = True
             break
-        mean_return, _ = evaluate_policy(population.to_model(0), eval_env, n_eval_episodes=EVAL_EPISODES,
-                                         deterministic=True)  # fmt: skip
-        point = {"steps": steps, "cpu_s": cpu, "wall_s": wall, "score": float(mean_return) / EPISODE_LENGTH}
+        point = evaluate(population.to_model(0), eval_env, steps, cpu, wall)
         evaluations.append(point)
-        print(f"[race]   {point}", file=sys.stderr, flush=True)
         if point["score"] >= TARGET:
             reached = point
     return {"diverged": diverged, "reached": reached is not None, "at": reached, "steps_done": steps,

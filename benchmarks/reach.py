@@ -25,41 +25,36 @@ from typing import Any
 import numpy as np
 
 from sb3_i2nac.sweep.grid import parse_grid
-from sb3_i2nac.sweep.report import trailing_mean
+from sb3_i2nac.sweep.report import set_summaries, trailing_mean
 from sb3_i2nac.sweep.store import load_results
 
 
 def reach(store: str | Path, threshold: float = 0.8, window: int = 100) -> list[dict[str, Any]]:
+    """Per set (the report's :func:`~sb3_i2nac.sweep.report.set_summaries`, for its step sizes, diverged runs and
+    final reward): each run's first episode whose trailing ``window``-episode mean reaches ``threshold``."""
     results = load_results(store)
     grid = parse_grid(results["config"])
-    rows = []
-    by_set: dict[int, list[int]] = {}
+    members: dict[int, list[int]] = {}
     for row, run in enumerate(results["runs"]):
-        by_set.setdefault(int(run) // grid.runs, []).append(row)
-    tail = max(1, grid.episodes // 10)
-    for set_index, members in sorted(by_set.items()):
-        hs = grid.sets[set_index]
-        firsts, finals = [], []
-        for row in members:
+        members.setdefault(int(run) // grid.runs, []).append(row)
+    rows = []
+    for summary in set_summaries(grid, results):
+        firsts = []
+        for row in members[summary["set"]]:
             # nan from a divergence on: the trailing mean is nan there (never reached after it)
             smooth = trailing_mean(results["rewards"][row], window)[window - 1 :]  # full windows only
             hit = np.flatnonzero(np.nan_to_num(smooth, nan=-np.inf) >= threshold) + window - 1
             firsts.append(int(hit[0]) + 1 if hit.size else None)
-            finals.append(float(np.mean(results["rewards"][row][-tail:])))  # nan if it diverged
         reached = [f for f in firsts if f is not None]
+        final = summary["final_reward"]  # nan for a set with a diverged run
         rows.append(
             {
-                "set": set_index,
-                "algorithm": hs.algorithm,
-                "alpha": hs.alpha,
-                "alpha_v": hs.alpha_v,
-                "alpha_theta": hs.alpha_theta,
-                "beta": hs.beta,
-                "runs": len(members),
+                **{key: summary[key] for key in ("set", "algorithm", "alpha", "alpha_v", "alpha_theta", "beta")},
+                "runs": len(firsts),
                 "reached": len(reached),
                 "median_episode_reached": statistics.median(reached) if reached else None,
-                "diverged_runs": int((results["diverged_episode"][members] >= 0).sum()),
-                "final_reward": float(np.mean(finals)) if np.isfinite(finals).all() else None,
+                "diverged_runs": summary["diverged_runs"],
+                "final_reward": final if np.isfinite(final) else None,
                 "first_episode_reached": firsts,
             }
         )

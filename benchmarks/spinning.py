@@ -92,9 +92,8 @@ def measure(pop: Population) -> dict[str, list[float]]:
     rng = np.random.default_rng(0)
     for t in range(EVAL_STEPS):
         obs = np.stack([q, qdot], axis=1)
-        _, psi, _ = policy.sample_and_psi(pop.theta, obs, rng.standard_normal((k, 1)))
+        _, psi, (mean, std, _) = policy.sample_and_psi(pop.theta, obs, rng.standard_normal((k, 1)))
         fisher += np.einsum("kp,kp->k", psi, pop.w) ** 2
-        mean, std, _ = policy.distribution_params(pop.theta, obs)
         sigmas[t] = std[:, 0]
         values[t] = np.einsum("kf,kf->k", basis.features(obs), pop.v)
         q, qdot, rewards[t] = pendulum_step(q, qdot, mean[:, 0], pop.spec.env_params)
@@ -199,9 +198,12 @@ def summary_table(paths: list[str], episodes: tuple[int, ...] = (1000, 2000, 300
                 snap = by_episode.get(e)
                 cells.append("—" if snap is None else f"{snap['kind'].count('balance')}/{len(snap['kind'])}")
             last = by_episode[max(e for e in episodes if e in by_episode)]
-            kl = setting.get("policy_step", "natural") == "kl"
-            step = np.median(last["rms_psi_w"]) * (1.0 if kl else setting["alpha_theta"]) if "rms_psi_w" in last else None
-            step_cell = "—" if step is None else (f"{setting['alpha_theta']:.0e} (fixed)" if kl else f"{step:.1e}")
+            if setting.get("policy_step", "natural") == "kl":  # the kl step fixes the RMS change at alpha_theta
+                step_cell = f"{setting['alpha_theta']:.0e} (fixed)"
+            elif "rms_psi_w" in last:
+                step_cell = f"{setting['alpha_theta'] * np.median(last['rms_psi_w']):.1e}"
+            else:
+                step_cell = "—"
             lines.append(
                 f"| {name} | {setting.get('policy_step', 'natural')} | {setting['alpha_theta']:g} | "
                 + " | ".join(cells)

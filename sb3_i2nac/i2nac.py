@@ -246,10 +246,10 @@ class I2NAC(OnPolicyAlgorithm):
         for name in ("gamma", "trace_lambda"):
             setattr(self, name, C.unit_interval(name, getattr(self, name)))
         self.critic = C.critic_name(self.critic)
-        # a zip saved before the "kl" policy step existed has the paper's step
-        self.policy_step = C.policy_step_name(self.__dict__.get("policy_step", DEFAULTS["policy_step"]))
-        self.fisher_rate = C.rate("fisher_rate", self.__dict__.get("fisher_rate", DEFAULTS["fisher_rate"]))
-        fisher = np.asarray(self.__dict__.get("fisher_estimate", np.zeros(2)), dtype=np.float64)
+        # (a zip saved before the "kl" policy step existed keeps __init__'s defaults: the paper's step)
+        self.policy_step = C.policy_step_name(self.policy_step)
+        self.fisher_rate = C.rate("fisher_rate", self.fisher_rate)
+        fisher = np.asarray(self.fisher_estimate, dtype=np.float64)
         if fisher.shape != (2,) or not (np.isfinite(fisher).all() and (fisher >= 0).all()):
             raise ValueError(f"fisher_estimate must be 2 finite numbers >= 0, got {fisher!r}")
         self.fisher_estimate = fisher.copy()
@@ -465,7 +465,8 @@ class I2NAC(OnPolicyAlgorithm):
             *buf.basis, self.gamma, self.trace_lambda, self.npg_learning_rate,
             self.critic_learning_rate, self.beta, alpha_theta, U.CRITICS.index(self.critic),
             self.warmup_done and alpha_theta > 0, self.divergence_threshold,
-            C.POLICY_STEPS.index(self.policy_step), self.fisher_rate, self.fisher_estimate, buf.x01, buf.cos_table, buf.sin_table, buf.phi, buf.phi_next, buf.e_new, buf.z_new, buf.w_new,
+            C.POLICY_STEPS.index(self.policy_step), self.fisher_rate, self.fisher_estimate,
+            buf.x01, buf.cos_table, buf.sin_table, buf.phi, buf.phi_next, buf.e_new, buf.z_new, buf.w_new,
             buf.v_new, buf.theta_new, buf.delta, buf.stats,
         )  # fmt: skip
         if code != -1:

@@ -73,6 +73,11 @@ class _StepBuffers:
         self.v = policy.value_weights.detach().numpy()
         self.net = policy.kernel_args()
         self.basis = policy.value_basis._kernel_args()
+        # the kernels' fixed trailing arguments (built once: a step then passes three prepared tuples)
+        self.act_tail = (*self.net, *self.bounds, self.acts, self.grad, self.grad_next, self.noise, self.action,
+                         self.env_action, self.psi)  # fmt: skip
+        self.update_tail = (self.x01, self.cos_table, self.sin_table, self.phi, self.phi_next, self.e_new,
+                            self.z_new, self.w_new, self.v_new, self.theta_new, self.delta, self.stats)  # fmt: skip
 
     @property
     def clipped_actions(self) -> np.ndarray:
@@ -310,52 +315,60 @@ class I2NAC(OnPolicyAlgorithm):
 
         With ``n_envs > 1`` the envs step in lockstep with shared ``theta``, ``w`` and ``v`` and their own
         traces; each env's update is computed from the same parameters and the updates are averaged, so a
-        vectorised step is one update with a mini-batch of ``n_envs`` samples.
+        vectorised step is one update with a mini-batch of ``n_envs`` samples. The hyperparameters and the
+        policy-step size are read once per rollout (as SB3's algorithms read theirs once per ``train``).
         """
         assert self._last_obs is not None, "No previous observation was provided"
         n_envs = env.num_envs
         buf = self._buffers(n_envs)
         alpha_theta = float(self.lr_schedule(self._current_progress_remaining))
+        args = self._update_args(buf, alpha_theta)
         obs = np.ascontiguousarray(self._last_obs, dtype=np.float64).reshape(n_envs, self.policy.obs_dim)
         self._check_obs(obs, "reset")
         nonterminal, psi, e, z = buf.nonterminal, buf.psi, self.actor_trace, self.critic_trace
         phi, phi_next, delta, action = buf.phi, buf.phi_next, buf.delta, buf.action  # callbacks' locals
         theta, v, w = self.policy.theta.detach().numpy(), self.policy.value_weights.detach().numpy(), self.npg_estimate
+        obs_shape = (n_envs, self.policy.obs_dim)
         buf.stats[:] = 0.0
+        nonterminal[:] = 1.0  # a row is set to 0 only for the step that ends its episode
         sum_std = 0.0
+        starts = np.asarray(self._last_episode_starts, dtype=bool)  # traces restart with each episode
+        warm = self.warmup_done and alpha_theta > 0
 
         callback.on_rollout_start()
         n_steps = 0
         while n_steps < n_rollout_steps:
-            starts = np.asarray(self._last_episode_starts, dtype=bool)  # traces restart with each episode
             sum_std += self._act_rows(obs, buf)
             new_obs, rewards, dones, infos = env.step(buf.clipped_actions)
             self.num_timesteps += n_envs
-            new_obs64 = np.ascontiguousarray(new_obs, dtype=np.float64).reshape(n_envs, self.policy.obs_dim)
+            new_obs64 = np.ascontiguousarray(new_obs, dtype=np.float64).reshape(obs_shape)
             rewards = np.ascontiguousarray(rewards, dtype=np.float64)
 
             # s_{t+1}: the true last observation where an episode ended (SB3's terminal_observation)
             next_obs = new_obs64
-            nonterminal[:] = 1.0
-            if dones.any():
+            ended = dones.any()
+            if ended:
                 next_obs = new_obs64.copy()
                 for i in np.flatnonzero(dones):
                     if infos[i].get("terminal_observation") is not None:
                         next_obs[i] = np.asarray(infos[i]["terminal_observation"], dtype=np.float64).reshape(-1)
                     if not infos[i].get("TimeLimit.truncated", False):
                         nonterminal[i] = 0.0
-            self._update_rows(obs, new_obs64, next_obs, rewards, starts, alpha_theta, buf)
-            self.episodes_completed += int(dones.sum())
+            self._update_rows(obs, new_obs64, next_obs, rewards, starts, warm, buf, args)
+            if ended:
+                self.episodes_completed += int(dones.sum())
+                warm = self.warmup_done and alpha_theta > 0
 
             self._last_obs = new_obs  # type: ignore[assignment]
-            self._last_episode_starts = dones
+            self._last_episode_starts = starts = dones
             obs = new_obs64
             self._update_info_buffer(infos, dones)
             n_steps += 1
             callback.update_locals(locals())
             if not callback.on_step():
                 return False
-
+            if ended:
+                nonterminal[:] = 1.0
         stats, policy = buf.stats, self.policy
         count = n_steps * n_envs
         norms = U.theorem1_norms(e, psi, self.npg_learning_rate, self.beta)
@@ -414,11 +427,15 @@ class I2NAC(OnPolicyAlgorithm):
             raise RuntimeError("observe() needs an act(observation) before it (one observe per act)")
         next_obs = np.ascontiguousarray(next_observation, dtype=np.float64).reshape(1, self.policy.obs_dim)
         buf = self._buffers(1)
-        buf.nonterminal[0] = 0.0 if terminated else 1.0
+        alpha_theta = float(self.lr_schedule(self._current_progress_remaining))
         starts = np.array([self.__dict__.get("_episode_start", True)])
         self.num_timesteps += 1
-        self._update_rows(obs, next_obs, next_obs, np.array([float(reward)]), starts,
-                          float(self.lr_schedule(self._current_progress_remaining)), buf)  # fmt: skip
+        buf.nonterminal[0] = 0.0 if terminated else 1.0
+        try:
+            self._update_rows(obs, next_obs, next_obs, np.array([float(reward)]), starts,
+                              self.warmup_done and alpha_theta > 0, buf, self._update_args(buf, alpha_theta))  # fmt: skip
+        finally:
+            buf.nonterminal[0] = 1.0
         self._pending_obs = None
         done = bool(terminated or truncated)
         self.episodes_completed += int(done)
@@ -436,15 +453,22 @@ class I2NAC(OnPolicyAlgorithm):
     def _act_rows(self, obs: np.ndarray, buf: _StepBuffers) -> float:
         """Noise, action and psi for every row of ``obs`` (:func:`~sb3_i2nac.kernels.sb3_act`): into ``buf``
         (``buf.clipped_actions`` is what the env takes); returns the sum of sigma; advances the noise counter."""
-        std = K.sb3_act(
-            buf.theta, obs, np.uint64(self.noise_key), self.noise_counter, *buf.net,
-            *buf.bounds, buf.acts, buf.grad, buf.grad_next, buf.noise, buf.action, buf.env_action, buf.psi,
-        )  # fmt: skip
+        std = K.sb3_act(buf.theta, obs, np.uint64(self.noise_key), self.noise_counter, *buf.act_tail)
         if std == K.NONFINITE_ACTION:
             self._check_finite_parameters(f"at step {self.num_timesteps}")
             raise ValueError(f"the policy produced a non-finite action at step {self.num_timesteps}")
         self.noise_counter += obs.shape[0] * buf.noise.shape[0]
         return std
+
+    def _update_args(self, buf: _StepBuffers, alpha_theta: float) -> tuple[tuple, tuple]:
+        """:func:`~sb3_i2nac.kernels.sb3_update`'s arguments between the rows' inputs and ``warm``, and after
+        it: the model's arrays and hyperparameters as they are now (a rollout builds them once)."""
+        head = (buf.psi, buf.theta, self.npg_estimate, buf.v, self.actor_trace, self.critic_trace, *buf.basis,
+                self.gamma, self.trace_lambda, self.npg_learning_rate, self.critic_learning_rate, self.beta,
+                alpha_theta, U.CRITICS.index(self.critic))  # fmt: skip
+        tail = (self.divergence_threshold, C.POLICY_STEPS.index(self.policy_step), self.fisher_rate,
+                self.fisher_estimate, *buf.update_tail)  # fmt: skip
+        return head, tail
 
     def _update_rows(
         self,
@@ -453,22 +477,15 @@ class I2NAC(OnPolicyAlgorithm):
         next_obs: np.ndarray,
         rewards: np.ndarray,
         starts: np.ndarray,
-        alpha_theta: float,
+        warm: bool,
         buf: _StepBuffers,
+        args: tuple[tuple, tuple],
     ) -> None:
         """The learner step from the rows' ``(s, a, r, s')`` (:func:`~sb3_i2nac.kernels.sb3_update`, over
-        :func:`~sb3_i2nac.kernels.learner_step`), with ``buf.psi`` from :meth:`_act_rows` and
-        ``buf.nonterminal``; raises (nothing applied) on a non-finite input or a divergence."""
-        code = K.sb3_update(
-            obs, new_obs, next_obs, rewards, buf.nonterminal, starts, buf.psi, buf.theta,
-            self.npg_estimate, buf.v, self.actor_trace, self.critic_trace,
-            *buf.basis, self.gamma, self.trace_lambda, self.npg_learning_rate,
-            self.critic_learning_rate, self.beta, alpha_theta, U.CRITICS.index(self.critic),
-            self.warmup_done and alpha_theta > 0, self.divergence_threshold,
-            C.POLICY_STEPS.index(self.policy_step), self.fisher_rate, self.fisher_estimate,
-            buf.x01, buf.cos_table, buf.sin_table, buf.phi, buf.phi_next, buf.e_new, buf.z_new, buf.w_new,
-            buf.v_new, buf.theta_new, buf.delta, buf.stats,
-        )  # fmt: skip
+        :func:`~sb3_i2nac.kernels.learner_step`), with ``buf.psi`` from :meth:`_act_rows`, ``buf.nonterminal``
+        and the policy step on if ``warm``; ``args`` from :meth:`_update_args`; raises (nothing applied) on a
+        non-finite input or a divergence."""
+        code = K.sb3_update(obs, new_obs, next_obs, rewards, buf.nonterminal, starts, *args[0], warm, *args[1])
         if code != -1:
             self._raise_step_error(code, new_obs, next_obs, rewards, buf.stats[4], self.divergence_threshold)
 

@@ -219,8 +219,21 @@ def run_engine(contender: Contender, seed: int, eval_env: Any) -> dict[str, Any]
             "train_cpu_s": cpu, "train_wall_s": wall, "evaluations": evaluations}  # fmt: skip
 
 
+def warm_up(contender: Contender, seed: int) -> None:
+    """Load (on a fresh machine: compile) the compiled kernels before any clock starts: a throwaway I2NAC
+    model's first rollout, or a throwaway population's first episode. Loading happens once per process, not
+    once per learning run, so it is not part of a contender's time (PPO and SAC have nothing to compile)."""
+    if contender.engine:
+        contender.make(seed).run_episode()
+        return
+    model = contender.make(seed)
+    if isinstance(model, I2NAC):
+        model.learn(10)
+
+
 def run_one(name: str, seed: int) -> dict[str, Any]:
     contender = CONTENDERS[name]
+    warm_up(contender, seed)  # before the seed is set: the run itself is as without it
     torch.manual_seed(seed)
     eval_env = Monitor(gym.make(ENV_ID))
     eval_env.reset(seed=10_000 + seed)

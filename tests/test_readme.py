@@ -74,14 +74,19 @@ def _sets(folder: str) -> list[dict]:
         return list(csv.DictReader(fh))
 
 
-def test_results_table_recomputed_from_sets_csv():
-    """Every number of the README's results table, recounted from the two committed sets.csv files."""
+#: the episode count of the README's results table (its folders: ntd_r10_e<N>, i2nac_beta_alpha_r10_e<N>)
+RESULTS_EPISODES = 2000
+
+
+def results_table_lines(episodes: int = RESULTS_EPISODES) -> list[str]:
+    """The README's results table rows, recounted from the two committed sets.csv files of that length
+    (``python -c "import sys; sys.path.insert(0, 'tests'); import test_readme as t; print(*t.results_table_lines(), sep=chr(10))"``
+    prints them)."""
     import numpy as np
 
     from sb3_i2nac.sweep.stats import bootstrap_mean_interval, sign_test_p, wilson_interval
 
-    text = README.read_text()
-    ntd, i2nac = _sets("ntd_r10_e2000"), _sets("i2nac_beta_alpha_r10_e2000")
+    ntd, i2nac = _sets(f"ntd_r10_e{episodes}"), _sets(f"i2nac_beta_alpha_r10_e{episodes}")
     assert len(ntd) == len(i2nac) == 343 and {r["beta_rule"] for r in i2nac} == {"alpha"}
     cells: dict[str, list[str]] = {}
     for rows in (ntd, i2nac):
@@ -108,7 +113,8 @@ def test_results_table_recomputed_from_sets_csv():
     diff = np.array([float(b[t]["final_reward"]) - float(a[t]["final_reward"]) for t in both])
     wins, losses = int((diff > 0).sum()), int((diff < 0).sum())
     low, high = bootstrap_mean_interval(diff)
-    expected = [
+    return [
+        f"| {len(ntd)} sets × 10 runs × {episodes} episodes | NTD | I2NAC, β = α |",
         f"| divergent sets (any run diverged) [95 % Wilson] | {cells['rate'][0]} | {cells['rate'][1]} |",
         f"| ... of which diverged first during warm-up (θ frozen) / after | {cells['when'][0]} | {cells['when'][1]} |",
         f"| runs by the quantity that diverged first: w / θ / v | {cells['quantity'][0]} | {cells['quantity'][1]} |",
@@ -119,9 +125,14 @@ def test_results_table_recomputed_from_sets_csv():
         f"[{low:+.3f}, {high:+.3f}] |",
         f"| best set: final reward, mean (s.d.) of its 10 runs | {cells['best'][0]} | {cells['best'][1]} |",
     ]
-    for line in expected:
+
+
+def test_results_table_recomputed_from_sets_csv():
+    """Every number of the README's results table, recounted from the two committed sets.csv files."""
+    text = README.read_text()
+    for line in results_table_lines():
         assert line in text, line
-    assert f"{len(ntd)} sets × 10 runs × 2000 episodes" in text and "where both survive [" in text
+    assert "where both survive [" in text
 
 
 def test_race_table_recomputed_from_race_json():

@@ -15,7 +15,8 @@ rl_zoo3's ``hyperparams/*.yml``: one source of truth), I2NAC with the library's 
 of the 2000-episode I2NAC beta = alpha grid and with the best set of the small-policy-step grid
 (``zoo_configs/swingup_grid.yml``), both read from their committed ``best_sets.json``, and that last set
 trained by the population engine (one learner: the compiled pendulum inside the kernel's loop, no gym env and
-no SB3 loop), exported to an SB3 model for each evaluation.
+no SB3 loop), exported to an SB3 model for each evaluation; and the library's recommended swing-up setting
+(:data:`sb3_i2nac.demo.RECOMMENDED`), through SB3 and through the engine.
 
 Each (contender, seed) writes ``<out>/<contender>/seed_<k>.json`` when it ends, and an existing file is not run
 again: a race split over sessions resumes. ``--report`` summarises every file present into ``<out>/race.json``
@@ -97,6 +98,14 @@ def swingup_best() -> dict[str, Any]:
     return best_set(SWINGUP_BEST, "I2NAC+implicit critic beta=alpha", critic="implicit")
 
 
+def recommended() -> dict[str, Any]:
+    """The library's recommended swing-up setting (:data:`sb3_i2nac.demo.RECOMMENDED`), as I2NAC arguments."""
+    from sb3_i2nac.demo import RECOMMENDED as r
+
+    return {"npg_learning_rate": r["alpha"], "critic_learning_rate": r["alpha_v"], "learning_rate": r["alpha_theta"],
+            "beta": r["beta"], "critic": r["critic"]}  # fmt: skip
+
+
 @dataclass(frozen=True)
 class Contender:
     """How to build one contender's model for a seed, its env-step budget and evaluation interval; ``engine``:
@@ -148,6 +157,10 @@ CONTENDERS: dict[str, Contender] = {
     # kernel's loop, no gym env, no SB3 loop; evaluated as an SB3 model (Population.to_model) like the others
     "i2nac_swingup_best_engine": Contender(
         lambda s: _engine(s, swingup_best()), 3_000_000, 50_000, swingup_best, engine=True
+    ),
+    "i2nac_recommended": Contender(lambda s: _i2nac(s, recommended()), 3_000_000, 50_000, recommended),
+    "i2nac_recommended_engine": Contender(
+        lambda s: _engine(s, recommended()), 3_000_000, 50_000, recommended, engine=True
     ),
 }
 

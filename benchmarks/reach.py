@@ -9,7 +9,8 @@ This is the store's proxy for the race (``benchmarks/race.py``), which evaluates
 instead: the training reward of a balancing run is lower than its deterministic evaluation (noise), so a
 threshold of 0.8 here is the stricter test.
 
-Prints a markdown table (best sets first) and, with ``--json``, writes the per-set numbers.
+Prints a markdown table (best sets first), then the best neighbourhoods (:func:`neighbourhoods`: each set's
+runs pooled with its grid neighbours'), and with ``--json`` writes both.
 
     python benchmarks/reach.py results/swingup_r10_e3000 [--threshold 0.8] [--window 100] [--json reach.json]
 """
@@ -62,6 +63,52 @@ def reach(store: str | Path, threshold: float = 0.8, window: int = 100) -> list[
     return rows
 
 
+STEP_KEYS = ("alpha", "alpha_v", "alpha_theta")
+
+
+def neighbourhoods(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
+    """Per set, its runs pooled with those of its grid neighbours: the sets of the same algorithm whose
+    (alpha, alpha_v, alpha_theta) are each at most one grid value away (a 3x3x3 block, cut at the grid's
+    edges; the set itself included): how many of the pooled runs reach, the median episode of those that do,
+    and the number of sets pooled. A setting chosen by this is good over a neighbourhood, not one lucky set."""
+    out = []
+    for r in rows:
+        same = [q for q in rows if q["algorithm"] == r["algorithm"]]
+        axes = {key: sorted({q[key] for q in same}) for key in STEP_KEYS}
+        index = {key: axes[key].index(r[key]) for key in STEP_KEYS}
+        near = [q for q in same if all(abs(axes[k].index(q[k]) - index[k]) <= 1 for k in STEP_KEYS)]
+        firsts = [f for q in near for f in q["first_episode_reached"]]
+        reached = [f for f in firsts if f is not None]
+        out.append(
+            {
+                **{key: r[key] for key in ("set", "algorithm", "alpha", "alpha_v", "alpha_theta", "beta")},
+                "sets": len(near),
+                "runs": len(firsts),
+                "reached": len(reached),
+                "fraction_reached": len(reached) / len(firsts),
+                "median_episode_reached": statistics.median(reached) if reached else None,
+                "diverged_runs": sum(q["diverged_runs"] for q in near),
+            }
+        )
+    out.sort(key=lambda r: (-r["fraction_reached"], r["median_episode_reached"] or np.inf))
+    return out
+
+
+def neighbourhood_table(rows: list[dict[str, Any]], top: int = 10) -> str:
+    lines = [
+        "| algorithm | alpha | alpha_v | alpha_theta | sets pooled | pooled runs reaching | median episode | "
+        "diverged runs |",
+        "|---|---|---|---|---|---|---|---|",
+    ]
+    for r in rows[:top]:
+        median = "—" if r["median_episode_reached"] is None else f"{r['median_episode_reached']:g}"
+        lines.append(
+            f"| {r['algorithm']} | {r['alpha']:g} | {r['alpha_v']:g} | {r['alpha_theta']:g} | {r['sets']} | "
+            f"{r['reached']}/{r['runs']} ({100 * r['fraction_reached']:.0f} %) | {median} | {r['diverged_runs']} |"
+        )
+    return "\n".join(lines)
+
+
 def table(rows: list[dict[str, Any]], threshold: float, window: int) -> str:
     lines = [
         f"| algorithm | alpha | alpha_v | alpha_theta | beta | runs reaching {threshold} ({window}-episode mean) "
@@ -88,10 +135,14 @@ def main(argv: list[str] | None = None) -> None:
     if args.window < 1:
         parser.error("--window must be >= 1")
     rows = reach(args.store, args.threshold, args.window)
+    near = neighbourhoods(rows)
     if args.json:
         args.json.write_text(json.dumps({"store": str(args.store), "threshold": args.threshold,
-                                         "window": args.window, "sets": rows}, indent=2) + "\n")  # fmt: skip
+                                         "window": args.window, "sets": rows, "neighbourhoods": near},
+                                        indent=2) + "\n")  # fmt: skip
     print(table(rows, args.threshold, args.window))
+    print(f"\nNeighbourhoods (each set's runs pooled with its grid neighbours'; best {min(10, len(near))}):\n")
+    print(neighbourhood_table(near))
 
 
 if __name__ == "__main__":

@@ -1,0 +1,36 @@
+"""benchmarks/reach.py's neighbourhood pooling, on hand-made sets (a 3 x 2 x 1 grid and a second algorithm)."""
+
+from __future__ import annotations
+
+import importlib.util
+from pathlib import Path
+
+spec = importlib.util.spec_from_file_location("reach", Path(__file__).resolve().parents[1] / "benchmarks" / "reach.py")
+reach = importlib.util.module_from_spec(spec)
+spec.loader.exec_module(reach)
+
+
+def _row(set_id, algorithm, alpha, alpha_v, firsts, diverged=0):
+    return {"set": set_id, "algorithm": algorithm, "alpha": alpha, "alpha_v": alpha_v, "alpha_theta": 1e-5,
+            "beta": alpha, "first_episode_reached": firsts, "diverged_runs": diverged}  # fmt: skip
+
+
+def test_neighbourhoods_pool_adjacent_grid_values_only():
+    rows = [
+        _row(0, "A", 1e-3, 1e-2, [100, None]),
+        _row(1, "A", 2e-3, 1e-2, [200, 300]),
+        _row(2, "A", 5e-3, 1e-2, [None, None], diverged=1),
+        _row(3, "A", 1e-3, 5e-2, [400, 500]),
+        _row(4, "A", 5e-3, 5e-2, [600, None]),
+        _row(5, "B", 2e-3, 1e-2, [1, 1]),  # another algorithm: never pooled with A
+    ]
+    near = {r["set"]: r for r in reach.neighbourhoods(rows)}
+    # set 0 (alpha index 0, alpha_v index 0): itself, set 1 (alpha index 1) and set 3 (alpha_v index 1)
+    assert (near[0]["sets"], near[0]["runs"], near[0]["reached"]) == (3, 6, 5)
+    assert near[0]["median_episode_reached"] == 300 and near[0]["fraction_reached"] == 5 / 6
+    # set 2 (alpha index 2): sets 1, 2 and 4; not 0 or 3 (two grid values away in alpha)
+    assert (near[2]["sets"], near[2]["reached"], near[2]["diverged_runs"]) == (3, 3, 1)
+    assert near[2]["median_episode_reached"] == 300
+    assert (near[5]["sets"], near[5]["reached"]) == (1, 2)
+    # sorted by pooled fraction reached, then by the pooled median episode
+    assert [r["set"] for r in reach.neighbourhoods(rows)][0] == 5

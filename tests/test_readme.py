@@ -75,7 +75,7 @@ def _sets(folder: str) -> list[dict]:
 
 
 #: the episode count of the README's results table (its folders: ntd_r10_e<N>, i2nac_beta_alpha_r10_e<N>)
-RESULTS_EPISODES = 2000
+RESULTS_EPISODES = 8000
 
 
 def results_table_lines(episodes: int = RESULTS_EPISODES) -> list[str]:

@@ -36,11 +36,14 @@ import numpy as np
 
 from envs.pendulum import pendulum_step
 from sb3_i2nac.config import LearnerSpec
-from sb3_i2nac.demo import BALANCING, RECOMMENDED
+from sb3_i2nac.demo import BALANCING
 from sb3_i2nac.sweep.engine import Population
 
 EVAL_STEPS = 1000
-#: variants: overrides of the base setting (RECOMMENDED, the paper's spec); keys of the setting or the spec
+#: the base setting of these measurements: the demo's setting when they were made (session 9; the demo has since
+#: moved to a smaller policy step, sb3_i2nac.demo.RECOMMENDED, chosen from what they found)
+BASE: dict[str, Any] = {"alpha": 1e-3, "alpha_v": 1e-2, "alpha_theta": 1e-4, "beta": 1e-3, "critic": "implicit"}
+#: variants: overrides of the base setting (BASE, the paper's spec); keys of the setting or the spec
 VARIANTS: dict[str, dict[str, Any]] = {
     "base": {},
     "gamma_0.99": {"gamma": 0.99},
@@ -62,7 +65,7 @@ SETTING_KEYS = ("alpha", "alpha_v", "alpha_theta", "beta", "critic")
 
 
 def build(variant: dict[str, Any], k: int, seed: int, warmup: int) -> tuple[Population, dict[str, Any]]:
-    setting = {**RECOMMENDED, **{key: variant[key] for key in SETTING_KEYS if key in variant}}
+    setting = {**BASE, **{key: variant[key] for key in SETTING_KEYS if key in variant}}
     spec_kwargs: dict[str, Any] = {"warmup_episodes": warmup}
     for key in ("gamma", "trace_lambda", "fourier_order", "policy_step", "fisher_rate"):
         if key in variant:

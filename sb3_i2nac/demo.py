@@ -24,16 +24,18 @@ from typing import Any
 
 import numpy as np
 
-#: the demo's setting (I2NAC with the implicit TD(lambda) critic; the rest of the paper's settings): in the
-#: 2000-episode beta = alpha slice of the implicit-critic grid (docs/results/implicit_critic_beta_alpha_r10_e2000/,
-#: 10 runs per set) its 3x3x3 neighbourhood in (alpha, alpha_v, alpha_theta) has a mean final reward of 0.49,
-#: within 0.013 of the best neighbourhood, which sits at the grid's edge (alpha_v = 0.1); no run of that slice
-#: diverged. The library's defaults differ in alpha_v (1e-3) and the critic (TD(lambda) diverges at alpha_v >= 1e-2)
+#: the library's recommended setting for swinging up and balancing the paper's pendulum (I2NAC with the implicit
+#: TD(lambda) critic, beta = alpha; the rest of the paper's settings, 100 warm-up episodes). Chosen from two grids
+#: of 10 runs per set and 3000 episodes (docs/results/swingup_r10_e3000, swingup_2_r10_e3000; their reach.md):
+#: its 3x3x3 neighbourhood pools 148 of 200 runs whose training reward reaches 0.8 (the best neighbourhood:
+#: 80 %, at alpha_theta = 1e-5, sooner at 2e-5), and the set itself 10 of 10, median episode 1742, final reward
+#: 0.882, no run diverged. The policy step alpha_theta decides (docs/bench/spinning/): larger ones leave runs
+#: spinning, smaller ones are slower. The race (docs/bench/race/) times it against PPO.
 RECOMMENDED: dict[str, Any] = {
-    "alpha": 1e-3,
-    "alpha_v": 1e-2,
-    "alpha_theta": 1e-4,
-    "beta": 1e-3,
+    "alpha": 2e-3,
+    "alpha_v": 2e-3,
+    "alpha_theta": 2e-5,
+    "beta": 2e-3,
     "critic": "implicit",
 }
 #: a learner counts as swinging up and balancing when its final reward per step reaches this
@@ -108,7 +110,7 @@ def main(argv: list[str] | None = None) -> dict:
 
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--learners", type=int, default=32, help="learners trained at once (seeds)")
-    parser.add_argument("--episodes", type=int, default=2000, help="episodes of 1000 steps per learner")
+    parser.add_argument("--episodes", type=int, default=3000, help="episodes of 1000 steps per learner")
     parser.add_argument("--warmup-episodes", type=int, default=100, help="episodes before the first policy update")
     parser.add_argument("--out", type=Path, default=Path("outputs/demo"))
     parser.add_argument("--seed", type=int, default=0)

@@ -13,6 +13,7 @@ Prints a markdown table (best sets first), then the best neighbourhoods (:func:`
 runs pooled with its grid neighbours'), and with ``--json`` writes both.
 
     python benchmarks/reach.py results/swingup_r10_e3000 [--threshold 0.8] [--window 100] [--json reach.json]
+    python benchmarks/reach.py --union a/reach.json b/reach.json    # neighbourhoods over several grids
 """
 
 from __future__ import annotations
@@ -125,15 +126,37 @@ def table(rows: list[dict[str, Any]], threshold: float, window: int) -> str:
     return "\n".join(lines)
 
 
+def union(paths: list[Path]) -> list[dict[str, Any]]:
+    """The sets of several ``--json`` files as one grid (for :func:`neighbourhoods`); a set in more than one
+    file (the same algorithm and step sizes: the same runs, by the grid's keys) must have the same results."""
+    rows: dict[tuple, dict[str, Any]] = {}
+    for path in paths:
+        for r in json.loads(Path(path).read_text())["sets"]:
+            key = (r["algorithm"], r["beta"], *(r[k] for k in STEP_KEYS))
+            if key in rows and rows[key]["first_episode_reached"] != r["first_episode_reached"]:
+                raise ValueError(f"{path}: set {key} differs from the same set in an earlier file")
+            rows[key] = r
+    return list(rows.values())
+
+
 def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("store")
+    parser.add_argument("store", nargs="?", help="a results store (or --union)")
+    parser.add_argument("--union", type=Path, nargs="+", default=None,
+                        help="instead of a store: --json files of several grids, pooled as one for the neighbourhoods")  # fmt: skip
     parser.add_argument("--threshold", type=float, default=0.8)
     parser.add_argument("--window", type=int, default=100)
     parser.add_argument("--json", type=Path, default=None)
     args = parser.parse_args(argv)
     if args.window < 1:
         parser.error("--window must be >= 1")
+    if args.union:
+        rows = union(args.union)
+        print(f"Neighbourhoods over {len(rows)} sets of {', '.join(map(str, args.union))}:\n")
+        print(neighbourhood_table(neighbourhoods(rows), top=15))
+        return
+    if args.store is None:
+        parser.error("give a store, or --union with --json files")
     rows = reach(args.store, args.threshold, args.window)
     near = neighbourhoods(rows)
     if args.json:

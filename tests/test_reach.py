@@ -34,3 +34,18 @@ def test_neighbourhoods_pool_adjacent_grid_values_only():
     assert (near[5]["sets"], near[5]["reached"]) == (1, 2)
     # sorted by pooled fraction reached, then by the pooled median episode
     assert [r["set"] for r in reach.neighbourhoods(rows)][0] == 5
+
+
+def test_union_pools_grids_and_refuses_a_shared_set_that_differs(tmp_path):
+    import json
+
+    import pytest
+
+    first, second = tmp_path / "a.json", tmp_path / "b.json"
+    first.write_text(json.dumps({"sets": [_row(0, "A", 1e-3, 1e-2, [100, None])]}))
+    second.write_text(json.dumps({"sets": [_row(0, "A", 1e-3, 1e-2, [100, None]), _row(1, "A", 2e-3, 1e-2, [5, 6])]}))
+    rows = reach.union([first, second])
+    assert sorted(r["alpha"] for r in rows) == [1e-3, 2e-3]  # the shared set once
+    second.write_text(json.dumps({"sets": [_row(0, "A", 1e-3, 1e-2, [101, None])]}))
+    with pytest.raises(ValueError, match="differs"):
+        reach.union([first, second])

@@ -22,6 +22,7 @@ import pytest
 import yaml
 
 from sb3_i2nac import DEFAULTS, I2NAC, INAC, zoo
+from sb3_i2nac.demo import RECOMMENDED
 
 ROOT = Path(__file__).resolve().parents[1]
 CONFIGS = {algo: ROOT / "zoo_configs" / f"{algo}.yml" for algo in ("i2nac", "inac")}
@@ -176,13 +177,20 @@ def test_configs_cover_every_env_and_build(tmp_path, algo):
         if "policy_kwargs" in entry:  # a string: the zoo evaluates it
             assert model.policy.sigma0 == eval(entry["policy_kwargs"]).get("sigma0", 0.01)
         assert (Path(exp.params_path) / "config.yml").is_file()
-    # the paper's settings on the paper's env
+    # the paper's env: I2NAC offers the recommended swing-up setting (sb3_i2nac.demo.RECOMMENDED), INAC the
+    # library's defaults (the paper's); both with the paper's gamma, lambda, basis and warm-up
     paper = entries[PAPER_ENV]
-    for key in ("learning_rate", "npg_learning_rate", "critic_learning_rate", "gamma", "trace_lambda"):
+    for key in ("gamma", "trace_lambda"):
         assert float(paper[key]) == DEFAULTS[key], key
     assert paper["warmup_episodes"] == 100 and paper["fourier_order"] == 7
     if algo == "i2nac":
-        assert float(paper["beta"]) == DEFAULTS["beta"]
+        rec = RECOMMENDED
+        assert paper["critic"] == rec["critic"] and float(paper["learning_rate"]) == rec["alpha_theta"]
+        assert float(paper["npg_learning_rate"]) == rec["alpha"] and float(paper["beta"]) == rec["beta"]
+        assert float(paper["critic_learning_rate"]) == rec["alpha_v"]
+    else:
+        for key in ("learning_rate", "npg_learning_rate", "critic_learning_rate"):
+            assert float(paper[key]) == DEFAULTS[key], key
 
 
 STRING_CONFIG = """

@@ -9,16 +9,18 @@
 # there must be "lin_<value>"), and continuing training (-i model.zip) passes strings on unconverted.
 # Anything below can be overridden on the command line: -params learning_rate:1.0e-3 warmup_episodes:5
 
-# sb3_i2nac.DEFAULTS: step sizes of the paper's grid (section 5), chosen from our 2000-episode runs of it
-# (README, "How the defaults were chosen"). Faster on short budgets:
-#   -params warmup_episodes:5 learning_rate:1.0e-3 critic_learning_rate:5.0e-3
+# The recommended swing-up setting (sb3_i2nac.demo.RECOMMENDED, chosen from the swing-up grids:
+# docs/results/swingup_2_r10_e3000/README.md): implicit critic, small policy step; the rest as the paper.
+# It needs ~2M steps to balance (docs/bench/race/). The library's defaults (sb3_i2nac.DEFAULTS, the paper's
+# grid) instead: -params learning_rate:1.0e-4 npg_learning_rate:1.0e-3 critic_learning_rate:1.0e-3 beta:1.0e-3 critic:"'td'"
 PendulumSwingUp-v0:
-  n_timesteps: !!float 5e5
+  n_timesteps: !!float 3e6
   policy: 'MlpPolicy'
-  learning_rate: 1.0e-4
-  npg_learning_rate: 1.0e-3
-  critic_learning_rate: 1.0e-3
-  beta: 1.0e-3
+  critic: 'implicit'
+  learning_rate: 2.0e-5
+  npg_learning_rate: 2.0e-3
+  critic_learning_rate: 2.0e-3
+  beta: 2.0e-3
   gamma: 0.98
   trace_lambda: 0.9
   warmup_episodes: 100

@@ -253,7 +253,7 @@ def test_train_writes_the_zoo_layout(trained):
     assert evaluations["timesteps"].tolist() == [1000, 2000] and evaluations["results"].shape == (2, 1)
     # the hyperparameters saved: YAML entry + command-line overrides
     config = load_config(run / PAPER_ENV / "config.yml")
-    assert config["warmup_episodes"] == 1 and config["n_steps"] == 500 and config["beta"] == DEFAULTS["beta"]
+    assert config["warmup_episodes"] == 1 and config["n_steps"] == 500 and config["beta"] == RECOMMENDED["beta"]
     assert "sb3_i2nac.zoo train" in (run / PAPER_ENV / "command.txt").read_text()
     # the model: trained past its warm-up
     model = I2NAC.load(model_zip)

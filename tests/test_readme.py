@@ -135,22 +135,45 @@ def test_results_table_recomputed_from_sets_csv():
     assert "where both survive [" in text
 
 
-def test_race_table_recomputed_from_race_json():
-    """The README's race table, from the committed docs/bench/race/race.json."""
+def race_table_lines() -> list[str]:
+    """The README's race table rows, from the committed docs/bench/race/race.json."""
     import json
 
     race = json.loads((ROOT / "docs" / "bench" / "race" / "race.json").read_text())["contenders"]
-    text = README.read_text()
     rows = {
         "ppo_default": "PPO, SB3 defaults",
-        "i2nac_swingup_best": "I2NAC, α = β = 5e-3, α_v = 5e-3, α_θ = 1e-5, implicit critic",
-        "i2nac_swingup_best_engine": "the same, population engine (one learner)",
+        "i2nac_recommended": "I2NAC, recommended setting, SB3 driver (`I2NAC.learn` on the gym env)",
+        "i2nac_recommended_engine": "the same setting, population engine (one learner)",
     }
+
+    def seconds(value: float | None) -> str:
+        return "not reached" if value is None else f"{value:.0f}" if value >= 10 else f"{value:.1f}"
+
+    lines = []
     for name, label in rows.items():
         c = race[name]
-        assert len(c["seeds"]) == 5
-        cpu = c["median_of_reached"]["cpu_s"]
-        cell = f"{cpu:.0f}" if cpu >= 10 else f"{cpu:.1f}"
-        line = f"| {label} | {c['reached']} / {len(c['seeds'])} | {c['median_of_reached']['steps']:,.0f} | {cell} |"
+        low, high = c["fraction_95ci"]
+        steps = c["median_of_reached"]["steps"]
+        lines.append(
+            f"| {label} | {c['reached']} / {len(c['seeds'])} [{low:.2f}, {high:.2f}] | {steps:,.0f} | "
+            f"{seconds(c['median_of_reached']['cpu_s'])} | {seconds(c['median_of_all']['cpu_s'])} | {c['diverged']} |"
+        )
+    return lines
+
+
+def test_race_table_recomputed_from_race_json():
+    """The README's race table, from the committed race.json: 10 seeds each, the recommended setting's values."""
+    import json
+
+    from sb3_i2nac.demo import RECOMMENDED
+
+    race = json.loads((ROOT / "docs" / "bench" / "race" / "race.json").read_text())["contenders"]
+    text = README.read_text()
+    for line in race_table_lines():
         assert line in text, line
-    assert race["i2nac_swingup_best"]["hyperparameters"]["learning_rate"] == 1e-5
+    for name in ("i2nac_recommended", "i2nac_recommended_engine"):
+        assert race[name]["seeds"] == list(range(10)), name
+    assert race["ppo_default"]["seeds"] == list(range(9))  # seed 9 stopped unfinished (ppo_default_seed_9_stopped.log)
+    hyper = race["i2nac_recommended"]["hyperparameters"]
+    assert hyper["learning_rate"] == RECOMMENDED["alpha_theta"] and hyper["critic"] == RECOMMENDED["critic"]
+    assert race["i2nac_recommended_engine"]["hyperparameters"] == hyper

@@ -42,9 +42,10 @@ import statistics
 import sys
 import time
 import traceback
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Callable
+from typing import Any
 
 import gymnasium as gym
 import numpy as np
@@ -76,16 +77,20 @@ def zoo_hyperparams(algo: str, env_id: str = "Pendulum-v1") -> dict[str, Any]:
     return dict(yaml.load(path.read_text(), Loader=yaml.UnsafeLoader)[env_id])
 
 
-def best_set(path: Path, group: str, **extra: Any) -> dict[str, Any]:
-    """The best set (highest mean final reward of 10 runs) of a committed grid report, as I2NAC arguments."""
-    best = json.loads(path.read_text())[group][0]
+def i2nac_args(setting: dict[str, Any], **extra: Any) -> dict[str, Any]:
+    """A setting in the paper's names (``alpha``, ``alpha_v``, ``alpha_theta``, ``beta``) as I2NAC arguments."""
     return {
-        "npg_learning_rate": best["alpha"],
-        "critic_learning_rate": best["alpha_v"],
-        "learning_rate": best["alpha_theta"],
-        "beta": best["beta"],
+        "npg_learning_rate": setting["alpha"],
+        "critic_learning_rate": setting["alpha_v"],
+        "learning_rate": setting["alpha_theta"],
+        "beta": setting["beta"],
         **extra,
     }
+
+
+def best_set(path: Path, group: str, **extra: Any) -> dict[str, Any]:
+    """The best set (highest mean final reward of 10 runs) of a committed grid report, as I2NAC arguments."""
+    return i2nac_args(json.loads(path.read_text())[group][0], **extra)
 
 
 def grid_best() -> dict[str, Any]:
@@ -100,10 +105,9 @@ def swingup_best() -> dict[str, Any]:
 
 def recommended() -> dict[str, Any]:
     """The library's recommended swing-up setting (:data:`sb3_i2nac.demo.RECOMMENDED`), as I2NAC arguments."""
-    from sb3_i2nac.demo import RECOMMENDED as r
+    from sb3_i2nac.demo import RECOMMENDED
 
-    return {"npg_learning_rate": r["alpha"], "critic_learning_rate": r["alpha_v"], "learning_rate": r["alpha_theta"],
-            "beta": r["beta"], "critic": r["critic"]}  # fmt: skip
+    return i2nac_args(RECOMMENDED, critic=RECOMMENDED["critic"])
 
 
 @dataclass(frozen=True)
@@ -335,8 +339,14 @@ def plot(runs_of: dict[str, list[dict[str, Any]]], path: Path) -> None:
             ev = run["evaluations"]
             if not ev:
                 continue
-            ax.plot([p["cpu_s"] for p in ev], [p["score"] for p in ev], color=colour, alpha=0.5, lw=1,
-                    label=f"{name} ({sum(r['reached'] for r in runs)}/{len(runs)} reached)" if j == 0 else None)
+            ax.plot(
+                [p["cpu_s"] for p in ev],
+                [p["score"] for p in ev],
+                color=colour,
+                alpha=0.5,
+                lw=1,
+                label=f"{name} ({sum(r['reached'] for r in runs)}/{len(runs)} reached)" if j == 0 else None,
+            )
             if run["reached"]:
                 ax.plot(run["at"]["cpu_s"], run["at"]["score"], "o", color=colour, ms=4)
             elif run["diverged"]:

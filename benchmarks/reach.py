@@ -72,12 +72,15 @@ def neighbourhoods(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
     (alpha, alpha_v, alpha_theta) are each at most one grid value away (a 3x3x3 block, cut at the grid's
     edges; the set itself included): how many of the pooled runs reach, the median episode of those that do,
     and the number of sets pooled. A setting chosen by this is good over a neighbourhood, not one lucky set."""
+    axes = {  # per algorithm, the grid values of each step size, sorted
+        algorithm: {key: sorted({q[key] for q in rows if q["algorithm"] == algorithm}) for key in STEP_KEYS}
+        for algorithm in {q["algorithm"] for q in rows}
+    }
+    position = [tuple(axes[q["algorithm"]][key].index(q[key]) for key in STEP_KEYS) for q in rows]
     out = []
-    for r in rows:
-        same = [q for q in rows if q["algorithm"] == r["algorithm"]]
-        axes = {key: sorted({q[key] for q in same}) for key in STEP_KEYS}
-        index = {key: axes[key].index(r[key]) for key in STEP_KEYS}
-        near = [q for q in same if all(abs(axes[k].index(q[k]) - index[k]) <= 1 for k in STEP_KEYS)]
+    for r, here in zip(rows, position, strict=True):
+        near = [q for q, there in zip(rows, position, strict=True) if q["algorithm"] == r["algorithm"]
+                and max(abs(a - b) for a, b in zip(here, there, strict=True)) <= 1]  # fmt: skip
         firsts = [f for q in near for f in q["first_episode_reached"]]
         reached = [f for f in firsts if f is not None]
         out.append(
@@ -142,8 +145,10 @@ def union(paths: list[Path]) -> list[dict[str, Any]]:
 def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("store", nargs="?", help="a results store (or --union)")
-    parser.add_argument("--union", type=Path, nargs="+", default=None,
-                        help="instead of a store: --json files of several grids, pooled as one for the neighbourhoods")  # fmt: skip
+    parser.add_argument(
+        "--union", type=Path, nargs="+", default=None,
+        help="instead of a store: --json files of several grids, pooled for the neighbourhoods",
+    )  # fmt: skip
     parser.add_argument("--threshold", type=float, default=0.8)
     parser.add_argument("--window", type=int, default=100)
     parser.add_argument("--json", type=Path, default=None)

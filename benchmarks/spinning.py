@@ -224,8 +224,13 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
     parser.add_argument("--warmup-episodes", type=int, default=100)
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--plot", default=None, help="write a figure here (png)")
-    parser.add_argument("--summarise", nargs="+", default=None, metavar="FILE",
-                        help="print the markdown table of result files (.json or .json.gz) instead of running")
+    parser.add_argument(
+        "--summarise",
+        nargs="+",
+        default=None,
+        metavar="FILE",
+        help="print the markdown table of result files (.json or .json.gz) instead of running",
+    )
     args = parser.parse_args(argv)
     if args.summarise:
         print(summary_table(args.summarise))

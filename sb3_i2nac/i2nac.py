@@ -302,6 +302,10 @@ class I2NAC(OnPolicyAlgorithm):
         """Whether the policy is being updated (``warmup_episodes`` episodes have completed)."""
         return self.episodes_completed >= self.warmup_episodes
 
+    def _policy_step_on(self, alpha_theta: float) -> bool:
+        """Whether a step updates theta (``warm`` of the kernel): after the warm-up, with a positive step size."""
+        return self.warmup_done and alpha_theta > 0
+
     # ---------------------------------------------------------------------------------------------------
 
     def collect_rollouts(
@@ -333,7 +337,7 @@ class I2NAC(OnPolicyAlgorithm):
         nonterminal[:] = 1.0  # a row is set to 0 only for the step that ends its episode
         sum_std = 0.0
         starts = np.asarray(self._last_episode_starts, dtype=bool)  # traces restart with each episode
-        warm = self.warmup_done and alpha_theta > 0
+        warm = self._policy_step_on(alpha_theta)
 
         callback.on_rollout_start()
         n_steps = 0
@@ -357,7 +361,7 @@ class I2NAC(OnPolicyAlgorithm):
             self._update_rows(obs, new_obs64, next_obs, rewards, starts, warm, buf, args)
             if ended:
                 self.episodes_completed += int(dones.sum())
-                warm = self.warmup_done and alpha_theta > 0
+                warm = self._policy_step_on(alpha_theta)
 
             self._last_obs = new_obs  # type: ignore[assignment]
             self._last_episode_starts = starts = dones
@@ -430,12 +434,9 @@ class I2NAC(OnPolicyAlgorithm):
         alpha_theta = float(self.lr_schedule(self._current_progress_remaining))
         starts = np.array([self.__dict__.get("_episode_start", True)])
         self.num_timesteps += 1
-        buf.nonterminal[0] = 0.0 if terminated else 1.0
-        try:
-            self._update_rows(obs, next_obs, next_obs, np.array([float(reward)]), starts,
-                              self.warmup_done and alpha_theta > 0, buf, self._update_args(buf, alpha_theta))  # fmt: skip
-        finally:
-            buf.nonterminal[0] = 1.0
+        buf.nonterminal[0] = 0.0 if terminated else 1.0  # (learn() resets it at each rollout's start)
+        self._update_rows(obs, next_obs, next_obs, np.array([float(reward)]), starts,
+                          self._policy_step_on(alpha_theta), buf, self._update_args(buf, alpha_theta))  # fmt: skip
         self._pending_obs = None
         done = bool(terminated or truncated)
         self.episodes_completed += int(done)

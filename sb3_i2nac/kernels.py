@@ -253,9 +253,10 @@ def learner_step(
     frozen during warm-up), ``step`` by :func:`policy_step_size`: ``alpha_theta`` (``policy_step`` 0, the paper)
     or ``alpha_theta / sqrt(w^T F w)`` (1, "kl"), the Fisher estimate ``fisher = [mean, weight]`` updated with
     the rows' mean of ``(psi_i^T w_new)^2`` at every step, warm-up included. Divergence (non-finite, or an L2
-    norm above ``threshold``) of ``w``, ``theta``, ``v`` is checked in that order BEFORE anything is written: on divergence nothing changes (parameters and
-    traces keep their last finite values) and the quantity's code (0 w, 1 theta, 2 v) is returned with its
-    norm in ``stats[4]``; otherwise everything is applied in place and -1 returned.
+    norm above ``threshold``) of ``w``, ``theta``, ``v`` is checked in that order BEFORE anything is written:
+    on divergence nothing changes (parameters and traces keep their last finite values) and the quantity's
+    code (0 w, 1 theta, 2 v) is returned with its norm in ``stats[4]``; otherwise everything is applied in
+    place and -1 returned.
 
     ``deltas[i]`` gets row i's TD error; ``stats[0..3] +=`` sums over rows of delta, delta^2, eta and the
     critic step size, ``stats[5] +=`` the policy step size (for logging).

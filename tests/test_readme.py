@@ -79,9 +79,8 @@ RESULTS_EPISODES = 8000
 
 
 def results_table_lines(episodes: int = RESULTS_EPISODES) -> list[str]:
-    """The README's results table rows, recounted from the two committed sets.csv files of that length
-    (``python -c "import sys; sys.path.insert(0, 'tests'); import test_readme as t; print(*t.results_table_lines(), sep=chr(10))"``
-    prints them)."""
+    """The README's results table rows, recounted from the two committed sets.csv files of that length.
+    To print them: ``cd tests && python -c "import test_readme as t; print(*t.results_table_lines(), sep=chr(10))"``."""
     import numpy as np
 
     from sb3_i2nac.sweep.stats import bootstrap_mean_interval, sign_test_p, wilson_interval

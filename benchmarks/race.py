@@ -16,7 +16,9 @@ of the 2000-episode I2NAC beta = alpha grid and with the best set of the small-p
 (``zoo_configs/swingup_grid.yml``), both read from their committed ``best_sets.json``, and that last set
 trained by the population engine (one learner: the compiled pendulum inside the kernel's loop, no gym env and
 no SB3 loop), exported to an SB3 model for each evaluation; and the library's recommended swing-up setting
-(:data:`sb3_i2nac.demo.RECOMMENDED`), through SB3 and through the engine.
+(:data:`sb3_i2nac.demo.RECOMMENDED`), through SB3 and through the engine. ``*_vec``: the same SB3 contender on
+:class:`envs.PendulumSwingUpVecEnv` (the same trajectories for a seed as on ``make_vec_env``'s DummyVecEnv, so
+the same learning, in less time).
 
 Each (contender, seed) writes ``<out>/<contender>/seed_<k>.json`` when it ends, and an existing file is not run
 again: a race split over sessions resumes. ``--report`` summarises every file present into ``<out>/race.json``
@@ -133,17 +135,27 @@ def _engine(seed: int, kwargs: dict[str, Any]) -> Any:
     )  # fmt: skip
 
 
-def _sb3(algo: str, seed: int, extra: dict[str, Any]) -> Any:
+def _env(seed: int, n_envs: int = 1, compiled: bool = False) -> Any:
+    """The training env: ``make_vec_env``'s DummyVecEnv of Monitor-wrapped gym envs, or (``compiled``) the same
+    task as :class:`envs.PendulumSwingUpVecEnv` (identical trajectories for a seed, one compiled call a step)."""
+    if compiled:
+        from envs import PendulumSwingUpVecEnv
+
+        return PendulumSwingUpVecEnv(n_envs=n_envs, seed=seed)
+    return make_vec_env(ENV_ID, n_envs=n_envs, seed=seed)
+
+
+def _sb3(algo: str, seed: int, extra: dict[str, Any], compiled: bool = False) -> Any:
     from stable_baselines3 import PPO, SAC
 
     cls = {"ppo": PPO, "sac": SAC}[algo]
     kwargs = {k: v for k, v in extra.items() if k not in ("n_envs", "n_timesteps", "policy", "callback")}
-    env = make_vec_env(ENV_ID, n_envs=int(extra.get("n_envs", 1)), seed=seed)
+    env = _env(seed, int(extra.get("n_envs", 1)), compiled)
     return cls("MlpPolicy", env, device="cpu", seed=seed, **kwargs)
 
 
-def _i2nac(seed: int, kwargs: dict[str, Any]) -> Any:
-    return I2NAC("MlpPolicy", make_vec_env(ENV_ID, n_envs=1, seed=seed), device="cpu", seed=seed, **kwargs)
+def _i2nac(seed: int, kwargs: dict[str, Any], compiled: bool = False) -> Any:
+    return I2NAC("MlpPolicy", _env(seed, 1, compiled), device="cpu", seed=seed, **kwargs)
 
 
 CONTENDERS: dict[str, Contender] = {
@@ -165,6 +177,14 @@ CONTENDERS: dict[str, Contender] = {
     "i2nac_recommended": Contender(lambda s: _i2nac(s, recommended()), 3_000_000, 50_000, recommended),
     "i2nac_recommended_engine": Contender(
         lambda s: _engine(s, recommended()), 3_000_000, 50_000, recommended, engine=True
+    ),
+    # the same two through SB3 on envs.PendulumSwingUpVecEnv: the same trajectories as on make_vec_env's env
+    # for a seed (so the same learning, evaluation for evaluation), without the DummyVecEnv's per-step Python
+    "i2nac_recommended_vec": Contender(
+        lambda s: _i2nac(s, recommended(), compiled=True), 3_000_000, 50_000, recommended
+    ),
+    "ppo_default_vec": Contender(
+        lambda s: _sb3("ppo", s, {}, compiled=True), 3_000_000, 50_000, lambda: "SB3 PPO defaults"
     ),
 }
 

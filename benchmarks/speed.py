@@ -39,13 +39,21 @@ import sb3_i2nac  # noqa: F401  (registers PendulumSwingUp-v0)
 from sb3_i2nac import I2NAC, INAC
 
 ENV_ID = "PendulumSwingUp-v0"
-ALGOS = ("a2c", "ppo", "i2nac", "inac")
+ALGOS = ("a2c", "ppo", "i2nac", "inac", "i2nac_vec", "ppo_vec")
 
 
 def make_model(algo: str, seed: int, warmup_episodes: int, env_id: str = ENV_ID) -> Any:
-    """The model for one timed run (constructed outside the timer)."""
+    """The model for one timed run (constructed outside the timer). ``*_vec``: the algorithm on
+    :class:`envs.PendulumSwingUpVecEnv` (the same task, one compiled call per step) instead of the env id."""
     from stable_baselines3 import A2C, PPO
 
+    if algo.endswith("_vec"):
+        if env_id != ENV_ID:
+            raise ValueError(f"{algo} runs on PendulumSwingUpVecEnv: only for --env {ENV_ID}, not {env_id}")
+        from envs import PendulumSwingUpVecEnv
+
+        env_id = PendulumSwingUpVecEnv(n_envs=1, seed=seed)
+        algo = algo.removesuffix("_vec")
     if algo == "a2c":
         return A2C("MlpPolicy", env_id, device="cpu", seed=seed, verbose=0)
     if algo == "ppo":
@@ -73,10 +81,13 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
         default=0,
         help="I2NAC/INAC warmup_episodes (default 0: the policy update is timed too)",
     )
-    parser.add_argument("--algos", nargs="+", choices=ALGOS, default=list(ALGOS), help="subset to time")
+    parser.add_argument("--algos", nargs="+", choices=ALGOS, default=None,
+                        help="subset to time (default: all; without the *_vec ones for another --env)")  # fmt: skip
     parser.add_argument("--threads", type=int, default=1, help="torch.set_num_threads (default 1)")
     parser.add_argument("--env", default=ENV_ID, help=f"gymnasium id (default {ENV_ID})")
     args = parser.parse_args(argv)
+    if args.algos is None:
+        args.algos = [a for a in ALGOS if args.env == ENV_ID or not a.endswith("_vec")]
     if args.steps < 1 or args.repeats < 1 or args.warmup_episodes < 0:
         parser.error("--steps and --repeats must be >= 1, --warmup-episodes >= 0")
 
@@ -86,7 +97,7 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
     with warnings.catch_warnings(record=True) as records:
         warnings.simplefilter("always")
         for algo in args.algos:
-            if algo in ("i2nac", "inac"):
+            if algo in ("i2nac", "inac", "i2nac_vec"):
                 make_model(algo, 0, args.warmup_episodes, args.env).learn(200)  # load the compiled kernels
         for rep in range(args.repeats):
             for algo in args.algos:
@@ -118,6 +129,9 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
         for base in ("a2c", "ppo", "inac")
         if "i2nac" in median and base in median
     }
+    for algo in ("i2nac", "ppo"):  # what the compiled VecEnv gives each (same task, same seeds)
+        if algo in median and f"{algo}_vec" in median:
+            ratios[f"{algo}_vec/{algo}"] = median[f"{algo}_vec"] / median[algo]
 
     import gymnasium
     import stable_baselines3

@@ -16,12 +16,14 @@ from typing import TYPE_CHECKING, Any
 
 if TYPE_CHECKING:
     from envs.pendulum import PendulumParams, PendulumSwingUpEnv, pendulum_reset, pendulum_step
+    from envs.vec import PendulumSwingUpVecEnv
 
 __all__ = [
     "ENV_ID",
     "MAX_EPISODE_STEPS",
     "PendulumParams",
     "PendulumSwingUpEnv",
+    "PendulumSwingUpVecEnv",
     "pendulum_reset",
     "pendulum_step",
     "register_envs",
@@ -35,6 +37,7 @@ MAX_EPISODE_STEPS = 1000
 _LAZY = {
     "PendulumParams": "envs.pendulum",
     "PendulumSwingUpEnv": "envs.pendulum",
+    "PendulumSwingUpVecEnv": "envs.vec",
     "pendulum_reset": "envs.pendulum",
     "pendulum_step": "envs.pendulum",
 }

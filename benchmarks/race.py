@@ -49,16 +49,15 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-import gymnasium as gym
 import numpy as np
 import torch
 import yaml
 from stable_baselines3.common.callbacks import BaseCallback
 from stable_baselines3.common.env_util import make_vec_env
 from stable_baselines3.common.evaluation import evaluate_policy
-from stable_baselines3.common.monitor import Monitor
 
 import sb3_i2nac  # registers PendulumSwingUp-v0
+from envs import PendulumSwingUpVecEnv
 from sb3_i2nac import I2NAC, DivergenceError
 from sb3_i2nac.sweep.stats import wilson_interval
 
@@ -139,8 +138,6 @@ def _env(seed: int, n_envs: int = 1, compiled: bool = False) -> Any:
     """The training env: ``make_vec_env``'s DummyVecEnv of Monitor-wrapped gym envs, or (``compiled``) the same
     task as :class:`envs.PendulumSwingUpVecEnv` (identical trajectories for a seed, one compiled call a step)."""
     if compiled:
-        from envs import PendulumSwingUpVecEnv
-
         return PendulumSwingUpVecEnv(n_envs=n_envs, seed=seed)
     return make_vec_env(ENV_ID, n_envs=n_envs, seed=seed)
 
@@ -272,8 +269,10 @@ def run_one(name: str, seed: int) -> dict[str, Any]:
     contender = CONTENDERS[name]
     warm_up(contender, seed)  # before the seed is set: the run itself is as without it
     torch.manual_seed(seed)
-    eval_env = Monitor(gym.make(ENV_ID))
-    eval_env.reset(seed=10_000 + seed)
+    # the evaluation env: scores as on Monitor(gym.make(ENV_ID)).reset(seed=10_000 + seed), which sessions 9-10
+    # used (tests/test_vec.py checks the equality), in a quarter of the time
+    eval_env = PendulumSwingUpVecEnv(n_envs=1, seed=10_000 + seed)
+    eval_env.reset()
     if contender.engine:
         result = {"contender": name, "seed": seed, "budget": contender.budget, "eval_every": contender.eval_every}
         result.update(run_engine(contender, seed, eval_env), hyperparameters=contender.hyperparameters())

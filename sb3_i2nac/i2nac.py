@@ -350,7 +350,7 @@ class I2NAC(OnPolicyAlgorithm):
 
             # s_{t+1}: the true last observation where an episode ended (SB3's terminal_observation)
             next_obs = new_obs64
-            ended = dones.any()
+            ended = int(np.count_nonzero(dones))  # (a C count: several times cheaper than dones.any())
             if ended:
                 next_obs = new_obs64.copy()
                 for i in np.flatnonzero(dones):
@@ -360,7 +360,7 @@ class I2NAC(OnPolicyAlgorithm):
                         nonterminal[i] = 0.0
             self._update_rows(obs, new_obs64, next_obs, rewards, starts, warm, buf, args)
             if ended:
-                self.episodes_completed += int(dones.sum())
+                self.episodes_completed += ended
                 warm = self._policy_step_on(alpha_theta)
 
             self._last_obs = new_obs  # type: ignore[assignment]

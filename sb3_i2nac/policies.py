@@ -35,6 +35,7 @@ import numpy as np
 import torch as th
 from gymnasium import spaces
 from stable_baselines3.common.policies import BasePolicy
+from stable_baselines3.common.utils import is_vectorized_observation
 from torch import nn
 
 from sb3_i2nac import kernels as K
@@ -363,14 +364,44 @@ class I2NACPolicy(BasePolicy):
     def _obs64(self, observation: th.Tensor) -> np.ndarray:
         return observation.detach().cpu().numpy().reshape(observation.shape[0], -1).astype(np.float64)
 
-    def _predict(self, observation: th.Tensor, deterministic: bool = False) -> th.Tensor:
-        params = self.distribution_params(self.theta.detach().numpy(), self._obs64(observation))
+    def _actions(self, obs: np.ndarray, deterministic: bool) -> np.ndarray:
+        """The actions for float64 observation rows ``(n, obs_dim)``: the mean (deterministic) or a sample
+        (noise from torch's global generator, as SB3's policies draw it), in the env's units (float32; not yet
+        clipped) or the Discrete index (int64, the most probable one if deterministic)."""
+        n, dim = obs.shape[0], self.action_dim
+        theta = np.ascontiguousarray(np.broadcast_to(self.theta.detach().numpy(), (n, self.num_params)))
+        params = np.empty((n, self.layout.sizes[-1] if self.is_discrete else 3 * dim))
+        K.distribution_rows(theta, obs, *self.kernel_args(), np.empty((n, sum(self.layout.sizes))), params)
         if self.is_discrete:
-            probs = th.as_tensor(params[0])
-            return probs.argmax(-1) if deterministic else th.multinomial(probs, 1)[..., 0]
-        mean, std = params[0], params[1]
+            probs = th.as_tensor(params)
+            return (probs.argmax(-1) if deterministic else th.multinomial(probs, 1)[..., 0]).numpy()
+        mean, std = params[:, :dim], params[:, dim : 2 * dim]
         action = mean if deterministic else mean + std * th.randn(mean.shape, dtype=th.float64).numpy()
-        return th.as_tensor(self._action_center + self._action_half_range * action, dtype=th.float32)
+        return (self._action_center + self._action_half_range * action).astype(np.float32)
+
+    def _predict(self, observation: th.Tensor, deterministic: bool = False) -> th.Tensor:
+        return th.as_tensor(self._actions(self._obs64(observation), deterministic))
+
+    def predict(
+        self,
+        observation: np.ndarray | dict[str, np.ndarray],
+        state: tuple[np.ndarray, ...] | None = None,
+        episode_start: np.ndarray | None = None,
+        deterministic: bool = False,
+    ) -> tuple[np.ndarray, tuple[np.ndarray, ...] | None]:
+        """SB3's ``predict`` (the same checks and the same actions, clipped to a Box's bounds), with the
+        observation kept in numpy from end to end: the network is a compiled kernel, so SB3's round trip
+        through torch tensors was most of the time of a prediction (evaluations, ``EvalCallback``, enjoy)."""
+        if not isinstance(observation, np.ndarray):  # tuples, dicts, lists: SB3's own path and messages
+            return super().predict(observation, state, episode_start, deterministic)
+        if self.training:
+            self.set_training_mode(False)
+        vectorized = is_vectorized_observation(observation, self.observation_space)
+        rows = observation.reshape((-1, *self.observation_space.shape)).astype(np.float64)
+        actions = self._actions(rows, deterministic).reshape((-1, *self.action_space.shape))
+        if not self.is_discrete:
+            actions = np.clip(actions, self.action_space.low, self.action_space.high)
+        return (actions if vectorized else actions.squeeze(axis=0)), state
 
     def forward(self, obs: th.Tensor, deterministic: bool = False) -> th.Tensor:
         return self._predict(obs, deterministic)

@@ -397,6 +397,35 @@ def test_deterministic_predict_discrete_is_argmax() -> None:
         assert int(actions[b]) == int(np.argmax(logps))
 
 
+@pytest.mark.parametrize("case", ["paper", "box3", "discrete-sigmoid"])
+@pytest.mark.parametrize("deterministic", [True, False])
+def test_predict_equals_sb3s_predict_through_torch(case: str, deterministic: bool) -> None:
+    """I2NACPolicy.predict keeps the observations in numpy; SB3's BasePolicy.predict goes through torch tensors
+    and _predict. Same actions, dtypes and shapes (one and several observations, float32 and float64), and the
+    same torch noise when sampling."""
+    from stable_baselines3.common.policies import BasePolicy
+
+    policy = make_policy(case)
+    rng = np.random.default_rng(43)
+    policy.theta.data = th.as_tensor(random_theta(policy, rng) * 3.0)
+    high = policy.observation_space.high.clip(-5, 5)
+    for shape in (policy.observation_space.shape, (7, *policy.observation_space.shape)):
+        for dtype in (np.float32, np.float64):
+            obs = rng.uniform(-1.5 * high, 1.5 * high, size=shape).astype(dtype)  # some out of the Box
+            th.manual_seed(5)
+            ours, state = policy.predict(obs, deterministic=deterministic)
+            th.manual_seed(5)
+            sb3s, _ = BasePolicy.predict(policy, obs, deterministic=deterministic)
+            assert state is None and ours.dtype == sb3s.dtype and ours.shape == sb3s.shape
+            np.testing.assert_array_equal(ours, sb3s)
+            if not policy.is_discrete:
+                assert np.all(np.abs(ours) <= policy.action_space.high)  # clipped to the Box
+    with pytest.raises(ValueError, match="tuple"):  # SB3's check for a gym (obs, info) pair still applies
+        policy.predict((np.zeros(policy.observation_space.shape), {}))
+    with pytest.raises(ValueError):  # and its shape check
+        policy.predict(np.zeros((3, 7)))
+
+
 def test_discrete_inverse_cdf_sampling() -> None:
     policy = make_policy("discrete-relu")
     rng = np.random.default_rng(42)

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import warnings
 
+import gymnasium as gym
 import numpy as np
 import pytest
 from stable_baselines3 import PPO
@@ -126,3 +127,17 @@ def test_sb3_algorithms_and_evaluation_take_it() -> None:
         mean, _ = evaluate_policy(model, PendulumSwingUpVecEnv(n_envs=1, seed=1), n_eval_episodes=1)
     assert -MAX_EPISODE_STEPS <= mean <= MAX_EPISODE_STEPS
     assert len(model.ep_info_buffer) == 0  # 128 steps: no episode ended yet
+
+
+def test_evaluate_policy_scores_as_on_the_gym_env() -> None:
+    """evaluate_policy on it gives the episode returns it gives on Monitor(gym.make(...)) seeded alike (the
+    race evaluates on it), over two calls (the second continues each env's random stream)."""
+    model = I2NAC("MlpPolicy", PendulumSwingUpVecEnv(n_envs=1, seed=0), seed=0, warmup_episodes=0,
+                  learning_rate=1e-3).learn(MAX_EPISODE_STEPS)  # fmt: skip
+    gym_env, vec_env = Monitor(gym.make(ENV_ID)), PendulumSwingUpVecEnv(n_envs=1, seed=7)
+    gym_env.reset(seed=7)
+    vec_env.reset()
+    for _ in range(2):
+        returns = [evaluate_policy(model, env, n_eval_episodes=2, deterministic=True, return_episode_rewards=True)[0]
+                   for env in (gym_env, vec_env)]  # fmt: skip
+        assert returns[0] == returns[1] and len(returns[0]) == 2

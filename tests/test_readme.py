@@ -19,7 +19,7 @@ def _python_blocks(*paths: Path) -> list[str]:
 
 def test_every_python_block_is_tested():
     """Each python example of the README and docs/ is run by one of the tests below."""
-    markers = ("I2NAC.load", "sb3_i2nac import updates", "model.observe(")
+    markers = ("I2NAC.load", "sb3_i2nac import updates", "model.observe(", "PendulumSwingUpVecEnv(")
     for block in _python_blocks(README, *DOCS):
         assert sum(marker in block for marker in markers) == 1, block[:200]
 
@@ -48,6 +48,14 @@ def test_example_runs(tmp_path, monkeypatch):
     exec(compile(example.replace("200_000", "2_000"), "README example", "exec"), {})  # budget cut for the test
     assert (tmp_path / "i2nac_pendulum.zip").exists()
     assert list((tmp_path / "runs").glob("I2NAC_*"))
+
+
+def test_vec_env_example_runs():
+    block = next(block for block in _python_blocks(*DOCS) if "PendulumSwingUpVecEnv(" in block)
+    assert "learn(1_000_000)" in block
+    namespace: dict = {}
+    exec(compile(block.replace("1_000_000", "3_000"), "docs/guide.md PendulumSwingUpVecEnv", "exec"), namespace)
+    assert namespace["model"].num_timesteps == 3_000 and namespace["model"].episodes_completed == 3
 
 
 def test_update_rules_example_runs():

@@ -150,6 +150,7 @@ def race_table_lines() -> list[str]:
     rows = {
         "ppo_default": "PPO, SB3 defaults",
         "i2nac_recommended": "I2NAC, recommended setting, SB3 driver (`I2NAC.learn` on the gym env)",
+        "i2nac_recommended_vec": "the same, SB3 driver on `envs.PendulumSwingUpVecEnv` (session 11)",
         "i2nac_recommended_engine": "the same setting, population engine (one learner)",
     }
 
@@ -178,8 +179,20 @@ def test_race_table_recomputed_from_race_json():
     text = README.read_text()
     for line in race_table_lines():
         assert line in text, line
-    for name in ("i2nac_recommended", "i2nac_recommended_engine"):
+    for name in ("i2nac_recommended", "i2nac_recommended_engine", "i2nac_recommended_vec"):
         assert race[name]["seeds"] == list(range(10)), name
+    # the VecEnv gives the gym env's trajectories: the same learning, seed by seed, evaluation for evaluation
+    folder = ROOT / "docs" / "bench" / "race"
+    for seed in range(10):
+        runs = [json.loads((folder / name / f"seed_{seed}.json").read_text()) for name in
+                ("i2nac_recommended", "i2nac_recommended_vec")]  # fmt: skip
+        scores = [[(p["steps"], p["score"]) for p in r["evaluations"]] for r in runs]
+        assert scores[0] == scores[1], seed
+    more = json.loads((folder / "engine_seeds_10_29" / "race.json").read_text())["contenders"]
+    engine_more = more["i2nac_recommended_engine"]
+    assert engine_more["seeds"] == list(range(10, 30)) and engine_more["reached"] == 15
+    reached = sum(race[n]["reached"] for n in ("i2nac_recommended", "i2nac_recommended_engine")) + 15
+    assert reached == 30 and "reach in 15: over 40 runs of both drivers the setting reaches 0.8 in 30" in text
     assert race["ppo_default"]["seeds"] == list(range(9))  # seed 9 stopped unfinished (ppo_default_seed_9_stopped.log)
     hyper = race["i2nac_recommended"]["hyperparameters"]
     assert hyper["learning_rate"] == RECOMMENDED["alpha_theta"] and hyper["critic"] == RECOMMENDED["critic"]

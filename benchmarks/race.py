@@ -2,7 +2,8 @@
 
 For each contender and seed, on ``PendulumSwingUp-v0``: train with one ``model.learn(budget)`` call; every
 ``eval_every`` env steps a callback pauses the clocks and evaluates the deterministic policy (10 episodes on
-its own env, seeded ``10_000 + seed``; score = mean return / 1000, the average reward per step, at most 1).
+its own env, a ``PendulumSwingUpVecEnv`` seeded ``10_000 + seed`` — the scores of ``Monitor(gym.make(ENV_ID))``
+seeded alike; score = mean return / 1000, the average reward per step, at most 1).
 The run stops at the first evaluation that scores ``>= 0.8`` (*reached*), at the budget, or at a divergence.
 Each run records the evaluations, and at the one that reached: the env steps, and the training time on two
 clocks, both without the evaluations: the process CPU time (``time.process_time``; one thread: torch and

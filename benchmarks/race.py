@@ -59,7 +59,7 @@ from stable_baselines3.common.evaluation import evaluate_policy
 
 import sb3_i2nac  # registers PendulumSwingUp-v0
 from envs import PendulumSwingUpVecEnv
-from sb3_i2nac import I2NAC, DivergenceError
+from sb3_i2nac import I2NAC, DivergenceError, Ramp
 from sb3_i2nac.sweep.stats import wilson_interval
 
 ENV_ID = "PendulumSwingUp-v0"
@@ -80,11 +80,14 @@ def zoo_hyperparams(algo: str, env_id: str = "Pendulum-v1") -> dict[str, Any]:
 
 
 def i2nac_args(setting: dict[str, Any], **extra: Any) -> dict[str, Any]:
-    """A setting in the paper's names (``alpha``, ``alpha_v``, ``alpha_theta``, ``beta``) as I2NAC arguments."""
+    """A setting in the paper's names (``alpha``, ``alpha_v``, ``alpha_theta``, ``beta``; optionally
+    ``alpha_theta_growth``: the policy step ramps from ``alpha_theta`` to that times it over the race's budget,
+    :class:`~sb3_i2nac.Ramp`) as I2NAC arguments."""
+    alpha_theta, growth = setting["alpha_theta"], setting.get("alpha_theta_growth", 1.0)
     return {
         "npg_learning_rate": setting["alpha"],
         "critic_learning_rate": setting["alpha_v"],
-        "learning_rate": setting["alpha_theta"],
+        "learning_rate": alpha_theta if growth == 1.0 else Ramp(alpha_theta, alpha_theta * growth),
         "beta": setting["beta"],
         **extra,
     }
@@ -103,6 +106,22 @@ def grid_best() -> dict[str, Any]:
 def swingup_best() -> dict[str, Any]:
     """The best set of the small-policy-step grid (zoo_configs/swingup_grid.yml, implicit critic)."""
     return best_set(SWINGUP_BEST, "I2NAC+implicit critic beta=alpha", critic="implicit")
+
+
+#: the swing-up setting recommended before the ramp (sessions 10-11; chosen in docs/results/swingup_2_r10_e3000):
+#: the race's ``i2nac_constant*`` contenders
+CONSTANT_STEP: dict[str, Any] = {
+    "alpha": 2e-3,
+    "alpha_v": 2e-3,
+    "alpha_theta": 2e-5,
+    "beta": 2e-3,
+    "critic": "implicit",
+}
+
+
+def constant_step() -> dict[str, Any]:
+    """:data:`CONSTANT_STEP` as I2NAC arguments."""
+    return i2nac_args(CONSTANT_STEP, critic=CONSTANT_STEP["critic"])
 
 
 def recommended() -> dict[str, Any]:
@@ -124,14 +143,20 @@ class Contender:
     engine: bool = False
 
 
-def _engine(seed: int, kwargs: dict[str, Any]) -> Any:
-    """One I2NAC learner of the population engine (the compiled driver with the pendulum inside its loop)."""
+def _engine(seed: int, kwargs: dict[str, Any], budget: int = 3_000_000) -> Any:
+    """One I2NAC learner of the population engine (the compiled driver with the pendulum inside its loop); a
+    :class:`~sb3_i2nac.Ramp` policy step ramps over ``budget`` steps, as SB3's ``learn(budget)`` reads it."""
     from sb3_i2nac.config import LearnerSpec
     from sb3_i2nac.sweep.engine import Population
 
+    alpha_theta, spec = kwargs["learning_rate"], LearnerSpec()
+    if isinstance(alpha_theta, Ramp):
+        growth = alpha_theta.end / alpha_theta.start
+        spec = LearnerSpec(alpha_theta_growth=growth, growth_episodes=budget // EPISODE_LENGTH)
+        alpha_theta = alpha_theta.start
     return Population(
-        [kwargs["npg_learning_rate"]], [kwargs["critic_learning_rate"]], [kwargs["learning_rate"]],
-        [kwargs["beta"]], LearnerSpec(), seed=seed, critic=kwargs.get("critic", "td"),
+        [kwargs["npg_learning_rate"]], [kwargs["critic_learning_rate"]], [alpha_theta],
+        [kwargs["beta"]], spec, seed=seed, critic=kwargs.get("critic", "td"),
     )  # fmt: skip
 
 
@@ -172,14 +197,22 @@ CONTENDERS: dict[str, Contender] = {
     "i2nac_swingup_best_engine": Contender(
         lambda s: _engine(s, swingup_best()), 3_000_000, 50_000, swingup_best, engine=True
     ),
-    "i2nac_recommended": Contender(lambda s: _i2nac(s, recommended()), 3_000_000, 50_000, recommended),
-    "i2nac_recommended_engine": Contender(
-        lambda s: _engine(s, recommended()), 3_000_000, 50_000, recommended, engine=True
+    # the setting recommended in sessions 10-11 (constant policy step), through SB3, the engine, SB3 on the VecEnv
+    "i2nac_constant": Contender(lambda s: _i2nac(s, constant_step()), 3_000_000, 50_000, constant_step),
+    "i2nac_constant_engine": Contender(
+        lambda s: _engine(s, constant_step()), 3_000_000, 50_000, constant_step, engine=True
     ),
-    # the same two through SB3 on envs.PendulumSwingUpVecEnv: the same trajectories as on make_vec_env's env
-    # for a seed (so the same learning, evaluation for evaluation), without the DummyVecEnv's per-step Python
+    # the same through SB3 on envs.PendulumSwingUpVecEnv: the same trajectories as on make_vec_env's env for a
+    # seed (so the same learning, evaluation for evaluation), without the DummyVecEnv's per-step Python
+    "i2nac_constant_vec": Contender(
+        lambda s: _i2nac(s, constant_step(), compiled=True), 3_000_000, 50_000, constant_step
+    ),
+    # the recommended setting (sb3_i2nac.demo.RECOMMENDED: the policy step ramps over the 3M-step budget)
     "i2nac_recommended_vec": Contender(
         lambda s: _i2nac(s, recommended(), compiled=True), 3_000_000, 50_000, recommended
+    ),
+    "i2nac_recommended_engine": Contender(
+        lambda s: _engine(s, recommended()), 3_000_000, 50_000, recommended, engine=True
     ),
     "ppo_default_vec": Contender(
         lambda s: _sb3("ppo", s, {}, compiled=True), 3_000_000, 50_000, lambda: "SB3 PPO defaults"
@@ -264,6 +297,13 @@ def warm_up(contender: Contender, seed: int) -> None:
     model = contender.make(seed)
     if isinstance(model, I2NAC):
         model.learn(10)
+
+
+def _jsonable(value: Any) -> Any:
+    """A seed file's hyperparameters as JSON: a :class:`~sb3_i2nac.Ramp` as ``{"ramp": [start, end]}``."""
+    if isinstance(value, Ramp):
+        return {"ramp": [value.start, value.end]}
+    raise TypeError(f"not JSON serialisable: {value!r}")
 
 
 def run_one(name: str, seed: int) -> dict[str, Any]:
@@ -404,7 +444,7 @@ def main(argv: list[str] | None = None) -> None:
                                  "sb3_i2nac": sb3_i2nac.__version__}  # fmt: skip
             path.parent.mkdir(parents=True, exist_ok=True)
             tmp = path.with_suffix(".tmp")
-            tmp.write_text(json.dumps(result, indent=2) + "\n")
+            tmp.write_text(json.dumps(result, indent=2, default=_jsonable) + "\n")
             tmp.replace(path)
             print(f"[race] {name} seed {seed}: reached={result['reached']} at={result['at']} "
                   f"cpu={result['train_cpu_s']:.0f} s", file=sys.stderr, flush=True)  # fmt: skip

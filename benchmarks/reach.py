@@ -14,6 +14,7 @@ runs pooled with its grid neighbours'), and with ``--json`` writes both.
 
     python benchmarks/reach.py results/swingup_r10_e3000 [--threshold 0.8] [--window 100] [--json reach.json]
     python benchmarks/reach.py --union a/reach.json b/reach.json    # neighbourhoods over several grids
+    python benchmarks/reach.py --compare a/reach.json --to b/reach.json c/reach.json   # paired, run by run
 """
 
 from __future__ import annotations
@@ -28,6 +29,7 @@ import numpy as np
 
 from sb3_i2nac.sweep.grid import parse_grid
 from sb3_i2nac.sweep.report import set_summaries, trailing_mean
+from sb3_i2nac.sweep.stats import sign_test_p
 from sb3_i2nac.sweep.store import load_results
 
 
@@ -142,6 +144,64 @@ def union(paths: list[Path]) -> list[dict[str, Any]]:
     return list(rows.values())
 
 
+def pairs(a_rows: list[dict[str, Any]], b_rows: list[dict[str, Any]]) -> dict[str, Any]:
+    """Run by run, the sets two groups of grids share (the same algorithm, beta and step sizes: the same theta0,
+    starts and noise by the grid's keys, e.g. a constant and a ramped policy step): per set and in total, how
+    many runs reach in both, in A only, in B only, in neither; the sign test of B-only against A-only runs; and
+    the median of (B's first episode - A's) over runs that reach in both."""
+
+    def key(r: dict[str, Any]) -> tuple:
+        return (r["algorithm"], r["beta"], *(r[k] for k in STEP_KEYS))
+
+    b_of = {key(r): r for r in b_rows}
+    sets, totals, gaps = [], {"both": 0, "a_only": 0, "b_only": 0, "neither": 0}, []
+    for a in sorted(a_rows, key=key):
+        b = b_of.get(key(a))
+        if b is None:
+            continue
+        if len(a["first_episode_reached"]) != len(b["first_episode_reached"]):
+            raise ValueError(f"set {key(a)}: {len(a['first_episode_reached'])} runs in A, "
+                             f"{len(b['first_episode_reached'])} in B")  # fmt: skip
+        row = {"both": 0, "a_only": 0, "b_only": 0, "neither": 0}
+        for fa, fb in zip(a["first_episode_reached"], b["first_episode_reached"], strict=True):
+            row["both" if fa and fb else "a_only" if fa else "b_only" if fb else "neither"] += 1
+            if fa and fb:
+                gaps.append(fb - fa)
+        for name, count in row.items():
+            totals[name] += count
+        sets.append({**{k: a[k] for k in ("algorithm", "alpha", "alpha_v", "alpha_theta", "beta")}, **row,
+                     "a_reached": a["reached"], "b_reached": b["reached"],
+                     "a_median_episode": a["median_episode_reached"],
+                     "b_median_episode": b["median_episode_reached"]})  # fmt: skip
+    if not sets:
+        raise ValueError("the two groups share no set")
+    return {"sets": sets, "totals": totals, "sign_test_p": sign_test_p(totals["b_only"], totals["a_only"]),
+            "median_episode_gap_both": statistics.median(gaps) if gaps else None}  # fmt: skip
+
+
+def pairs_table(result: dict[str, Any]) -> str:
+    lines = [
+        "| algorithm | alpha | alpha_v | alpha_theta | A reach | B reach | both | A only | B only | neither | "
+        "A median episode | B median episode |",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|",
+    ]
+    for r in result["sets"]:
+        med = ["—" if m is None else f"{m:g}" for m in (r["a_median_episode"], r["b_median_episode"])]
+        lines.append(
+            f"| {r['algorithm']} | {r['alpha']:g} | {r['alpha_v']:g} | {r['alpha_theta']:g} | {r['a_reached']} | "
+            f"{r['b_reached']} | {r['both']} | {r['a_only']} | {r['b_only']} | {r['neither']} | {med[0]} | {med[1]} |"
+        )
+    t, gap = result["totals"], result["median_episode_gap_both"]
+    runs = sum(t.values())
+    lines.append(
+        f"\n{len(result['sets'])} shared sets, {runs} paired runs: A reaches in {t['both'] + t['a_only']}, B in "
+        f"{t['both'] + t['b_only']}; both {t['both']}, A only {t['a_only']}, B only {t['b_only']}, neither "
+        f"{t['neither']} (sign test of B only vs A only: p = {result['sign_test_p']:.2g}); runs reaching in both: "
+        f"median of B's first episode - A's = {'—' if gap is None else f'{gap:g}'}."
+    )
+    return "\n".join(lines)
+
+
 def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("store", nargs="?", help="a results store (or --union)")
@@ -149,12 +209,20 @@ def main(argv: list[str] | None = None) -> None:
         "--union", type=Path, nargs="+", default=None,
         help="instead of a store: --json files of several grids, pooled for the neighbourhoods",
     )  # fmt: skip
+    parser.add_argument("--compare", type=Path, nargs="+", default=None, help="--json files of group A (pooled)")
+    parser.add_argument("--to", type=Path, nargs="+", default=None, help="--json files of group B, paired with A")
     parser.add_argument("--threshold", type=float, default=0.8)
     parser.add_argument("--window", type=int, default=100)
     parser.add_argument("--json", type=Path, default=None)
     args = parser.parse_args(argv)
     if args.window < 1:
         parser.error("--window must be >= 1")
+    if args.compare or args.to:
+        if not (args.compare and args.to):
+            parser.error("--compare and --to go together")
+        print(f"A: {', '.join(map(str, args.compare))}\nB: {', '.join(map(str, args.to))}\n")
+        print(pairs_table(pairs(union(args.compare), union(args.to))))
+        return
     if args.union:
         rows = union(args.union)
         print(f"Neighbourhoods over {len(rows)} sets of {', '.join(map(str, args.union))}:\n")

@@ -102,6 +102,33 @@ def rate(name: str, value: Any) -> float:
     return number
 
 
+def ramp_value(start: Any, end: Any, progress_remaining: float) -> Any:
+    """The linear ramp from ``start`` (progress remaining 1, the run's start) to ``end`` (progress 0, its end),
+    held at ``end`` past it: the value of :class:`Ramp` and of the engine's ramped policy step size, one formula
+    for both drivers (scalars or arrays)."""
+    p = min(max(float(progress_remaining), 0.0), 1.0)
+    return start + (end - start) * (1.0 - p)
+
+
+@dataclass(frozen=True)
+class Ramp:
+    """A step size that moves linearly from ``start`` to ``end`` over a run: an SB3 schedule (a callable of the
+    remaining progress, 1 at the start of ``learn(total_timesteps)``, 0 at its end), e.g.
+    ``I2NAC(..., learning_rate=Ramp(1e-5, 4e-5))`` for a policy step that starts small and grows 4x
+    (docs/guide.md, "A growing policy step"). The population engine's ``alpha_theta_growth`` is the same
+    ramp, from each learner's ``alpha_theta`` to ``alpha_theta_growth`` times it over ``growth_episodes``."""
+
+    start: float
+    end: float
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "start", nonnegative("Ramp start", self.start))
+        object.__setattr__(self, "end", nonnegative("Ramp end", self.end))
+
+    def __call__(self, progress_remaining: float) -> float:
+        return float(ramp_value(self.start, self.end, progress_remaining))
+
+
 @dataclass(frozen=True)
 class LearnerSpec:
     """The settings a population of learners shares (their step sizes, beta and critic are per learner),
@@ -115,6 +142,11 @@ class LearnerSpec:
     :param episode_steps: steps per episode, >= 1
     :param policy_step: the policy step, one of :data:`POLICY_STEPS`
     :param fisher_rate: the rate of the "kl" step's running ``w^T F w``, in (0, 1]
+    :param alpha_theta_growth: the policy step size ramps linearly from each learner's ``alpha_theta`` (episode
+        0) to this times it (episode ``growth_episodes``) and stays there (:func:`ramp_value`, the engine's
+        face of :class:`Ramp`); 1 (the default, the paper): constant; >= 0
+    :param growth_episodes: the ramp's length in episodes, >= 1 when ``alpha_theta_growth`` is not 1 (the
+        run's length gives SB3's ``Ramp`` over ``learn(growth_episodes * episode_steps)``)
     :param policy_kwargs: options of :class:`~sb3_i2nac.policies.I2NACPolicy` (``net_arch``, ``init_scale``, ...)
     :param env_params: the pendulum's constants
     """
@@ -127,6 +159,8 @@ class LearnerSpec:
     episode_steps: int = MAX_EPISODE_STEPS
     policy_step: str = DEFAULTS["policy_step"]
     fisher_rate: float = DEFAULTS["fisher_rate"]
+    alpha_theta_growth: float = 1.0
+    growth_episodes: int = 0
     policy_kwargs: dict[str, Any] = field(default_factory=dict)
     env_params: PendulumParams = field(default_factory=PendulumParams)
 
@@ -140,13 +174,30 @@ class LearnerSpec:
             "episode_steps": count("episode_steps", self.episode_steps, 1),
             "policy_step": policy_step_name(self.policy_step),
             "fisher_rate": rate("fisher_rate", self.fisher_rate),
+            "alpha_theta_growth": nonnegative("alpha_theta_growth", self.alpha_theta_growth),
+            "growth_episodes": count("growth_episodes", self.growth_episodes),
         }
+        if checked["alpha_theta_growth"] != 1.0 and checked["growth_episodes"] < 1:
+            raise ValueError(
+                f"alpha_theta_growth={self.alpha_theta_growth} needs growth_episodes >= 1 (the ramp's length), "
+                f"got {self.growth_episodes!r}"
+            )
         if not isinstance(self.policy_kwargs, dict):
             raise ValueError(f"policy_kwargs must be a mapping, got {self.policy_kwargs!r}")
         if not isinstance(self.env_params, PendulumParams):
             raise ValueError(f"env_params must be a PendulumParams, got {self.env_params!r}")
         for name, value in checked.items():
             object.__setattr__(self, name, value)
+
+    def alpha_theta_at(self, alpha_theta: Any, episode: int) -> Any:
+        """The policy step size of episode ``episode`` for base step sizes ``alpha_theta``: the ramp's value at
+        the progress SB3 would report at that episode's start, ``1 - episode * episode_steps /
+        (growth_episodes * episode_steps)``; ``alpha_theta`` itself when ``alpha_theta_growth`` is 1."""
+        if self.alpha_theta_growth == 1.0:
+            return alpha_theta
+        steps = self.episode_steps
+        progress = 1.0 - float(episode * steps) / float(self.growth_episodes * steps)
+        return ramp_value(alpha_theta, alpha_theta * self.alpha_theta_growth, progress)
 
     @classmethod
     def keys(cls) -> set[str]:

@@ -24,18 +24,22 @@ from typing import Any
 
 import numpy as np
 
-#: the library's recommended setting for swinging up and balancing the paper's pendulum (I2NAC with the implicit
-#: TD(lambda) critic, beta = alpha; the rest of the paper's settings, 100 warm-up episodes). Chosen from two grids
-#: of 10 runs per set and 3000 episodes (docs/results/swingup_r10_e3000, swingup_2_r10_e3000; their reach.md):
-#: its 3x3x3 neighbourhood pools 148 of 200 runs whose training reward reaches 0.8 (the best neighbourhood:
-#: 80 %, at alpha_theta = 1e-5, sooner at 2e-5), and the set itself 10 of 10, median episode 1742, final reward
-#: 0.882, no run diverged. The policy step alpha_theta decides (docs/bench/spinning/): larger ones leave runs
-#: spinning, smaller ones are slower. The race (docs/bench/race/) times it against PPO.
+#: the library's recommended setting for swinging up and balancing the paper's pendulum: I2NAC with the implicit
+#: TD(lambda) critic, beta = alpha, and a policy step that grows — alpha_theta ramps linearly from 2e-5 at the
+#: start to 4x that (8e-5) at the end of the run (``alpha_theta_growth``; through SB3 ``learning_rate=Ramp(2e-5,
+#: 8e-5)`` over ``learn(total_timesteps)``); the rest of the paper's settings, 100 warm-up episodes. Chosen from
+#: two ramp grids of 10 runs per set and 3000 episodes (docs/results/swingup_ramp_r10_e3000: its 3x3x3
+#: neighbourhood pools 103 of 120 runs whose training reward reaches 0.8, 86 %, in the best group of 84-87 %; the
+#: set itself 10 of 10, median episode 1750, no run diverged), against 73-75 % for the best neighbourhoods of the
+#: constant step over three grids. Before the ramp (sessions 10-11) it was alpha = beta = alpha_v = 2e-3,
+#: alpha_theta = 2e-5 constant (benchmarks/race.py's CONSTANT_STEP). The race (docs/bench/race/) times it
+#: against PPO.
 RECOMMENDED: dict[str, Any] = {
-    "alpha": 2e-3,
-    "alpha_v": 2e-3,
+    "alpha": 1e-3,
+    "alpha_v": 5e-3,
     "alpha_theta": 2e-5,
-    "beta": 2e-3,
+    "alpha_theta_growth": 4.0,
+    "beta": 1e-3,
     "critic": "implicit",
 }
 #: a learner counts as swinging up and balancing when its final reward per step reaches this
@@ -122,7 +126,12 @@ def main(argv: list[str] | None = None) -> dict:
     out.mkdir(parents=True, exist_ok=True)
 
     k, rec = args.learners, RECOMMENDED
-    spec = LearnerSpec(warmup_episodes=args.warmup_episodes)
+    growth = rec.get("alpha_theta_growth", 1.0)  # the ramp runs over this demo's episodes
+    spec = LearnerSpec(
+        warmup_episodes=args.warmup_episodes,
+        alpha_theta_growth=growth,
+        growth_episodes=args.episodes if growth != 1 else 0,
+    )
     population = Population(
         [rec["alpha"]] * k, [rec["alpha_v"]] * k, [rec["alpha_theta"]] * k, [rec["beta"]] * k, spec,
         seed=args.seed, critic=rec["critic"],

@@ -9,7 +9,8 @@ script. That is all this module does, so every rl-zoo3 option passes through unc
     i2nac-zoo enjoy --algo i2nac --env CartPole-v1 -f logs --no-render          # = python -m rl_zoo3.enjoy ...
     i2nac-zoo record_video --algo i2nac --env CartPole-v1 -f logs -n 1000       # = python -m rl_zoo3.record_video
 
-Registered names: ``i2nac`` (:class:`sb3_i2nac.I2NAC`) and ``inac`` (:class:`sb3_i2nac.INAC`). Importing this
+Registered names: ``i2nac`` (:class:`sb3_i2nac.I2NAC`) and ``inac`` (:class:`sb3_i2nac.INAC`); a config's
+``learning_rate: ramp_<start>_<end>`` is the policy step :class:`sb3_i2nac.Ramp` (:func:`parse_ramp`). Importing this
 module imports :mod:`sb3_i2nac`, which registers ``PendulumSwingUp-v0``; the zoo builds its envs from
 ``gym.spec(id)``, whose entry point is the importable string ``envs.pendulum:PendulumSwingUpEnv``, so
 ``--vec-env subproc`` workers find it too.
@@ -32,7 +33,7 @@ import sys
 from collections.abc import Sequence
 from typing import Any
 
-from sb3_i2nac import I2NAC, INAC
+from sb3_i2nac import I2NAC, INAC, Ramp
 
 INSTALL_HINT = 'pip install "sb3-i2nac[zoo]"'
 #: Optuna's message when a study is asked for its best trial and none has completed
@@ -107,6 +108,40 @@ def sample_i2nac_params(trial: Any, n_actions: int, n_envs: int, additional_args
     return params
 
 
+#: a config's ``learning_rate: ramp_<start>_<end>``: the policy step ramps linearly from start to end over the run
+#: (:class:`sb3_i2nac.Ramp`); rl-zoo3 itself knows only numbers and ``lin_<start>`` (linear decay to 0)
+RAMP_PREFIX = "ramp_"
+
+
+def parse_ramp(value: str) -> Ramp:
+    """``"ramp_<start>_<end>"`` -> :class:`~sb3_i2nac.Ramp` (``ValueError`` naming the value otherwise)."""
+    parts = value[len(RAMP_PREFIX) :].split("_") if value.startswith(RAMP_PREFIX) else []
+    try:
+        start, end = (float(p) for p in parts)
+        return Ramp(start, end)
+    except ValueError:
+        raise ValueError(
+            f"learning_rate {value!r}: a ramp is written ramp_<start>_<end>, e.g. ramp_1e-5_4e-5"
+        ) from None
+
+
+def _with_ramps(preprocess: Any) -> Any:
+    """rl-zoo3's ``ExperimentManager._preprocess_schedules``, also turning ``learning_rate: ramp_<start>_<end>``
+    into :class:`~sb3_i2nac.Ramp` (the saved config keeps the string)."""
+
+    def preprocess_schedules(hyperparams: dict[str, Any]) -> dict[str, Any]:
+        value = hyperparams.get("learning_rate")
+        if not (isinstance(value, str) and value.startswith(RAMP_PREFIX)):
+            return preprocess(hyperparams)
+        ramp = parse_ramp(value)
+        hyperparams = preprocess({**hyperparams, "learning_rate": ramp.start})  # the rest as the zoo does it
+        hyperparams["learning_rate"] = ramp
+        return hyperparams
+
+    preprocess_schedules.with_ramps = True  # type: ignore[attr-defined]  (register() is idempotent)
+    return preprocess_schedules
+
+
 SAMPLERS = {"i2nac": sample_i2nac_params, "inac": sample_inac_params}
 CONVERTERS = {"i2nac": convert_i2nac_params, "inac": convert_inac_params}
 
@@ -118,10 +153,13 @@ def register() -> None:
     """
     import rl_zoo3.hyperparams_opt as hyperparams_opt
     import rl_zoo3.utils as zoo_utils
+    from rl_zoo3.exp_manager import ExperimentManager
 
     zoo_utils.ALGOS.update(ALGOS)  # the dict that rl_zoo3.ALGOS, train, enjoy and exp_manager share
     hyperparams_opt.HYPERPARAMS_SAMPLER.update(SAMPLERS)
     hyperparams_opt.HYPERPARAMS_CONVERTER.update(CONVERTERS)
+    if not getattr(ExperimentManager._preprocess_schedules, "with_ramps", False):
+        ExperimentManager._preprocess_schedules = staticmethod(_with_ramps(ExperimentManager._preprocess_schedules))
 
 
 def _usage() -> str:

@@ -5,10 +5,12 @@ from __future__ import annotations
 import numba
 import numpy as np
 import pytest
+from stable_baselines3.common.callbacks import BaseCallback
 
 from envs.pendulum import PendulumParams, pendulum_reset, pendulum_step
-from sb3_i2nac import I2NAC
+from sb3_i2nac import I2NAC, Ramp
 from sb3_i2nac import kernels as K
+from sb3_i2nac.config import ramp_value
 from sb3_i2nac.sweep.engine import CRITICS, QUANTITIES, LearnerSpec, Population, learner_key
 
 STATE = ("theta", "w", "v", "e", "z", "q", "qdot", "_phi", "active", "diverged_episode", "diverged_quantity")
@@ -271,3 +273,41 @@ def test_kl_policy_step_runs_are_not_continued_from_final_states():
     pop = Population([1e-2], [1e-3], [1e-3], [1e-2], LearnerSpec(policy_step="kl"), seed=0)
     with pytest.raises(ValueError, match="'kl' policy step's running w\\^T F w is not in a store"):
         pop.continue_from(5, np.full(1, -1), np.full(1, -1), pop.theta, pop.w, pop.v)
+
+
+def test_ramped_policy_step_is_the_by_hand_schedule_and_sb3s_ramp():
+    """``alpha_theta_growth``: the engine steps with alpha_theta ramped per episode — the same runs as a constant
+    population whose alpha_theta is set by hand each episode to the ramp's value — and that value is, bit for bit,
+    what SB3 reads from ``Ramp`` at each rollout of ``learn(growth_episodes * episode_steps)``."""
+    spec = LearnerSpec(warmup_episodes=1, episode_steps=50, alpha_theta_growth=4.0, growth_episodes=3)
+    plain = LearnerSpec(warmup_episodes=1, episode_steps=50)
+    base = np.array([1e-3, 2e-3])
+    ramped, by_hand, constant = (Population([1e-2] * 2, [1e-3] * 2, base, [1e-2] * 2, s, seed=4)
+                                 for s in (spec, plain, plain))  # fmt: skip
+    expected = [base, base * 2, base * 3, base * 4, base * 4]  # episodes 0..4: 1x -> 4x over 3 episodes, then held
+    for episode in range(5):
+        np.testing.assert_allclose(spec.alpha_theta_at(base, episode), expected[episode], rtol=1e-12)
+        by_hand.alpha_theta[:] = spec.alpha_theta_at(base, episode)
+        np.testing.assert_array_equal(ramped.run_episode(), by_hand.run_episode())
+        constant.run_episode()
+        np.testing.assert_array_equal(ramped.theta, by_hand.theta)
+    np.testing.assert_array_equal(ramped.alpha_theta, base)  # the base step sizes are kept
+    assert not np.allclose(ramped.theta, constant.theta, rtol=1e-9, atol=0)  # the ramp changed the run
+    assert ramp_value(1.0, 3.0, 1.5) == 1.0 and ramp_value(1.0, 3.0, -0.5) == 3.0  # held at both ends
+
+    seen = []
+
+    class Record(BaseCallback):
+        def _on_rollout_start(self) -> None:
+            seen.append(self.model.lr_schedule(self.model._current_progress_remaining))
+
+        def _on_step(self) -> bool:
+            return True
+
+    model = I2NAC("MlpPolicy", "PendulumSwingUp-v0", seed=0, n_steps=50, learning_rate=Ramp(1e-3, 4e-3))
+    model.learn(3 * 50, callback=Record())
+    assert seen == [float(spec.alpha_theta_at(1e-3, episode)) for episode in range(3)] == [1e-3, 2e-3, 3e-3]
+    exported = ramped.to_model(1)
+    assert exported.learning_rate == Ramp(2e-3, 8e-3)
+    with pytest.raises(ValueError, match="Ramp end must be a finite number >= 0"):
+        Ramp(1e-3, float("nan"))

@@ -102,6 +102,8 @@ def test_grid_fingerprints_do_not_change_without_critic():
         (lambda c: c["learner"].update(gamma=1.5), "learner.gamma"),
         (lambda c: c["learner"].update(policy_step="adam"), "learner.policy_step"),
         (lambda c: c["learner"].update(fisher_rate=0), "learner.fisher_rate"),
+        (lambda c: c["learner"].update(alpha_theta_growth=4), "alpha_theta_growth=4 needs growth_episodes >= 1"),
+        (lambda c: c["learner"].update(alpha_theta_growth=-1, growth_episodes=5), "learner.alpha_theta_growth"),
         (lambda c: c["algorithms"]["NTD"].update(critic="lstd"), "algorithms.NTD.critic"),
         (lambda c: c["algorithms"]["I2NAC"].update(critic=["implicit"]), "algorithms.I2NAC.critic"),
         (lambda c: c["learner"].update(dtype="float32"), "dtype"),  # the retired float32 step: an unknown key

@@ -49,3 +49,33 @@ def test_union_pools_grids_and_refuses_a_shared_set_that_differs(tmp_path):
     second.write_text(json.dumps({"sets": [_row(0, "A", 1e-3, 1e-2, [101, None])]}))
     with pytest.raises(ValueError, match="differs"):
         reach.union([first, second])
+
+
+def _reached(firsts):
+    hits = sorted(f for f in firsts if f is not None)
+    return {"reached": len(hits), "median_episode_reached": hits[len(hits) // 2] if hits else None}
+
+
+def test_pairs_count_runs_by_outcome_in_both_groups():
+    import pytest
+
+    a = [_row(0, "A", 1e-3, 1e-2, [100, None, 300, None]), _row(1, "A", 2e-3, 1e-2, [10, 20, 30, 40]),
+         _row(2, "A", 5e-3, 1e-2, [1, 1, 1, 1])]  # fmt: skip
+    b = [_row(0, "A", 1e-3, 1e-2, [150, 200, None, None]), _row(1, "A", 2e-3, 1e-2, [5, 20, 35, 40]),
+         _row(0, "B", 1e-3, 1e-2, [1, 1, 1, 1])]  # fmt: skip
+    for row in a + b:
+        row.update(_reached(row["first_episode_reached"]))
+    result = reach.pairs(a, b)
+    assert [(s["alpha"], s["both"], s["a_only"], s["b_only"], s["neither"]) for s in result["sets"]] == [
+        (1e-3, 1, 1, 1, 1),
+        (2e-3, 4, 0, 0, 0),
+    ]  # fmt: skip  (set 2 and algorithm B: in one group only)
+    assert result["totals"] == {"both": 5, "a_only": 1, "b_only": 1, "neither": 1}
+    assert result["sign_test_p"] == 1.0
+    assert result["median_episode_gap_both"] == 0  # gaps 50, -5, 0, 5, 0
+    assert "2 shared sets, 8 paired runs: A reaches in 6, B in 6" in reach.pairs_table(result)
+    with pytest.raises(ValueError, match="share no set"):
+        reach.pairs(a[2:], b[2:])
+    b[1]["first_episode_reached"] = [5]
+    with pytest.raises(ValueError, match="4 runs in A, 1 in B"):
+        reach.pairs(a, b)

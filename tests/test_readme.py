@@ -19,7 +19,13 @@ def _python_blocks(*paths: Path) -> list[str]:
 
 def test_every_python_block_is_tested():
     """Each python example of the README and docs/ is run by one of the tests below."""
-    markers = ("I2NAC.load", "sb3_i2nac import updates", "model.observe(", "PendulumSwingUpVecEnv(")
+    markers = (
+        "I2NAC.load",
+        "sb3_i2nac import updates",
+        "model.observe(",
+        "PendulumSwingUpVecEnv(",
+        "learning_rate=Ramp(",
+    )
     for block in _python_blocks(README, *DOCS):
         assert sum(marker in block for marker in markers) == 1, block[:200]
 
@@ -56,6 +62,19 @@ def test_vec_env_example_runs():
     namespace: dict = {}
     exec(compile(block.replace("1_000_000", "3_000"), "docs/guide.md PendulumSwingUpVecEnv", "exec"), namespace)
     assert namespace["model"].num_timesteps == 3_000 and namespace["model"].episodes_completed == 3
+
+
+def test_ramp_example_runs():
+    """The guide's growing-policy-step example, its budget cut: the ramp is the recommended one, read per rollout."""
+    from sb3_i2nac import Ramp
+
+    block = next(block for block in _python_blocks(*DOCS) if "learning_rate=Ramp(" in block)
+    assert "model.learn(3_000_000)" in block
+    namespace: dict = {}
+    exec(compile(block.replace("3_000_000", "2_000"), "docs/guide.md Ramp", "exec"), namespace)
+    model = namespace["model"]
+    assert model.learning_rate == Ramp(2e-5, 8e-5) and model.num_timesteps == 2_000
+    assert model.lr_schedule(model._current_progress_remaining) == 8e-5  # at the end of learn(): the ramp's end
 
 
 def test_update_rules_example_runs():
@@ -142,6 +161,18 @@ def test_results_table_recomputed_from_sets_csv():
     assert "where both survive [" in text
 
 
+def race_module():
+    """benchmarks/race.py as a module (its contenders' settings)."""
+    import importlib.util
+    import sys
+
+    if "race" not in sys.modules:  # registered before it runs: its dataclasses look their module up there
+        spec = importlib.util.spec_from_file_location("race", ROOT / "benchmarks" / "race.py")
+        sys.modules["race"] = importlib.util.module_from_spec(spec)
+        spec.loader.exec_module(sys.modules["race"])
+    return sys.modules["race"]
+
+
 def race_table_lines() -> list[str]:
     """The README's race table rows, from the committed docs/bench/race/race.json."""
     import json
@@ -149,9 +180,9 @@ def race_table_lines() -> list[str]:
     race = json.loads((ROOT / "docs" / "bench" / "race" / "race.json").read_text())["contenders"]
     rows = {
         "ppo_default": "PPO, SB3 defaults",
-        "i2nac_recommended": "I2NAC, recommended setting, SB3 driver (`I2NAC.learn` on the gym env)",
-        "i2nac_recommended_vec": "the same, SB3 driver on `envs.PendulumSwingUpVecEnv` (session 11)",
-        "i2nac_recommended_engine": "the same setting, population engine (one learner)",
+        "i2nac_constant": "I2NAC, sessions 10–11 setting (constant α_θ), SB3 driver (`I2NAC.learn` on the gym env)",
+        "i2nac_constant_vec": "the same, SB3 driver on `envs.PendulumSwingUpVecEnv` (session 11)",
+        "i2nac_constant_engine": "the same setting, population engine (one learner)",
     }
 
     def seconds(value: float | None) -> str:
@@ -173,27 +204,24 @@ def test_race_table_recomputed_from_race_json():
     """The README's race table, from the committed race.json: 10 seeds each, the recommended setting's values."""
     import json
 
-    from sb3_i2nac.demo import RECOMMENDED
-
     race = json.loads((ROOT / "docs" / "bench" / "race" / "race.json").read_text())["contenders"]
     text = README.read_text()
     for line in race_table_lines():
         assert line in text, line
-    for name in ("i2nac_recommended", "i2nac_recommended_engine", "i2nac_recommended_vec"):
+    for name in ("i2nac_constant", "i2nac_constant_engine", "i2nac_constant_vec"):
         assert race[name]["seeds"] == list(range(10)), name
     # the VecEnv gives the gym env's trajectories: the same learning, seed by seed, evaluation for evaluation
     folder = ROOT / "docs" / "bench" / "race"
     for seed in range(10):
         runs = [json.loads((folder / name / f"seed_{seed}.json").read_text()) for name in
-                ("i2nac_recommended", "i2nac_recommended_vec")]  # fmt: skip
+                ("i2nac_constant", "i2nac_constant_vec")]  # fmt: skip
         scores = [[(p["steps"], p["score"]) for p in r["evaluations"]] for r in runs]
         assert scores[0] == scores[1], seed
     more = json.loads((folder / "engine_seeds_10_29" / "race.json").read_text())["contenders"]
-    engine_more = more["i2nac_recommended_engine"]
+    engine_more = more["i2nac_constant_engine"]
     assert engine_more["seeds"] == list(range(10, 30)) and engine_more["reached"] == 15
-    reached = sum(race[n]["reached"] for n in ("i2nac_recommended", "i2nac_recommended_engine")) + 15
+    reached = sum(race[n]["reached"] for n in ("i2nac_constant", "i2nac_constant_engine")) + 15
     assert reached == 30 and "reach in 15: over 40 runs of both drivers the setting reaches 0.8 in 30" in text
     assert race["ppo_default"]["seeds"] == list(range(9))  # seed 9 stopped unfinished (ppo_default_seed_9_stopped.log)
-    hyper = race["i2nac_recommended"]["hyperparameters"]
-    assert hyper["learning_rate"] == RECOMMENDED["alpha_theta"] and hyper["critic"] == RECOMMENDED["critic"]
-    assert race["i2nac_recommended_engine"]["hyperparameters"] == hyper
+    hyper = race["i2nac_constant"]["hyperparameters"]
+    assert hyper == race_module().constant_step() and race["i2nac_constant_engine"]["hyperparameters"] == hyper

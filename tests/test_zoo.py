@@ -171,7 +171,9 @@ def test_configs_cover_every_env_and_build(tmp_path, algo):
         assert type(model) is zoo.ALGOS[algo] and exp.n_timesteps == int(float(entry["n_timesteps"]))
         for key in ("npg_learning_rate", "critic_learning_rate", "gamma", "trace_lambda"):
             assert isinstance(getattr(model, key), float) and getattr(model, key) == pytest.approx(float(entry[key]))
-        assert model.lr_schedule(1.0) == pytest.approx(float(entry["learning_rate"]))
+        rate = entry["learning_rate"]
+        start = zoo.parse_ramp(rate).start if str(rate).startswith(zoo.RAMP_PREFIX) else float(rate)
+        assert model.lr_schedule(1.0) == pytest.approx(start)
         assert model.warmup_episodes == entry["warmup_episodes"] and model.fourier_order == entry["fourier_order"]
         assert model.beta == (float(entry["beta"]) if algo == "i2nac" else 0.0)
         if "policy_kwargs" in entry:  # a string: the zoo evaluates it
@@ -185,7 +187,9 @@ def test_configs_cover_every_env_and_build(tmp_path, algo):
     assert paper["warmup_episodes"] == 100 and paper["fourier_order"] == 7
     if algo == "i2nac":
         rec = RECOMMENDED
-        assert paper["critic"] == rec["critic"] and float(paper["learning_rate"]) == rec["alpha_theta"]
+        ramp = zoo.parse_ramp(paper["learning_rate"])  # the policy step ramps over the entry's n_timesteps
+        assert (ramp.start, ramp.end) == (rec["alpha_theta"], rec["alpha_theta"] * rec["alpha_theta_growth"])
+        assert paper["critic"] == rec["critic"] and float(paper["n_timesteps"]) == 3e6
         assert float(paper["npg_learning_rate"]) == rec["alpha"] and float(paper["beta"]) == rec["beta"]
         assert float(paper["critic_learning_rate"]) == rec["alpha_v"]
     else:
@@ -213,6 +217,23 @@ def test_yaml_string_step_sizes_load(tmp_path):
     model, _ = _experiment(tmp_path, "i2nac", PAPER_ENV, config).setup_experiment()
     assert (model.npg_learning_rate, model.critic_learning_rate, model.beta) == (1e-3, 5e-3, 1e-2)
     assert model.lr_schedule(1.0) == pytest.approx(1e-3) and model.lr_schedule(0.5) == pytest.approx(5e-4)
+
+
+@needs_zoo
+def test_a_ramp_learning_rate_is_the_policy_step_ramp(tmp_path):
+    """``learning_rate: ramp_<start>_<end>`` (the launcher's addition to the zoo's schedules) -> sb3_i2nac.Ramp;
+    a malformed one is refused with its value; numbers and lin_ still go through the zoo's own code."""
+    from sb3_i2nac import Ramp
+
+    config = tmp_path / "ramp.yml"
+    config.write_text(STRING_CONFIG.replace("lin_1e-3", "ramp_1e-5_4e-5"))
+    model, _ = _experiment(tmp_path, "i2nac", PAPER_ENV, config).setup_experiment()
+    assert model.learning_rate == Ramp(1e-5, 4e-5)
+    assert (model.lr_schedule(1.0), model.lr_schedule(0.0)) == (1e-5, 4e-5)
+    assert model.lr_schedule(0.5) == pytest.approx(2.5e-5, rel=1e-12)
+    config.write_text(STRING_CONFIG.replace("lin_1e-3", "ramp_1e-5"))
+    with pytest.raises(ValueError, match="learning_rate 'ramp_1e-5': a ramp is written ramp_<start>_<end>"):
+        _experiment(tmp_path, "i2nac", PAPER_ENV, config).setup_experiment()
 
 
 @needs_zoo

@@ -2,25 +2,27 @@
 #
 #   i2nac-zoo train --algo i2nac --env CartPole-v1 -conf zoo_configs/i2nac.yml
 #
-# learning_rate = alpha_theta (policy step; the zoo also reads "lin_<value>" as a linear schedule),
+# learning_rate = alpha_theta (policy step; the zoo also reads "lin_<value>" as a linear schedule, and
+# i2nac-zoo "ramp_<start>_<end>" as sb3_i2nac.Ramp: start to end linearly over n_timesteps),
 # npg_learning_rate = alpha, critic_learning_rate = alpha_v, beta = beta (>= alpha, Theorem 1).
 # Write numbers so that YAML reads floats: 1.0e-3 or 0.001 (PyYAML reads 1e-3 as the string "1e-3").
 # The library accepts numeric strings for the step sizes, but the zoo converts only learning_rate (a string
-# there must be "lin_<value>"), and continuing training (-i model.zip) passes strings on unconverted.
+# there must be "lin_<value>" or "ramp_<start>_<end>"), and continuing training (-i model.zip) passes strings on unconverted.
 # Anything below can be overridden on the command line: -params learning_rate:1.0e-3 warmup_episodes:5
 
-# The recommended swing-up setting (sb3_i2nac.demo.RECOMMENDED, chosen from the swing-up grids:
-# docs/results/swingup_2_r10_e3000/README.md): implicit critic, small policy step; the rest as the paper.
-# It needs ~2M steps to balance (docs/bench/race/). The library's defaults (sb3_i2nac.DEFAULTS, the paper's
+# The recommended swing-up setting (sb3_i2nac.demo.RECOMMENDED, chosen from the swing-up ramp grids:
+# docs/results/swingup_ramp_r10_e3000/README.md): implicit critic, a small policy step that grows 4x over the
+# run (the ramp runs over n_timesteps: keep 3e6, or scale the ramp with it); the rest as the paper. It needs
+# ~2M steps to balance (docs/bench/race/). The library's defaults (sb3_i2nac.DEFAULTS, the paper's
 # grid) instead: -params learning_rate:1.0e-4 npg_learning_rate:1.0e-3 critic_learning_rate:1.0e-3 beta:1.0e-3 critic:"'td'"
 PendulumSwingUp-v0:
   n_timesteps: !!float 3e6
   policy: 'MlpPolicy'
   critic: 'implicit'
-  learning_rate: 2.0e-5
-  npg_learning_rate: 2.0e-3
-  critic_learning_rate: 2.0e-3
-  beta: 2.0e-3
+  learning_rate: ramp_2.0e-5_8.0e-5
+  npg_learning_rate: 1.0e-3
+  critic_learning_rate: 5.0e-3
+  beta: 1.0e-3
   gamma: 0.98
   trace_lambda: 0.9
   warmup_episodes: 100

@@ -32,7 +32,7 @@ import torch as th
 
 from envs.pendulum import pendulum_spaces
 from sb3_i2nac import kernels as K
-from sb3_i2nac.config import CRITICS, POLICY_STEPS, LearnerSpec
+from sb3_i2nac.config import CRITICS, POLICY_STEPS, LearnerSpec, Ramp
 from sb3_i2nac.policies import I2NACPolicy
 
 __all__ = ["CRITICS", "QUANTITIES", "LearnerSpec", "Population", "critic_codes", "divergence_record_of", "learner_key"]
@@ -71,7 +71,8 @@ class Population:
 
     :param alpha: NPG step size per learner, shape (K,)
     :param alpha_v: critic step size per learner, shape (K,)
-    :param alpha_theta: policy step size per learner, shape (K,)
+    :param alpha_theta: policy step size per learner, shape (K,) (with ``spec.alpha_theta_growth``: at episode 0,
+        ramped from there by :meth:`~sb3_i2nac.config.LearnerSpec.alpha_theta_at`)
     :param beta: implicit regulariser per learner, shape (K,); 0 is NTD (eq. 6)
     :param spec: the shared settings
     :param seed: without ``keys``: learner ``i``'s key is :func:`learner_key` ``(seed, i)``
@@ -168,7 +169,8 @@ class Population:
         K.population_run(
             n_steps, reset, self.episode, counter, warm,
             self.theta, self.w, self.v, self.e, self.z, self.q, self.qdot, self._phi, self.fisher,
-            self.alpha, self.alpha_v, self.alpha_theta, self.beta, self.critic, self.keys,
+            self.alpha, self.alpha_v, self.spec.alpha_theta_at(self.alpha_theta, self.episode), self.beta,
+            self.critic, self.keys,
             self.active, self.diverged_episode, self.diverged_quantity, reward_sum,
             *self._constants,
         )  # fmt: skip
@@ -312,7 +314,9 @@ class Population:
         ``model.predict``, ``save``/``load`` and ``learn(..., reset_num_timesteps=False)`` continue from where
         the engine stopped (the next episode starts from the env's own reset). ``env``: what the model learns
         on (default: ``PendulumSwingUp-v0`` with the population's pendulum constants); ``kwargs`` go to the
-        model (``tensorboard_log``, ``verbose``, ...). A frozen (diverged) learner cannot be exported.
+        model (``tensorboard_log``, ``verbose``, ...). A frozen (diverged) learner cannot be exported. With
+        ``spec.alpha_theta_growth``, the model's ``learning_rate`` is the same ramp as a :class:`~sb3_i2nac.config.
+        Ramp`, which SB3 reads over the next ``learn``'s ``total_timesteps``.
         """
         import dataclasses
 
@@ -333,10 +337,15 @@ class Population:
         beta = float(self.beta[row])
         cls = INAC if beta == 0 else I2NAC
         hyper = {} if beta == 0 else {"beta": beta}
+        alpha_theta = float(self.alpha_theta[row])
+        if spec.alpha_theta_growth != 1.0:  # the same ramp for SB3, over learn(growth_episodes * episode_steps)
+            learning_rate: Any = Ramp(alpha_theta, alpha_theta * spec.alpha_theta_growth)
+        else:
+            learning_rate = alpha_theta
         model = cls(
             "MlpPolicy",
             env,
-            learning_rate=float(self.alpha_theta[row]),
+            learning_rate=learning_rate,
             npg_learning_rate=float(self.alpha[row]),
             critic_learning_rate=float(self.alpha_v[row]),
             critic=CRITICS[int(self.critic[row])],

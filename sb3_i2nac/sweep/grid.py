@@ -8,7 +8,8 @@ A grid file (YAML; see ``zoo_configs/paper_grid.yml``) holds::
     seed: 0                     # root of every random stream
     shard_size: 1024            # learners per shard (a shard is the unit of work, storage and resume)
     learner: {gamma, trace_lambda, warmup_episodes, fourier_order, divergence_threshold,
-              episode_steps, policy_step, fisher_rate, policy_kwargs}   # optional; defaults are LearnerSpec's
+              episode_steps, policy_step, fisher_rate, alpha_theta_growth, growth_episodes,
+              policy_kwargs}                                     # optional; defaults are LearnerSpec's
     algorithms:
       NTD:   {alpha: [...], alpha_v: [...], alpha_theta: [...]}             # beta = 0 (eq. 6)
       I2NAC: {alpha: [...], alpha_v: [...], alpha_theta: [...],

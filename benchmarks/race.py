@@ -16,8 +16,10 @@ rl_zoo3's ``hyperparams/*.yml``: one source of truth), I2NAC with the library's 
 of the 2000-episode I2NAC beta = alpha grid and with the best set of the small-policy-step grid
 (``zoo_configs/swingup_grid.yml``), both read from their committed ``best_sets.json``, and that last set
 trained by the population engine (one learner: the compiled pendulum inside the kernel's loop, no gym env and
-no SB3 loop), exported to an SB3 model for each evaluation; and the library's recommended swing-up setting
-(:data:`sb3_i2nac.demo.RECOMMENDED`), through SB3 and through the engine. ``*_vec``: the same SB3 contender on
+no SB3 loop), exported to an SB3 model for each evaluation; the constant-step swing-up setting recommended in
+sessions 10-11 (:data:`CONSTANT_STEP`, ``i2nac_constant*``), and the library's recommended swing-up setting
+(:data:`sb3_i2nac.demo.RECOMMENDED`, whose policy step ramps over the budget: a :class:`~sb3_i2nac.Ramp` through
+SB3, ``alpha_theta_growth`` on the engine), through SB3 and through the engine. ``*_vec``: the same SB3 contender on
 :class:`envs.PendulumSwingUpVecEnv` (the same trajectories for a seed as on ``make_vec_env``'s DummyVecEnv, so
 the same learning, in less time).
 

@@ -180,6 +180,9 @@ def race_table_lines() -> list[str]:
     race = json.loads((ROOT / "docs" / "bench" / "race" / "race.json").read_text())["contenders"]
     rows = {
         "ppo_default": "PPO, SB3 defaults",
+        "i2nac_recommended_vec": "I2NAC, recommended setting (α_θ ramping 2e-5 → 8e-5), SB3 driver on "
+        "`envs.PendulumSwingUpVecEnv` (session 12)",
+        "i2nac_recommended_engine": "the same setting, population engine (one learner; session 12)",
         "i2nac_constant": "I2NAC, sessions 10–11 setting (constant α_θ), SB3 driver (`I2NAC.learn` on the gym env)",
         "i2nac_constant_vec": "the same, SB3 driver on `envs.PendulumSwingUpVecEnv` (session 11)",
         "i2nac_constant_engine": "the same setting, population engine (one learner)",
@@ -208,8 +211,16 @@ def test_race_table_recomputed_from_race_json():
     text = README.read_text()
     for line in race_table_lines():
         assert line in text, line
-    for name in ("i2nac_constant", "i2nac_constant_engine", "i2nac_constant_vec"):
+    for name in ("i2nac_constant", "i2nac_constant_engine", "i2nac_constant_vec", "i2nac_recommended_vec",
+                 "i2nac_recommended_engine"):  # fmt: skip
         assert race[name]["seeds"] == list(range(10)), name
+    # the recommended setting's rows are the library's RECOMMENDED, its policy step a ramp over the budget
+    from sb3_i2nac.demo import RECOMMENDED
+
+    ramped = race["i2nac_recommended_vec"]["hyperparameters"]
+    assert ramped["learning_rate"] == {"ramp": [RECOMMENDED["alpha_theta"], 4 * RECOMMENDED["alpha_theta"]]}
+    assert RECOMMENDED["alpha_theta_growth"] == 4 and ramped["npg_learning_rate"] == RECOMMENDED["alpha"]
+    assert race["i2nac_recommended_engine"]["hyperparameters"] == ramped
     # the VecEnv gives the gym env's trajectories: the same learning, seed by seed, evaluation for evaluation
     folder = ROOT / "docs" / "bench" / "race"
     for seed in range(10):
@@ -221,7 +232,15 @@ def test_race_table_recomputed_from_race_json():
     engine_more = more["i2nac_constant_engine"]
     assert engine_more["seeds"] == list(range(10, 30)) and engine_more["reached"] == 15
     reached = sum(race[n]["reached"] for n in ("i2nac_constant", "i2nac_constant_engine")) + 15
-    assert reached == 30 and "reach in 15: over 40 runs of both drivers the setting reaches 0.8 in 30" in text
+    assert reached == 30 and "The constant step before it reached in 75 % (30 of 40 seeds over both drivers)" in text
+    ramp_more = more["i2nac_recommended_engine"]
+    assert ramp_more["seeds"] == list(range(10, 30)) and ramp_more["reached"] == 19
+    reached = sum(race[n]["reached"] for n in ("i2nac_recommended_vec", "i2nac_recommended_engine")) + 19
+    from sb3_i2nac.sweep.stats import wilson_interval
+
+    low, high = (round(100 * x) for x in wilson_interval(reached, 40))
+    sentence = f"over 40 runs of both\ndrivers the recommended setting reaches 0.8 in {reached}, 90 % [{low}, {high}]"
+    assert reached == 36 and sentence in text
     assert race["ppo_default"]["seeds"] == list(range(9))  # seed 9 stopped unfinished (ppo_default_seed_9_stopped.log)
     hyper = race["i2nac_constant"]["hyperparameters"]
     assert hyper == race_module().constant_step() and race["i2nac_constant_engine"]["hyperparameters"] == hyper

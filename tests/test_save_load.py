@@ -89,6 +89,23 @@ def test_load_and_continue_equals_continuing_in_memory(tmp_path, model_class):
     _assert_same_state(_state(model), _state(loaded))
 
 
+def test_ramp_policy_step_survives_save_load_and_continues_alike(tmp_path):
+    """A Ramp learning rate is saved with the model; the loaded one continues as the original would."""
+    from sb3_i2nac import Ramp
+
+    model = I2NAC("MlpPolicy", PAPER_ENV, seed=0, warmup_episodes=1, n_steps=250, learning_rate=Ramp(1e-4, 4e-4))
+    model.learn(1500)
+    model.save(tmp_path / "model")
+    model.set_env(make_vec_env(PAPER_ENV, n_envs=1))
+    model.env.seed(7)
+    model.learn(1500, reset_num_timesteps=False)
+    loaded = I2NAC.load(tmp_path / "model", env=make_vec_env(PAPER_ENV, n_envs=1))
+    assert loaded.learning_rate == Ramp(1e-4, 4e-4) and loaded.lr_schedule(0.0) == 4e-4
+    loaded.env.seed(7)
+    loaded.learn(1500, reset_num_timesteps=False)
+    _assert_same_state(_state(model), _state(loaded))
+
+
 @pytest.mark.parametrize("critic", ["implicit", "normalized"])
 def test_critic_survives_save_load_and_is_used(tmp_path, critic):
     """The critic is saved, restored, and a loaded model continues with it exactly as the original."""

@@ -241,6 +241,10 @@ def test_race_table_recomputed_from_race_json():
     low, high = (round(100 * x) for x in wilson_interval(reached, 40))
     sentence = f"over 40 runs of both\ndrivers the recommended setting reaches 0.8 in {reached}, 90 % [{low}, {high}]"
     assert reached == 36 and sentence in text
+    calibration = {name: json.loads((folder / "session12_calibration" / name / "seed_0.json").read_text())
+                   for name in ("ppo_default", "i2nac_recommended_vec")}  # fmt: skip
+    ppo_s, ramp_s = (calibration[n]["at"]["cpu_s"] for n in ("ppo_default", "i2nac_recommended_vec"))
+    assert f"{ppo_s:.1f} s for PPO and {ramp_s:.1f} s for the\nrecommended setting" in text
     assert race["ppo_default"]["seeds"] == list(range(9))  # seed 9 stopped unfinished (ppo_default_seed_9_stopped.log)
     hyper = race["i2nac_constant"]["hyperparameters"]
     assert hyper == race_module().constant_step() and race["i2nac_constant_engine"]["hyperparameters"] == hyper

@@ -248,3 +248,21 @@ def test_race_table_recomputed_from_race_json():
     assert race["ppo_default"]["seeds"] == list(range(9))  # seed 9 stopped unfinished (ppo_default_seed_9_stopped.log)
     hyper = race["i2nac_constant"]["hyperparameters"]
     assert hyper == race_module().constant_step() and race["i2nac_constant_engine"]["hyperparameters"] == hyper
+
+
+def test_beta_rule_comparisons_quoted_in_the_readme_are_the_committed_ones():
+    """The README's beta-rule sentences at 8000 episodes, from the committed paired.json of the compare folders."""
+    import json
+
+    text = " ".join(README.read_text().split())
+    folder = ROOT / "docs" / "results"
+    paired = json.loads((folder / "i2nac_beta_rules_r10_e8000" / "paired.json").read_text())["paired"]
+    pairs = {(p["a"], p["b"]): p for p in paired}
+    for rule, other in (("2alpha", "β = 2α"), ("10alpha", "β = 10α")):
+        p = pairs[("I2NAC beta=alpha", f"I2NAC beta={rule}")]
+        assert (p["only_a_divergent"], p["only_b_divergent"], p["both_divergent"]) == (0, 0, 147), rule
+        low, high = p["mean_b_minus_a_95ci"]
+        numbers = (f"{p['b_higher']} of {p['both_survive']}", f"p = {p['sign_test_p']:.2g}".replace("e-0", "e-"),
+                   f"+{p['mean_b_minus_a']:.3f} [+{low:.3f}, +{high:.3f}]")  # fmt: skip
+        for number in numbers:
+            assert number in text, (other, number)

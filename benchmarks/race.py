@@ -62,6 +62,7 @@ from stable_baselines3.common.evaluation import evaluate_policy
 import sb3_i2nac  # registers PendulumSwingUp-v0
 from envs import PendulumSwingUpVecEnv
 from sb3_i2nac import I2NAC, DivergenceError, Ramp
+from sb3_i2nac.config import alpha_theta_schedule
 from sb3_i2nac.sweep.stats import wilson_interval
 
 ENV_ID = "PendulumSwingUp-v0"
@@ -85,11 +86,10 @@ def i2nac_args(setting: dict[str, Any], **extra: Any) -> dict[str, Any]:
     """A setting in the paper's names (``alpha``, ``alpha_v``, ``alpha_theta``, ``beta``; optionally
     ``alpha_theta_growth``: the policy step ramps from ``alpha_theta`` to that times it over the race's budget,
     :class:`~sb3_i2nac.Ramp`) as I2NAC arguments."""
-    alpha_theta, growth = setting["alpha_theta"], setting.get("alpha_theta_growth", 1.0)
     return {
         "npg_learning_rate": setting["alpha"],
         "critic_learning_rate": setting["alpha_v"],
-        "learning_rate": alpha_theta if growth == 1.0 else Ramp(alpha_theta, alpha_theta * growth),
+        "learning_rate": alpha_theta_schedule(setting["alpha_theta"], setting.get("alpha_theta_growth", 1.0)),
         "beta": setting["beta"],
         **extra,
     }

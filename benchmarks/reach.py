@@ -131,13 +131,18 @@ def table(rows: list[dict[str, Any]], threshold: float, window: int) -> str:
     return "\n".join(lines)
 
 
+def set_key(row: dict[str, Any]) -> tuple:
+    """A set's identity across grids: algorithm, beta and step sizes (by the grid's keys: the same runs)."""
+    return (row["algorithm"], row["beta"], *(row[k] for k in STEP_KEYS))
+
+
 def union(paths: list[Path]) -> list[dict[str, Any]]:
     """The sets of several ``--json`` files as one grid (for :func:`neighbourhoods`); a set in more than one
     file (the same algorithm and step sizes: the same runs, by the grid's keys) must have the same results."""
     rows: dict[tuple, dict[str, Any]] = {}
     for path in paths:
         for r in json.loads(Path(path).read_text())["sets"]:
-            key = (r["algorithm"], r["beta"], *(r[k] for k in STEP_KEYS))
+            key = set_key(r)
             if key in rows and rows[key]["first_episode_reached"] != r["first_episode_reached"]:
                 raise ValueError(f"{path}: set {key} differs from the same set in an earlier file")
             rows[key] = r
@@ -149,18 +154,14 @@ def pairs(a_rows: list[dict[str, Any]], b_rows: list[dict[str, Any]]) -> dict[st
     starts and noise by the grid's keys, e.g. a constant and a ramped policy step): per set and in total, how
     many runs reach in both, in A only, in B only, in neither; the sign test of B-only against A-only runs; and
     the median of (B's first episode - A's) over runs that reach in both."""
-
-    def key(r: dict[str, Any]) -> tuple:
-        return (r["algorithm"], r["beta"], *(r[k] for k in STEP_KEYS))
-
-    b_of = {key(r): r for r in b_rows}
+    b_of = {set_key(r): r for r in b_rows}
     sets, totals, gaps = [], {"both": 0, "a_only": 0, "b_only": 0, "neither": 0}, []
-    for a in sorted(a_rows, key=key):
-        b = b_of.get(key(a))
+    for a in sorted(a_rows, key=set_key):
+        b = b_of.get(set_key(a))
         if b is None:
             continue
         if len(a["first_episode_reached"]) != len(b["first_episode_reached"]):
-            raise ValueError(f"set {key(a)}: {len(a['first_episode_reached'])} runs in A, "
+            raise ValueError(f"set {set_key(a)}: {len(a['first_episode_reached'])} runs in A, "
                              f"{len(b['first_episode_reached'])} in B")  # fmt: skip
         row = {"both": 0, "a_only": 0, "b_only": 0, "neither": 0}
         for fa, fb in zip(a["first_episode_reached"], b["first_episode_reached"], strict=True):

@@ -129,6 +129,13 @@ class Ramp:
         return float(ramp_value(self.start, self.end, progress_remaining))
 
 
+def alpha_theta_schedule(alpha_theta: float, growth: float = 1.0) -> float | Ramp:
+    """SB3's ``learning_rate`` for a policy step ``alpha_theta`` that grows ``growth``-fold over a run: the float
+    itself (``growth`` 1, the paper), else ``Ramp(alpha_theta, alpha_theta * growth)`` — the SB3 face of
+    :attr:`LearnerSpec.alpha_theta_growth`."""
+    return alpha_theta if growth == 1.0 else Ramp(alpha_theta, alpha_theta * growth)
+
+
 @dataclass(frozen=True)
 class LearnerSpec:
     """The settings a population of learners shares (their step sizes, beta and critic are per learner),

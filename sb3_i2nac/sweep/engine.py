@@ -32,7 +32,7 @@ import torch as th
 
 from envs.pendulum import pendulum_spaces
 from sb3_i2nac import kernels as K
-from sb3_i2nac.config import CRITICS, POLICY_STEPS, LearnerSpec, Ramp
+from sb3_i2nac.config import CRITICS, POLICY_STEPS, LearnerSpec, alpha_theta_schedule
 from sb3_i2nac.policies import I2NACPolicy
 
 __all__ = ["CRITICS", "QUANTITIES", "LearnerSpec", "Population", "critic_codes", "divergence_record_of", "learner_key"]
@@ -337,15 +337,11 @@ class Population:
         beta = float(self.beta[row])
         cls = INAC if beta == 0 else I2NAC
         hyper = {} if beta == 0 else {"beta": beta}
-        alpha_theta = float(self.alpha_theta[row])
-        if spec.alpha_theta_growth != 1.0:  # the same ramp for SB3, over learn(growth_episodes * episode_steps)
-            learning_rate: Any = Ramp(alpha_theta, alpha_theta * spec.alpha_theta_growth)
-        else:
-            learning_rate = alpha_theta
         model = cls(
             "MlpPolicy",
             env,
-            learning_rate=learning_rate,
+            # a ramp, if any, is the same for SB3 over learn(growth_episodes * episode_steps)
+            learning_rate=alpha_theta_schedule(float(self.alpha_theta[row]), spec.alpha_theta_growth),
             npg_learning_rate=float(self.alpha[row]),
             critic_learning_rate=float(self.alpha_v[row]),
             critic=CRITICS[int(self.critic[row])],

@@ -68,6 +68,8 @@ from sb3_i2nac.sweep.stats import wilson_interval
 ENV_ID = "PendulumSwingUp-v0"
 EPISODE_LENGTH = 1000
 TARGET = 0.8
+#: the env-step budget of every contender but SAC (whose steps cost ~100x more: 100k, evaluated every 10k)
+BUDGET = 3_000_000
 EVAL_EPISODES = 10
 ROOT = Path(__file__).resolve().parents[1]
 GRID_BEST = ROOT / "docs/results/i2nac_beta_alpha_r10_e2000/best_sets.json"
@@ -145,7 +147,7 @@ class Contender:
     engine: bool = False
 
 
-def _engine(seed: int, kwargs: dict[str, Any], budget: int = 3_000_000) -> Any:
+def _engine(seed: int, kwargs: dict[str, Any], budget: int = BUDGET) -> Any:
     """One I2NAC learner of the population engine (the compiled driver with the pendulum inside its loop); a
     :class:`~sb3_i2nac.Ramp` policy step ramps over ``budget`` steps, as SB3's ``learn(budget)`` reads it."""
     from sb3_i2nac.config import LearnerSpec
@@ -184,40 +186,36 @@ def _i2nac(seed: int, kwargs: dict[str, Any], compiled: bool = False) -> Any:
 
 
 CONTENDERS: dict[str, Contender] = {
-    "ppo_default": Contender(lambda s: _sb3("ppo", s, {}), 3_000_000, 50_000, lambda: "SB3 PPO defaults"),
+    "ppo_default": Contender(lambda s: _sb3("ppo", s, {}), BUDGET, 50_000, lambda: "SB3 PPO defaults"),
     "ppo_zoo": Contender(
-        lambda s: _sb3("ppo", s, zoo_hyperparams("ppo")), 3_000_000, 50_000, lambda: zoo_hyperparams("ppo")
+        lambda s: _sb3("ppo", s, zoo_hyperparams("ppo")), BUDGET, 50_000, lambda: zoo_hyperparams("ppo")
     ),
     "sac_zoo": Contender(
         lambda s: _sb3("sac", s, zoo_hyperparams("sac")), 100_000, 10_000, lambda: zoo_hyperparams("sac")
     ),
-    "i2nac_default": Contender(lambda s: _i2nac(s, {}), 3_000_000, 50_000, lambda: "sb3_i2nac.DEFAULTS"),
-    "i2nac_grid_best": Contender(lambda s: _i2nac(s, grid_best()), 3_000_000, 50_000, grid_best),
-    "i2nac_swingup_best": Contender(lambda s: _i2nac(s, swingup_best()), 3_000_000, 50_000, swingup_best),
+    "i2nac_default": Contender(lambda s: _i2nac(s, {}), BUDGET, 50_000, lambda: "sb3_i2nac.DEFAULTS"),
+    "i2nac_grid_best": Contender(lambda s: _i2nac(s, grid_best()), BUDGET, 50_000, grid_best),
+    "i2nac_swingup_best": Contender(lambda s: _i2nac(s, swingup_best()), BUDGET, 50_000, swingup_best),
     # the same learner trained by the population engine (K = 1): the env is the compiled pendulum inside the
     # kernel's loop, no gym env, no SB3 loop; evaluated as an SB3 model (Population.to_model) like the others
     "i2nac_swingup_best_engine": Contender(
-        lambda s: _engine(s, swingup_best()), 3_000_000, 50_000, swingup_best, engine=True
+        lambda s: _engine(s, swingup_best()), BUDGET, 50_000, swingup_best, engine=True
     ),
     # the setting recommended in sessions 10-11 (constant policy step), through SB3, the engine, SB3 on the VecEnv
-    "i2nac_constant": Contender(lambda s: _i2nac(s, constant_step()), 3_000_000, 50_000, constant_step),
+    "i2nac_constant": Contender(lambda s: _i2nac(s, constant_step()), BUDGET, 50_000, constant_step),
     "i2nac_constant_engine": Contender(
-        lambda s: _engine(s, constant_step()), 3_000_000, 50_000, constant_step, engine=True
+        lambda s: _engine(s, constant_step()), BUDGET, 50_000, constant_step, engine=True
     ),
     # the same through SB3 on envs.PendulumSwingUpVecEnv: the same trajectories as on make_vec_env's env for a
     # seed (so the same learning, evaluation for evaluation), without the DummyVecEnv's per-step Python
-    "i2nac_constant_vec": Contender(
-        lambda s: _i2nac(s, constant_step(), compiled=True), 3_000_000, 50_000, constant_step
-    ),
+    "i2nac_constant_vec": Contender(lambda s: _i2nac(s, constant_step(), compiled=True), BUDGET, 50_000, constant_step),
     # the recommended setting (sb3_i2nac.demo.RECOMMENDED: the policy step ramps over the 3M-step budget)
-    "i2nac_recommended_vec": Contender(
-        lambda s: _i2nac(s, recommended(), compiled=True), 3_000_000, 50_000, recommended
-    ),
+    "i2nac_recommended_vec": Contender(lambda s: _i2nac(s, recommended(), compiled=True), BUDGET, 50_000, recommended),
     "i2nac_recommended_engine": Contender(
-        lambda s: _engine(s, recommended()), 3_000_000, 50_000, recommended, engine=True
+        lambda s: _engine(s, recommended()), BUDGET, 50_000, recommended, engine=True
     ),
     "ppo_default_vec": Contender(
-        lambda s: _sb3("ppo", s, {}, compiled=True), 3_000_000, 50_000, lambda: "SB3 PPO defaults"
+        lambda s: _sb3("ppo", s, {}, compiled=True), BUDGET, 50_000, lambda: "SB3 PPO defaults"
     ),
 }
 

@@ -193,6 +193,11 @@ CONTENDERS: dict[str, Contender] = {
     "sac_zoo": Contender(
         lambda s: _sb3("sac", s, zoo_hyperparams("sac")), 100_000, 10_000, lambda: zoo_hyperparams("sac")
     ),
+    # the same SAC evaluated every 1k steps: sac_zoo reaches at its first evaluation (10k steps), so its time is
+    # only a bound; evaluating does not change the training (deterministic actions, its own env)
+    "sac_zoo_1k": Contender(
+        lambda s: _sb3("sac", s, zoo_hyperparams("sac")), 100_000, 1_000, lambda: zoo_hyperparams("sac")
+    ),
     "i2nac_default": Contender(lambda s: _i2nac(s, {}), BUDGET, 50_000, lambda: "sb3_i2nac.DEFAULTS"),
     "i2nac_grid_best": Contender(lambda s: _i2nac(s, grid_best()), BUDGET, 50_000, grid_best),
     "i2nac_swingup_best": Contender(lambda s: _i2nac(s, swingup_best()), BUDGET, 50_000, swingup_best),
@@ -386,36 +391,53 @@ def report(out: Path) -> dict[str, Any]:
 
 
 def plot(runs_of: dict[str, list[dict[str, Any]]], path: Path) -> None:
+    """Left: every seed's evaluations against training CPU seconds (a dot where it reached, x where it
+    diverged). Right: each contender's seeds on one row at the CPU seconds they reached (a bar at the median
+    over all seeds where more than half reached), the unreached seeds as open circles at the seconds they
+    trained for; contenders sorted by that median, fastest on top."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    fig, ax = plt.subplots(figsize=(9, 5))
-    colours = plt.rcParams["axes.prop_cycle"].by_key()["color"]
-    for i, (name, runs) in enumerate(runs_of.items()):
-        colour = colours[i % len(colours)]
+    cmap = plt.get_cmap("tab20")
+    colour = {name: cmap(i % 20) for i, name in enumerate(runs_of)}
+    fig, (ax, strip) = plt.subplots(1, 2, figsize=(15, 6), gridspec_kw={"width_ratios": [3, 2]})
+    for name, runs in runs_of.items():
         for j, run in enumerate(runs):
             ev = run["evaluations"]
             if not ev:
                 continue
-            ax.plot(
-                [p["cpu_s"] for p in ev],
-                [p["score"] for p in ev],
-                color=colour,
-                alpha=0.5,
-                lw=1,
-                label=f"{name} ({sum(r['reached'] for r in runs)}/{len(runs)} reached)" if j == 0 else None,
-            )
+            label = f"{name} ({sum(r['reached'] for r in runs)}/{len(runs)} reached)" if j == 0 else None
+            ax.plot([p["cpu_s"] for p in ev], [p["score"] for p in ev], color=colour[name], alpha=0.5, lw=1,
+                    label=label)  # fmt: skip
             if run["reached"]:
-                ax.plot(run["at"]["cpu_s"], run["at"]["score"], "o", color=colour, ms=4)
+                ax.plot(run["at"]["cpu_s"], run["at"]["score"], "o", color=colour[name], ms=4)
             elif run["diverged"]:
-                ax.plot(ev[-1]["cpu_s"], ev[-1]["score"], "x", color=colour, ms=6)
+                ax.plot(ev[-1]["cpu_s"], ev[-1]["score"], "x", color=colour[name], ms=6)
     ax.axhline(TARGET, color="k", ls="--", lw=0.8)
     ax.set(xscale="log", xlabel="training CPU seconds (one core; evaluations excluded)",
            ylabel=f"deterministic evaluation, average reward per step ({EVAL_EPISODES} episodes)",
            title=f"{ENV_ID}: time to reach {TARGET} (dot: reached; x: diverged)")  # fmt: skip
-    ax.legend(fontsize=8, loc="lower right")
+    ax.legend(fontsize=7, loc="lower right")
+
+    def median_all(runs: list[dict[str, Any]]) -> float:
+        return statistics.median(r["at"]["cpu_s"] if r["reached"] else math.inf for r in runs)
+
+    order = sorted(runs_of, key=lambda n: (median_all(runs_of[n]), n), reverse=True)
+    for row, name in enumerate(order):
+        runs = runs_of[name]
+        hit = [r["at"]["cpu_s"] for r in runs if r["reached"]]
+        missed = [r["train_cpu_s"] for r in runs if not r["reached"]]
+        strip.plot(hit, [row] * len(hit), "o", color=colour[name], ms=5, alpha=0.8)
+        strip.plot(missed, [row] * len(missed), "o", mfc="none", color=colour[name], ms=5, alpha=0.8)
+        if not math.isinf(median_all(runs)):
+            strip.plot([median_all(runs)] * 2, [row - 0.35, row + 0.35], color="k", lw=2)
+    strip.set_yticks(range(len(order)), [f"{n} ({sum(r['reached'] for r in runs_of[n])}/{len(runs_of[n])})"
+                                         for n in order], fontsize=8)  # fmt: skip
+    strip.set(xscale="log", xlabel="training CPU s to reach 0.8 (open: not reached; at the s trained)",
+              title="per seed; bar: median over all seeds")  # fmt: skip
+    strip.grid(axis="x", alpha=0.3)
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)

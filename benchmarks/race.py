@@ -443,6 +443,24 @@ def plot(runs_of: dict[str, list[dict[str, Any]]], path: Path) -> None:
     plt.close(fig)
 
 
+def machine() -> dict[str, Any]:
+    """What a seed file records of the machine. A seed's run repeats exactly within a session (``ppo_zoo`` seed
+    3 twice in session 14: the same evaluations) but not always across sessions, which may run on other hosts
+    (``ppo_zoo`` seed 0: unreached in 3 M steps in session 13, reached at 50k in session 14): torch picks its
+    float kernels by the CPU (``torch_cpu_capability``), and a last-bit difference grows into another run."""
+    import stable_baselines3
+
+    cpu = ""
+    if Path("/proc/cpuinfo").exists():
+        names = [line.split(":", 1)[1].strip() for line in Path("/proc/cpuinfo").read_text().splitlines()
+                 if line.startswith("model name")]  # fmt: skip
+        cpu = names[0] if names else ""
+    return {"processor": platform.processor(), "cpu": cpu, "cpu_count": os.cpu_count(),
+            "torch": torch.__version__, "torch_cpu_capability": torch.backends.cpu.get_cpu_capability(),
+            "numpy": np.__version__, "stable_baselines3": stable_baselines3.__version__,
+            "sb3_i2nac": sb3_i2nac.__version__}  # fmt: skip
+
+
 def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--contenders", nargs="+", choices=sorted(CONTENDERS), default=[])
@@ -461,9 +479,7 @@ def main(argv: list[str] | None = None) -> None:
                 continue
             print(f"[race] {name} seed {seed} ...", file=sys.stderr, flush=True)
             result = run_one(name, seed)
-            result["machine"] = {"processor": platform.processor(), "cpu_count": os.cpu_count(),
-                                 "torch": torch.__version__, "numpy": np.__version__,
-                                 "sb3_i2nac": sb3_i2nac.__version__}  # fmt: skip
+            result["machine"] = machine()
             path.parent.mkdir(parents=True, exist_ok=True)
             tmp = path.with_suffix(".tmp")
             tmp.write_text(json.dumps(result, indent=2, default=_jsonable) + "\n")

@@ -173,20 +173,42 @@ def race_module():
     return sys.modules["race"]
 
 
-def race_table_lines() -> list[str]:
-    """The README's race table rows, from the committed docs/bench/race/race.json."""
-    import json
-
-    race = json.loads((ROOT / "docs" / "bench" / "race" / "race.json").read_text())["contenders"]
-    rows = {
-        "ppo_default": "PPO, SB3 defaults",
+def race_table_rows() -> dict[str, str]:
+    """The README race table's contenders (race.json's folders) and their labels, in the table's order."""
+    return {
+        "ppo_default": "PPO, SB3 defaults (session 10; seed 9 session 14)",
+        "ppo_zoo": "PPO, rl-zoo3's tuned `Pendulum-v1` hyperparameters (sessions 13–14)",
+        "sac_zoo": "SAC, rl-zoo3's tuned `Pendulum-v1` hyperparameters, 100k-step budget, evaluated every 10k "
+        "(session 13)",
+        "sac_zoo_1k": "the same SAC evaluated every 1k steps (session 13)",
         "i2nac_recommended_vec": "I2NAC, recommended setting (α_θ ramping 2e-5 → 8e-5), SB3 driver on "
         "`envs.PendulumSwingUpVecEnv` (session 12)",
         "i2nac_recommended_engine": "the same setting, population engine (one learner; session 12)",
         "i2nac_constant": "I2NAC, sessions 10–11 setting (constant α_θ), SB3 driver (`I2NAC.learn` on the gym env)",
         "i2nac_constant_vec": "the same, SB3 driver on `envs.PendulumSwingUpVecEnv` (session 11)",
         "i2nac_constant_engine": "the same setting, population engine (one learner)",
+        "i2nac_default": "I2NAC, the library's defaults, SB3 driver on the gym env (sessions 12–13)",
+        "i2nac_grid_best": "I2NAC, best set of the paper grid's 2000-episode β = α slice (TD(λ) critic), SB3 "
+        "driver on the gym env (session 13)",
     }
+
+
+#: the README's table of session 14's head-to-head (one session, the idle machine, one process at a time)
+SESSION14_ROWS = {
+    "ppo_default": "PPO, SB3 defaults",
+    "ppo_zoo": "PPO, rl-zoo3's tuned `Pendulum-v1` hyperparameters",
+    "sac_zoo_1k": "SAC, rl-zoo3's tuned `Pendulum-v1` hyperparameters (100k-step budget, evaluated every 1k)",
+    "i2nac_recommended_vec": "I2NAC, recommended setting, SB3 driver on `envs.PendulumSwingUpVecEnv`",
+    "i2nac_recommended_engine": "I2NAC, recommended setting, population engine (one learner)",
+}
+
+
+def race_table_lines(folder: str = "", rows: dict[str, str] | None = None) -> list[str]:
+    """The README's rows of a race table, from a committed race.json: docs/bench/race/<folder>/race.json."""
+    import json
+
+    race = json.loads((ROOT / "docs" / "bench" / "race" / folder / "race.json").read_text())["contenders"]
+    rows = race_table_rows() if rows is None else rows
 
     def seconds(value: float | None) -> str:
         return "not reached" if value is None else f"{value:.0f}" if value >= 10 else f"{value:.1f}"
@@ -211,9 +233,17 @@ def test_race_table_recomputed_from_race_json():
     text = README.read_text()
     for line in race_table_lines():
         assert line in text, line
-    for name in ("i2nac_constant", "i2nac_constant_engine", "i2nac_constant_vec", "i2nac_recommended_vec",
-                 "i2nac_recommended_engine"):  # fmt: skip
+    assert set(race) == set(race_table_rows())  # every contender of race.json is in the table, with 10 seeds
+    for name in race:
         assert race[name]["seeds"] == list(range(10)), name
+    # the budgets and evaluation intervals the table's header and labels state
+    assert {race[n]["budget"] for n in race if not n.startswith("sac")} == {3_000_000}
+    assert [(race[n]["budget"], race[n]["eval_every"]) for n in ("sac_zoo", "sac_zoo_1k")] == [
+        (100_000, 10_000),
+        (100_000, 1_000),
+    ]
+    assert race["i2nac_grid_best"]["hyperparameters"] == race_module().grid_best()
+    assert race["ppo_zoo"]["hyperparameters"] == race_module().zoo_hyperparams("ppo")
     # the recommended setting's rows are the library's RECOMMENDED, its policy step a ramp over the budget
     from sb3_i2nac.demo import RECOMMENDED
 
@@ -245,9 +275,48 @@ def test_race_table_recomputed_from_race_json():
                    for name in ("ppo_default", "i2nac_recommended_vec")}  # fmt: skip
     ppo_s, ramp_s = (calibration[n]["at"]["cpu_s"] for n in ("ppo_default", "i2nac_recommended_vec"))
     assert f"{ppo_s:.1f} s for PPO and {ramp_s:.1f} s for the\nrecommended setting" in text
-    assert race["ppo_default"]["seeds"] == list(range(9))  # seed 9 stopped unfinished (ppo_default_seed_9_stopped.log)
     hyper = race["i2nac_constant"]["hyperparameters"]
     assert hyper == race_module().constant_step() and race["i2nac_constant_engine"]["hyperparameters"] == hyper
+
+
+def test_session14_head_to_head_from_its_race_json():
+    """The README's head-to-head table (session 14, one session, idle machine) from its race.json, and what the
+    race's README says of repeating a seed: within a session exactly; across sessions I2NAC exactly, PPO not."""
+    import json
+
+    folder = ROOT / "docs" / "bench" / "race"
+    race = json.loads((folder / "session14" / "race.json").read_text())["contenders"]
+    text = README.read_text()
+    for line in race_table_lines("session14", SESSION14_ROWS):
+        assert line in text, line
+    assert set(race) == set(SESSION14_ROWS)
+    for name in race:
+        assert race[name]["seeds"] == list(range(10)), name
+
+    def scores(path: Path) -> list[tuple[int, float]]:
+        return [(p["steps"], p["score"]) for p in json.loads(path.read_text())["evaluations"]]
+
+    def run(name: str, seed: int, session14: bool) -> Path:
+        return folder / ("session14" if session14 else "") / name / f"seed_{seed}.json"
+
+    # race.json's runs from session 14 (ppo_zoo seeds 1-6, ppo_default seed 9; two processes at a time): the
+    # same runs; its PPO and SAC runs from sessions 10 and 13: every one another run of its seed
+    same = {("ppo_zoo", s) for s in range(1, 7)} | {("ppo_default", 9)}
+    for name in ("ppo_default", "ppo_zoo", "sac_zoo_1k"):
+        for seed in range(10):
+            equal = scores(run(name, seed, True)) == scores(run(name, seed, False))
+            assert equal == ((name, seed) in same), (name, seed)
+    # I2NAC's runs repeat across sessions (session 12's race.json rows), score for score
+    for name in ("i2nac_recommended_vec", "i2nac_recommended_engine"):
+        for seed in range(10):
+            assert scores(run(name, seed, True)) == scores(run(name, seed, False)), (name, seed)
+    # the target sentence's ratios: the recommended setting's median over all seeds against each PPO's
+    median = {name: race[name]["median_of_all"]["cpu_s"] for name in race}
+    ramp, zoo, ppo = (median[n] for n in ("i2nac_recommended_vec", "ppo_zoo", "ppo_default"))
+    sentence = f"{ramp / zoo:.2f}× rl-zoo3's tuned PPO ({zoo:.0f} s) and {ramp / ppo:.2f}× PPO's defaults ({ppo:.0f} s)"
+    assert sentence in " ".join(text.split()), sentence
+    machine = json.loads(run("ppo_zoo", 0, True).read_text())["machine"]
+    assert machine["torch_cpu_capability"] and machine["stable_baselines3"]
 
 
 def test_beta_rule_comparisons_quoted_in_the_readme_are_the_committed_ones():

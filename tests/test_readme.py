@@ -173,24 +173,22 @@ def race_module():
     return sys.modules["race"]
 
 
-def race_table_rows() -> dict[str, str]:
-    """The README race table's contenders (race.json's folders) and their labels, in the table's order."""
-    return {
-        "ppo_default": "PPO, SB3 defaults (session 10; seed 9 session 14)",
-        "ppo_zoo": "PPO, rl-zoo3's tuned `Pendulum-v1` hyperparameters (sessions 13–14)",
-        "sac_zoo": "SAC, rl-zoo3's tuned `Pendulum-v1` hyperparameters, 100k-step budget, evaluated every 10k "
-        "(session 13)",
-        "sac_zoo_1k": "the same SAC evaluated every 1k steps (session 13)",
-        "i2nac_recommended_vec": "I2NAC, recommended setting (α_θ ramping 2e-5 → 8e-5), SB3 driver on "
-        "`envs.PendulumSwingUpVecEnv` (session 12)",
-        "i2nac_recommended_engine": "the same setting, population engine (one learner; session 12)",
-        "i2nac_constant": "I2NAC, sessions 10–11 setting (constant α_θ), SB3 driver (`I2NAC.learn` on the gym env)",
-        "i2nac_constant_vec": "the same, SB3 driver on `envs.PendulumSwingUpVecEnv` (session 11)",
-        "i2nac_constant_engine": "the same setting, population engine (one learner)",
-        "i2nac_default": "I2NAC, the library's defaults, SB3 driver on the gym env (sessions 12–13)",
-        "i2nac_grid_best": "I2NAC, best set of the paper grid's 2000-episode β = α slice (TD(λ) critic), SB3 "
-        "driver on the gym env (session 13)",
-    }
+#: the README race table's contenders (race.json's folders) and their labels, in the table's order
+RACE_ROWS = {
+    "ppo_default": "PPO, SB3 defaults (session 10; seed 9 session 14)",
+    "ppo_zoo": "PPO, rl-zoo3's tuned `Pendulum-v1` hyperparameters (sessions 13–14)",
+    "sac_zoo": "SAC, rl-zoo3's tuned `Pendulum-v1` hyperparameters, 100k-step budget, evaluated every 10k (session 13)",
+    "sac_zoo_1k": "the same SAC evaluated every 1k steps (session 13)",
+    "i2nac_recommended_vec": "I2NAC, recommended setting (α_θ ramping 2e-5 → 8e-5), SB3 driver on "
+    "`envs.PendulumSwingUpVecEnv` (session 12)",
+    "i2nac_recommended_engine": "the same setting, population engine (one learner; session 12)",
+    "i2nac_constant": "I2NAC, sessions 10–11 setting (constant α_θ), SB3 driver (`I2NAC.learn` on the gym env)",
+    "i2nac_constant_vec": "the same, SB3 driver on `envs.PendulumSwingUpVecEnv` (session 11)",
+    "i2nac_constant_engine": "the same setting, population engine (one learner)",
+    "i2nac_default": "I2NAC, the library's defaults, SB3 driver on the gym env (sessions 12–13)",
+    "i2nac_grid_best": "I2NAC, best set of the paper grid's 2000-episode β = α slice (TD(λ) critic), SB3 "
+    "driver on the gym env (session 13)",
+}
 
 
 #: the README's table of session 14's head-to-head (one session, the idle machine, one process at a time)
@@ -203,12 +201,11 @@ SESSION14_ROWS = {
 }
 
 
-def race_table_lines(folder: str = "", rows: dict[str, str] | None = None) -> list[str]:
+def race_table_lines(folder: str = "", rows: dict[str, str] = RACE_ROWS) -> list[str]:
     """The README's rows of a race table, from a committed race.json: docs/bench/race/<folder>/race.json."""
     import json
 
     race = json.loads((ROOT / "docs" / "bench" / "race" / folder / "race.json").read_text())["contenders"]
-    rows = race_table_rows() if rows is None else rows
 
     def seconds(value: float | None) -> str:
         return "not reached" if value is None else f"{value:.0f}" if value >= 10 else f"{value:.1f}"
@@ -233,7 +230,7 @@ def test_race_table_recomputed_from_race_json():
     text = README.read_text()
     for line in race_table_lines():
         assert line in text, line
-    assert set(race) == set(race_table_rows())  # every contender of race.json is in the table, with 10 seeds
+    assert set(race) == set(RACE_ROWS)  # every contender of race.json is in the table, with 10 seeds
     for name in race:
         assert race[name]["seeds"] == list(range(10)), name
     # the budgets and evaluation intervals the table's header and labels state

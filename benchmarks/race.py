@@ -446,8 +446,9 @@ def plot(runs_of: dict[str, list[dict[str, Any]]], path: Path) -> None:
 def machine() -> dict[str, Any]:
     """What a seed file records of the machine. A seed's run repeats exactly within a session (``ppo_zoo`` seed
     3 twice in session 14: the same evaluations) but not always across sessions, which may run on other hosts
-    (``ppo_zoo`` seed 0: unreached in 3 M steps in session 13, reached at 50k in session 14): torch picks its
-    float kernels by the CPU (``torch_cpu_capability``), and a last-bit difference grows into another run."""
+    (``ppo_zoo`` seed 0: unreached in 3 M steps in session 13, reached at 50k in session 14). The likely cause,
+    not proven: torch picks its float kernels by the CPU (``torch_cpu_capability``), and a last-bit difference
+    grows into another run."""
     import stable_baselines3
 
     cpu = ""

@@ -27,10 +27,17 @@ for spec in CONFIG["algorithms"].values():
 
 @pytest.fixture(scope="module")
 def stores(tmp_path_factory):
-    """The whole grid in one store, and the same grid as two slices (NTD; I2NAC) in two."""
+    """The whole grid in one store, the same grid as two slices (NTD; I2NAC) in two, and as two step-size
+    parts (alpha = 1; alpha = 1e-2, 1e-3) in two more."""
     root = tmp_path_factory.mktemp("compare")
-    for name, keep in (("whole", None), ("ntd", ["NTD"]), ("i2nac", ["I2NAC"])):
-        run_grid(parse_grid(CONFIG, algorithms=keep), root / name, progress=False)
+    for name, keep, step_sizes in (
+        ("whole", None, None),
+        ("ntd", ["NTD"], None),
+        ("i2nac", ["I2NAC"], None),
+        ("alpha_1", None, {"alpha": [1.0]}),
+        ("alpha_small", None, {"alpha": [1e-2, 1e-3]}),
+    ):
+        run_grid(parse_grid(CONFIG, algorithms=keep, step_sizes=step_sizes), root / name, progress=False)
         write_report(root / name)
     return root
 
@@ -45,6 +52,19 @@ def test_slices_compared_equal_the_whole_store(stores, tmp_path):
     assert len(names) == sum("(all beta)" not in t["group"] for t in sliced["table1"]) + 1  # a map per group
     assert all(Path(p).stat().st_size > 0 for p in sliced["figures"])
     assert json.loads((tmp_path / "b" / "paired.json").read_text())["paired"] == sliced["paired"]
+
+
+def test_step_size_parts_compared_equal_the_whole_store(stores, tmp_path):
+    """A grid run as two --step-sizes parts (one store each): compare joins each group's rows from both, and
+    Table 1, the paired comparisons and the learning speeds equal the whole store's."""
+    whole = write_comparison([stores / "whole"], tmp_path / "a")
+    parts = write_comparison([stores / "alpha_1", stores / "alpha_small"], tmp_path / "b")
+    assert len(load_stores([stores / "alpha_1"])[0]) < len(load_stores([stores / "alpha_small"])[0])
+    assert whole["table1"] == parts["table1"]
+    assert whole["paired"] == parts["paired"]
+    assert whole["learning_speed"] == parts["learning_speed"]
+    assert [t["sets"] for t in parts["table1"]] == [t["sets"] for t in whole["table1"]]
+    assert all(t["divergent_sets"] >= 1 for t in parts["table1"] if t["group"] == "NTD")  # NTD at alpha = 1
 
 
 def test_paired_counts_recomputed_from_the_raw_runs(stores, tmp_path):
@@ -104,7 +124,10 @@ def test_stores_that_are_not_paired_are_refused(stores, tmp_path, capsys):
     write_report(other)
     with pytest.raises(ValueError, match=r"its \['seed'\] differ"):
         load_stores([stores / "ntd", other])
-    with pytest.raises(ValueError, match="the group 'NTD' is also in"):
+    twice = r"the set 'NTD' \(alpha, alpha_v, alpha_theta = 0.001, 0.001, 0.001\) is also in"
+    with pytest.raises(ValueError, match=twice):
         load_stores([stores / "ntd", stores / "whole"])
+    with pytest.raises(ValueError, match=r"the set 'I2NAC beta=1' \(alpha, alpha_v, alpha_theta = 1, .*is also in"):
+        load_stores([stores / "alpha_1", stores / "i2nac"])
     assert cli_main(["compare", str(stores / "ntd"), str(tmp_path / "nothing"), "--out", str(tmp_path / "x")]) == 2
     assert "needs manifest.json and sets.csv" in capsys.readouterr().err

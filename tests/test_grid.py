@@ -203,15 +203,22 @@ def test_results_do_not_depend_on_the_shard_size():
     _assert_same_runs(a, b)
 
 
-@pytest.mark.parametrize("selection", [dict(beta_rules=["alpha"]), dict(algorithms=["I2NAC"])])
+@pytest.mark.parametrize(
+    "selection", [dict(beta_rules=["alpha"]), dict(algorithms=["I2NAC"]), dict(step_sizes={"alpha": [1e-2]})]
+)
 def test_a_slice_runs_as_in_the_whole_grid(selection):
-    """A slice of the grid (--beta-rules, --algorithms): its runs are the whole grid's same runs, bit for bit."""
+    """A slice of the grid (--beta-rules, --algorithms, --step-sizes): its runs are the whole grid's same runs,
+    bit for bit."""
     whole, part = parse_grid(TINY), parse_grid(TINY, **selection)
     assert part.num_runs < whole.num_runs
     if "algorithms" in selection:
         assert {s.algorithm for s in part.sets} == {"I2NAC"}
-    else:
+    elif "beta_rules" in selection:
         assert {s.beta_rule for s in part.sets} == {"0", "alpha"}
+    else:
+        assert [(s.algorithm, s.beta_rule, s.alpha) for s in part.sets] == [
+            ("NTD", "0", 1e-2), ("I2NAC", "alpha", 1e-2), ("I2NAC", "1", 1e-2)
+        ]  # fmt: skip
     a, b = _results_by_run(whole), _results_by_run(part)
     assert set(b) < set(a)
     _assert_same_runs(a, b)
@@ -277,6 +284,41 @@ def test_beta_rule_slice():
     assert len(grid.sets) == 343 + 343 and {s.beta_rule for s in grid.sets if s.algorithm == "I2NAC"} == {"alpha"}
     with pytest.raises(GridError, match="3alpha"):
         parse_grid(TINY, beta_rules=["3alpha"])
+
+
+def test_step_size_parts_of_the_paper_grid():
+    """--step-sizes cuts every entry's list to the kept values, in the file's order: the parts of a grid too long
+    for one session are disjoint and together its whole grid; unknown keys, values no list holds, an algorithm
+    left with no set and unreadable values are refused, naming them."""
+    path = Path(__file__).resolve().parents[1] / "zoo_configs" / "paper_grid_implicit_critic.yml"
+    whole = load_grid(path, algorithms=["I2NAC_implicit"], beta_rules=["alpha"])
+    thetas = sorted({s.alpha_theta for s in whole.sets}, reverse=True)
+    first = load_grid(path, algorithms=["I2NAC_implicit"], beta_rules=["alpha"], step_sizes={"alpha_theta": thetas[:4]})
+    last = load_grid(path, algorithms=["I2NAC_implicit"], beta_rules=["alpha"], step_sizes={"alpha_theta": thetas[4:]})
+    assert (len(whole.sets), len(first.sets), len(last.sets)) == (343, 196, 147)
+    key = lambda s: (s.alpha, s.alpha_v, s.alpha_theta)  # noqa: E731
+    assert not {key(s) for s in first.sets} & {key(s) for s in last.sets}
+    assert sorted(map(key, first.sets + last.sets)) == sorted(map(key, whole.sets))
+    assert [key(s) for s in first.sets] == [key(s) for s in whole.sets if s.alpha_theta in thetas[:4]]  # file order
+    assert first.fingerprint() != whole.fingerprint() != last.fingerprint()
+    one = parse_grid(TINY, step_sizes={"alpha": 0.01, "alpha_v": [1e-3]})  # a bare number is a one-value list
+    assert {s.alpha for s in one.sets} == {1e-2} and len(one.sets) == 3
+    with pytest.raises(GridError, match=r"unknown step size 'beta'"):
+        parse_grid(TINY, step_sizes={"beta": [1]})
+    with pytest.raises(GridError, match=r"--step-sizes alpha: alpha=\[0.5\] not in any algorithm's alpha list"):
+        parse_grid(TINY, step_sizes={"alpha": [1e-2, 0.5]})
+    with pytest.raises(GridError, match=r"--step-sizes alpha_v: step sizes must be finite and > 0"):
+        parse_grid(TINY, step_sizes={"alpha_v": [-1]})
+    lopsided = tiny()
+    lopsided["algorithms"]["NTD"]["alpha"] = [1.0]
+    with pytest.raises(GridError, match=r"algorithms.NTD: no set has the kept step sizes alpha=\[0.01\]"):
+        parse_grid(lopsided, step_sizes={"alpha": [1e-2]})
+    assert len(parse_grid(lopsided, step_sizes={"alpha": [1e-2]}, algorithms=["I2NAC"]).sets) == 2
+    cli = [sys.executable, "-m", "sb3_i2nac.sweep.cli", "run", str(path), "--out", "unused", "--step-sizes"]
+    out = subprocess.run([*cli, "alpha=[1e-9]"], capture_output=True, text=True)
+    assert out.returncode == 2 and "--step-sizes alpha: alpha=[1e-09] not in any" in out.stderr
+    out = subprocess.run([*cli, "alpha"], capture_output=True, text=True)
+    assert out.returncode == 2 and "--step-sizes: expected KEY=VALUE, got 'alpha'" in out.stderr
 
 
 def test_algorithm_selection():

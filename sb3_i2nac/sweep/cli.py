@@ -1,7 +1,8 @@
 """``i2nac-sweep``: run a step-size grid with the population engine, and report it.
 
 i2nac-sweep run CONFIG --out DIR [--episodes E] [--runs N]
-                [--algorithms NAME ...] [--beta-rules RULE ...] [--shard-size K] [--learner KEY=VALUE ...]
+                [--algorithms NAME ...] [--beta-rules RULE ...] [--step-sizes KEY=[V,...] ...]
+                [--shard-size K] [--learner KEY=VALUE ...]
                 [--no-progress]
                 [--workers N] [--threads T] [--checkpoint-seconds S] [--continue-from OLD]
                 [--executor local|ray] [--address auto|HOST:PORT] [--shards-per-worker N] [--ray-num-cpus N]
@@ -40,7 +41,7 @@ class _UsageError(Exception):
     """Arguments that do not go together: ``main`` reports them as argparse does (usage, exit code 2)."""
 
 
-def _key_values(items: list[str] | None) -> dict[str, object] | None:
+def _key_values(items: list[str] | None, flag: str = "--learner") -> dict[str, object] | None:
     """``["gamma=0.99", "policy_kwargs.init_scale=1"]`` -> ``{"gamma": 0.99, ...}`` (values read as YAML)."""
     import yaml
 
@@ -50,8 +51,11 @@ def _key_values(items: list[str] | None) -> dict[str, object] | None:
     for item in items:
         key, sep, value = item.partition("=")
         if not sep or not key:
-            raise ValueError(f"--learner: expected KEY=VALUE, got {item!r}")
-        out[key] = yaml.safe_load(value)
+            raise ValueError(f"{flag}: expected KEY=VALUE, got {item!r}")
+        try:
+            out[key] = yaml.safe_load(value)
+        except yaml.YAMLError:
+            raise ValueError(f"{flag} {key}: cannot read {value!r} (YAML)") from None
     return out
 
 
@@ -66,6 +70,14 @@ def _parser() -> argparse.ArgumentParser:
     run.add_argument("--runs", type=int, default=None, help="override the file's runs per set")
     run.add_argument("--algorithms", nargs="+", default=None, help="keep only these algorithms of the file")
     run.add_argument("--beta-rules", nargs="+", default=None, help="keep only these beta entries, e.g. alpha")
+    run.add_argument(
+        "--step-sizes",
+        nargs="+",
+        default=None,
+        metavar="KEY=[V,...]",
+        help="keep only these values of a step-size list, e.g. alpha_theta=[1e-4,5e-5] (a part of the grid whose "
+        "runs are the whole grid's; compare joins the parts' reports)",
+    )
     run.add_argument("--shard-size", type=int, default=None, help="override the file's learners per shard")
     run.add_argument(
         "--learner",
@@ -147,6 +159,7 @@ def _run(args: argparse.Namespace) -> int:
     try:  # before anything is loaded or written
         check_options(args.executor, **options, continue_from=args.continue_from, names=FLAGS)
         overrides = _key_values(args.learner)
+        step_sizes = _key_values(args.step_sizes, "--step-sizes")
     except ValueError as err:
         raise _UsageError(str(err)) from None
     try:
@@ -158,6 +171,7 @@ def _run(args: argparse.Namespace) -> int:
             beta_rules=args.beta_rules,
             shard_size=args.shard_size,
             algorithms=args.algorithms,
+            step_sizes=step_sizes,
         )
     except (GridError, OSError) as err:
         print(f"i2nac-sweep: {args.config}: {err}", file=sys.stderr)

@@ -41,11 +41,13 @@ Triple = tuple[float, float, float]
 def load_stores(folders: list[str | Path]) -> tuple[list[dict[str, Any]], dict[str, Any]]:
     """The rows of every store's ``sets.csv`` (with ``store``: the folder) and the settings they share.
 
-    Raises ``ValueError`` if the stores differ in seed, runs, episodes or learner settings (their triples
-    would not be paired), or if two stores hold the same group."""
+    A group may lie in several stores — parts of one grid run with ``--step-sizes`` (e.g. alpha_theta's first
+    four values in one store, the last three in another): their rows are joined. Raises ``ValueError`` if the
+    stores differ in seed, runs, episodes or learner settings (their triples would not be paired), or if two
+    stores hold the same set (group and step-size triple)."""
     rows: list[dict[str, Any]] = []
     shared: dict[str, Any] | None = None
-    owner: dict[str, str] = {}
+    owner: dict[tuple[str, Triple], str] = {}
     for folder in map(Path, folders):
         try:
             config = json.loads((folder / "manifest.json").read_text())["config"]
@@ -58,10 +60,14 @@ def load_stores(folders: list[str | Path]) -> tuple[list[dict[str, Any]], dict[s
         elif settings != shared:
             differ = [key for key in SHARED_KEYS if settings[key] != shared[key]]
             raise ValueError(f"{folder}: its {differ} differ from {folders[0]}'s; its sets are not paired with theirs")
-        for group in {_group_key(r) for r in mine}:
-            if group in owner:
-                raise ValueError(f"{folder}: the group {group!r} is also in {owner[group]}")
-            owner[group] = str(folder)
+        for key in sorted({(_group_key(r), _triple(r)) for r in mine}):
+            if key in owner:
+                group, (a, av, at) = key
+                raise ValueError(
+                    f"{folder}: the set {group!r} (alpha, alpha_v, alpha_theta = {a:g}, {av:g}, {at:g}) is also in "
+                    f"{owner[key]}"
+                )
+            owner[key] = str(folder)
         rows += [{**r, "store": str(folder)} for r in mine]
     if shared is None:
         raise ValueError("no store given")

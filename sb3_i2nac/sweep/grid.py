@@ -173,14 +173,19 @@ def parse_grid(
     shard_size: int | None = None,
     algorithms: list[str] | None = None,
     learner: dict[str, Any] | None = None,
+    step_sizes: dict[str, Any] | None = None,
 ) -> Grid:
     """Validate a grid mapping (before any compute) and expand its sets.
 
     Overrides replace the file's counts; ``algorithms`` keeps only those algorithm entries (in the file's
     order); ``beta_rules`` keeps only those beta entries (as written in the file, e.g. ``["alpha"]`` for the
-    paper's beta = alpha slice); ``shard_size`` the learners per shard; ``learner`` sets learner settings,
-    dotted keys reaching into ``policy_kwargs`` (``{"policy_kwargs.init_scale": 1.0}``). The overrides become
-    part of the config (and of its fingerprint; a run's random stream does not depend on its shard).
+    paper's beta = alpha slice); ``step_sizes`` keeps only those values of a step-size list
+    (``{"alpha_theta": [1e-4, 5e-5]}``: every entry's ``alpha_theta`` cut to them, in the file's order; a grid
+    too long for one machine's session runs as parts of this kind, whose runs are the whole grid's and whose
+    reports ``i2nac-sweep compare`` joins); ``shard_size`` the learners per shard; ``learner`` sets learner
+    settings, dotted keys reaching into ``policy_kwargs`` (``{"policy_kwargs.init_scale": 1.0}``). The
+    overrides become part of the config (and of its fingerprint; a run's random stream does not depend on its
+    shard).
     """
     if not isinstance(config, dict):
         raise GridError(f"a grid file must hold a mapping, got {type(config).__name__}")
@@ -203,6 +208,8 @@ def parse_grid(
         config["algorithms"] = _select_algorithms(config.get("algorithms"), algorithms)
     if beta_rules is not None:
         config["algorithms"] = _select_beta_rules(config.get("algorithms"), beta_rules)
+    if step_sizes is not None:
+        config["algorithms"] = _select_step_sizes(config.get("algorithms"), step_sizes)
     _positive_int("episodes", config["episodes"])
     _positive_int("runs", config["runs"])
     _positive_int("shard_size", config["shard_size"])
@@ -310,6 +317,66 @@ def _select_beta_rules(algorithms: Any, keep: list[str]) -> dict[str, Any]:
     return out
 
 
+def _select_step_sizes(algorithms: Any, keep: dict[str, Any]) -> dict[str, Any]:
+    """The entries with each named step-size list cut to the kept values (an entry left with none is dropped)."""
+    if not isinstance(algorithms, dict):
+        raise GridError("algorithms: expected a mapping")
+    if not isinstance(keep, dict) or not keep:
+        raise GridError("--step-sizes: expected KEY=[values] with KEY one of " + ", ".join(STEP_KEYS))
+    wanted: dict[str, list[float]] = {}
+    for key, values in keep.items():
+        if key not in STEP_KEYS:
+            raise GridError(f"--step-sizes: unknown step size {key!r}; allowed: {list(STEP_KEYS)}")
+        values = values if isinstance(values, list) else [values]
+        if not values:
+            raise GridError(f"--step-sizes {key}: expected a non-empty list of step sizes")
+        wanted[key] = [_positive_number(f"--step-sizes {key}", v) for v in values]
+    found: dict[str, set[float]] = {key: set() for key in wanted}
+
+    def select(spec: Any) -> Any:
+        """The entry with only the wanted values (None: one of its lists has none of them)."""
+        if not isinstance(spec, dict):
+            return spec  # refused, naming the entry, by the expansion
+        out = dict(spec)
+        for key, values in wanted.items():
+            listed = spec.get(key)
+            if not isinstance(listed, list):
+                return spec  # refused by the expansion
+            out[key] = [x for x in listed if _is_number(x) and float(x) in values]
+            if not out[key]:
+                return None
+        for key in wanted:
+            found[key].update(float(x) for x in out[key])
+        return out
+
+    kept = {}
+    for name, spec in algorithms.items():
+        entries = spec if isinstance(spec, list) else [spec]
+        kept[name] = [entry for entry in map(select, entries) if entry is not None]
+    for key, values in wanted.items():
+        missing = [v for v in values if v not in found[key]]
+        if missing:
+            raise GridError(f"--step-sizes {key}: {_listing({key: missing})} not in any algorithm's {key} list")
+    out = {}
+    for name, spec in algorithms.items():
+        if not kept[name]:
+            raise GridError(f"algorithms.{name}: no set has the kept step sizes {_listing(wanted)}")
+        out[name] = kept[name] if isinstance(spec, list) else kept[name][0]
+    return out
+
+
+def _listing(values: dict[str, list[float]]) -> str:
+    return ", ".join(f"{key}=[{', '.join(f'{v:g}' for v in vs)}]" for key, vs in values.items())
+
+
+def _is_number(value: Any) -> bool:
+    try:
+        float(value)
+    except (TypeError, ValueError):
+        return False
+    return not isinstance(value, bool)
+
+
 def _override_learner(settings: dict[str, Any], overrides: dict[str, Any]) -> dict[str, Any]:
     """``settings`` with ``overrides`` applied: ``"gamma"`` replaces a setting, ``"policy_kwargs.init_scale"``
     one policy keyword (unknown names fail in the validation that follows)."""
@@ -344,8 +411,8 @@ def _validate_learner(learner: dict[str, Any]) -> None:
 
 
 def load_grid(path: str | Path, **overrides: Any) -> Grid:
-    """Read and validate a grid file; ``overrides`` (episodes, runs, beta_rules, shard_size, algorithms)
-    as in :func:`parse_grid`."""
+    """Read and validate a grid file; ``overrides`` (episodes, runs, beta_rules, step_sizes, shard_size,
+    algorithms, learner) as in :func:`parse_grid`."""
     try:
         config = yaml.safe_load(Path(path).read_text())
     except yaml.YAMLError as err:

@@ -201,11 +201,13 @@ SESSION14_ROWS = {
 }
 
 
-def race_table_lines(folder: str = "", rows: dict[str, str] = RACE_ROWS) -> list[str]:
-    """The README's rows of a race table, from a committed race.json: docs/bench/race/<folder>/race.json."""
+def race_table_lines(folder: str = "", rows: dict[str, str] = RACE_ROWS, race: dict | None = None) -> list[str]:
+    """The README's rows of a race table, from a committed race.json: docs/bench/race/<folder>/race.json (or
+    from ``race``: contender -> its summary, e.g. ``race.summarise`` over some of its seed files)."""
     import json
 
-    race = json.loads((ROOT / "docs" / "bench" / "race" / folder / "race.json").read_text())["contenders"]
+    if race is None:
+        race = json.loads((ROOT / "docs" / "bench" / "race" / folder / "race.json").read_text())["contenders"]
 
     def seconds(value: float | None) -> str:
         return "not reached" if value is None else f"{value:.0f}" if value >= 10 else f"{value:.1f}"
@@ -274,6 +276,73 @@ def test_race_table_recomputed_from_race_json():
     assert f"{ppo_s:.1f} s for PPO and {ramp_s:.1f} s for the\nrecommended setting" in text
     hyper = race["i2nac_constant"]["hyperparameters"]
     assert hyper == race_module().constant_step() and race["i2nac_constant_engine"]["hyperparameters"] == hyper
+
+
+#: the race README's tables (docs/bench/race/README.md), session by session: contender -> (its row label,
+#: the folder under docs/bench/race holding its seed files, the seeds the table was made of)
+RACE_README_TABLES = {
+    "session 10": {
+        "ppo_default": ("PPO, SB3 defaults", "", range(9)),  # seed 9 ran in session 14 (the full record)
+        "i2nac_constant": ("I2NAC, constant-step setting (sessions 10–11), SB3 driver", "", range(10)),
+        "i2nac_constant_engine": ("the same setting, population engine (one learner)", "", range(10)),
+    },
+    "session 11": {
+        "i2nac_constant_vec": ("I2NAC, constant-step setting, SB3 driver on `PendulumSwingUpVecEnv`", "", range(10)),
+    },
+    "session 12": {
+        "i2nac_recommended_vec": (
+            "I2NAC, recommended setting (ramped α_θ), SB3 driver on `PendulumSwingUpVecEnv`",
+            "",
+            range(10),
+        ),
+        "i2nac_recommended_engine": ("the same setting, population engine (one learner)", "", range(10)),
+    },
+    "session 13": {
+        "ppo_zoo": (
+            "PPO, rl-zoo3's tuned `Pendulum-v1` values (seeds 0, 7–9 session 13; 1–6 session 14)",
+            "",
+            range(10),
+        ),
+        "sac_zoo": ("SAC, rl-zoo3's tuned `Pendulum-v1` values (100k steps, evaluated every 10k)", "", range(10)),
+        "sac_zoo_1k": ("the same SAC evaluated every 1k steps", "", range(10)),
+        "i2nac_default": ("I2NAC, the library's defaults (seeds 0–3 at session 12's end, idle)", "", range(10)),
+        "i2nac_grid_best": ("I2NAC, best set of the 2000-episode β = α grid slice (TD(λ) critic)", "", range(10)),
+    },
+    "session 14": {
+        "ppo_default": ("PPO, SB3 defaults", "session14", range(10)),
+        "ppo_zoo": ("PPO, rl-zoo3's tuned `Pendulum-v1` values", "session14", range(10)),
+        "sac_zoo_1k": (
+            "SAC, rl-zoo3's tuned `Pendulum-v1` values (100k steps, evaluated every 1k)",
+            "session14",
+            range(10),
+        ),
+        "i2nac_recommended_vec": (
+            "I2NAC, recommended setting, SB3 driver on `PendulumSwingUpVecEnv`",
+            "session14",
+            range(10),
+        ),
+        "i2nac_recommended_engine": ("the same setting, population engine (one learner)", "session14", range(10)),
+    },
+}
+
+
+def test_race_readme_tables_recomputed_from_the_seed_files():
+    """Every row of the race README's tables, recomputed by the race's own summary from the committed seed files
+    it was made of (the session-10 PPO row from seeds 0-8: seed 9 is session 14's run)."""
+    import json
+
+    race = race_module()
+    folder = ROOT / "docs" / "bench" / "race"
+    text = (folder / "README.md").read_text()
+    rows = [line for line in text.splitlines() if line.startswith("| ") and not line.startswith("| contender")]
+    expected = []
+    for table in RACE_README_TABLES.values():
+        for name, (label, where, seeds) in table.items():
+            runs = [json.loads((folder / where / name / f"seed_{seed}.json").read_text()) for seed in seeds]
+            expected += race_table_lines(rows={name: label}, race={name: race.summarise(runs)})
+    for line in expected:
+        assert line in rows, line
+    assert len(rows) == len(expected)  # every table row of the README is one of them
 
 
 def test_session14_head_to_head_from_its_race_json():

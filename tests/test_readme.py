@@ -401,3 +401,42 @@ def test_beta_rule_comparisons_quoted_in_the_readme_are_the_committed_ones():
                    f"+{p['mean_b_minus_a']:.3f} [+{low:.3f}, +{high:.3f}]")  # fmt: skip
         for number in numbers:
             assert number in text, (other, number)
+    p = pairs[("I2NAC beta=alpha", "I2NAC beta=1")]  # beta = 1: the same divergence, lower where both survive
+    assert (p["only_a_divergent"], p["only_b_divergent"], p["both_divergent"]) == (0, 0, 147)
+    low, high = p["mean_b_minus_a_95ci"]
+    sentence = (f"lower than β = α in {p['a_higher']} of {p['both_survive']}, p = {p['sign_test_p']:.2g}, "
+                f"−{-p['mean_b_minus_a']:.3f} [−{-low:.3f}, −{-high:.3f}]").replace("e-0", "e-")  # fmt: skip
+    assert sentence in text, sentence
+
+
+def test_beta_1_against_the_other_rules_per_alpha():
+    """The beta = 1 folder's per-alpha numbers, from the committed sets.csv files: at alpha = 0.1 beta = 1 is
+    10 alpha, and its 49 sets equal beta = 10 alpha's (two stores run apart, the same runs); below, its final
+    reward against beta = alpha's falls as beta / alpha grows."""
+    import numpy as np
+
+    from sb3_i2nac.sweep.report import read_sets_csv
+
+    folder = ROOT / "docs" / "results"
+    rules = {rule: {(r["alpha"], r["alpha_v"], r["alpha_theta"]): r for r in
+                    read_sets_csv(folder / f"i2nac_beta_{rule}_r10_e8000" / "sets.csv")}
+             for rule in ("alpha", "10alpha", "1")}  # fmt: skip
+    one, ten, base = rules["1"], rules["10alpha"], rules["alpha"]
+    at_01 = [t for t in one if t[0] == 0.1]
+    assert len(at_01) == 49
+    for t in at_01:
+        for key in ("divergent", "diverged_runs", "first_diverged_episode", "diverged_quantities"):
+            assert one[t][key] == ten[t][key], (t, key)
+        assert one[t]["blocks"] == ten[t]["blocks"] and str(one[t]["final_reward"]) == str(ten[t]["final_reward"])
+    assert sum(one[t]["final_reward"] != ten[t]["final_reward"] for t in one if t[0] != 0.1 and not one[t]["divergent"])
+    text = " ".join((folder / "i2nac_beta_1_r10_e8000" / "README.md").read_text().split())
+    mean, lower = {}, 0
+    for alpha in sorted({t[0] for t in one}):
+        both = [t for t in one if t[0] == alpha and not one[t]["divergent"] and not base[t]["divergent"]]
+        diff = np.array([one[t]["final_reward"] - base[t]["final_reward"] for t in both])
+        mean[alpha] = diff.mean()
+        lower += int((diff < 0).sum()) if alpha <= 1e-3 else 0
+    assert f"at α = 5e-2 (β = 20α) it ends +{mean[0.05]:.3f} above β = α" in text
+    assert f"at 1e-2 +{mean[0.01]:.3f}, at 5e-3 −{-mean[0.005]:.3f}" in text
+    low, high = sorted(-mean[a] for a in (1e-3, 5e-4, 1e-4))[::2]
+    assert f"−{low:.2f} to −{high:.2f}, lower in {lower} of 84" in text

@@ -409,6 +409,28 @@ def test_beta_rule_comparisons_quoted_in_the_readme_are_the_committed_ones():
     assert sentence in text, sentence
 
 
+def test_implicit_critic_part_quoted_in_the_readme_is_the_committed_one():
+    """The README's implicit-critic sentence at 8000 episodes: part 1's 196 sets none divergent (its sets.csv),
+    and the TD(lambda) vs implicit pair from the committed paired.json."""
+    import json
+
+    from sb3_i2nac.sweep.report import read_sets_csv
+
+    text = " ".join(README.read_text().split())
+    folder = ROOT / "docs" / "results"
+    part = read_sets_csv(folder / "i2nac_implicit_beta_alpha_r10_e8000_part1" / "sets.csv")
+    assert len(part) == 196 and not any(r["divergent"] for r in part)
+    assert sorted({r["alpha_theta"] for r in part}) == [5e-6, 1e-5, 5e-5, 1e-4]
+    paired = json.loads((folder / "i2nac_td_vs_implicit_critic_beta_alpha_r10_e8000" / "paired.json").read_text())
+    (p,) = paired["paired"]
+    assert (p["kind"], p["a"], p["b"]) == ("critic", "I2NAC beta=alpha", "I2NAC+implicit critic beta=alpha")
+    assert (p["triples"], p["only_a_divergent"], p["only_b_divergent"], p["both_divergent"]) == (196, 84, 0, 0)
+    sentence = (f"diverges in none of the {p['triples']} triples run so far at 8000 episodes (α_θ 1e-4–5e-6), "
+                f"{p['only_a_divergent']} of which diverge with the TD(λ) critic, and ends level with it where both "
+                f"survive ({p['b_higher']} / {p['a_higher']})")  # fmt: skip
+    assert sentence in text, sentence
+
+
 def test_beta_1_against_the_other_rules_per_alpha():
     """The beta = 1 folder's per-alpha numbers, from the committed sets.csv files: at alpha = 0.1 beta = 1 is
     10 alpha, and its 49 sets equal beta = 10 alpha's (two stores run apart, the same runs); below, its final

@@ -462,3 +462,7 @@ def test_beta_1_against_the_other_rules_per_alpha():
     assert f"at 1e-2 +{mean[0.01]:.3f}, at 5e-3 −{-mean[0.005]:.3f}" in text
     low, high = sorted(-mean[a] for a in (1e-3, 5e-4, 1e-4))[::2]
     assert f"−{low:.2f} to −{high:.2f}, lower in {lower} of 84" in text
+    # the same numbers where the results index and the README quote them
+    index = " ".join((folder / "README.md").read_text().split())
+    assert f"+{mean[0.05]:.3f} at α = 5e-2, −{-mean[0.005]:.3f} at 5e-3, −{low:.2f} to −{high:.2f} at α ≤ 1e-3" in index
+    assert f"where β is ≥ 1000α, in {lower} of 84" in " ".join(README.read_text().split())

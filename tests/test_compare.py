@@ -14,7 +14,7 @@ from sb3_i2nac.sweep.cli import main as cli_main
 from sb3_i2nac.sweep.compare import comparison_pairs, load_stores, write_comparison
 from sb3_i2nac.sweep.executors import run_grid
 from sb3_i2nac.sweep.grid import parse_grid
-from sb3_i2nac.sweep.report import write_report
+from sb3_i2nac.sweep.report import read_sets_csv, write_report, write_tensorboard
 from sb3_i2nac.sweep.stats import sign_test_p
 from sb3_i2nac.sweep.store import load_results
 
@@ -65,6 +65,58 @@ def test_step_size_parts_compared_equal_the_whole_store(stores, tmp_path):
     assert whole["learning_speed"] == parts["learning_speed"]
     assert [t["sets"] for t in parts["table1"]] == [t["sets"] for t in whole["table1"]]
     assert all(t["divergent_sets"] >= 1 for t in parts["table1"] if t["group"] == "NTD")  # NTD at alpha = 1
+
+
+def test_step_size_parts_reported_as_one_equal_the_whole_store(stores, tmp_path):
+    """``report PART PART --out``: the parts' sets as one grid. Table 1, the breakdowns, the best sets and every
+    set's row (all but its number) equal the whole store's report; the set numbers are the joined grid's
+    (manifest.json), compare reads the folder as it reads the whole store's, and it is not a store."""
+    whole = write_report(stores / "whole")
+    parts = [stores / "alpha_1", stores / "alpha_small"]
+    joined = write_report(parts, tmp_path / "joined")
+    assert joined["table"] == whole["table"] and joined["breakdown"] == whole["breakdown"]
+    assert joined["best"] == whole["best"] and joined["by_step_size"] == whole["by_step_size"]
+    key = lambda r: (r["algorithm"], r["beta_rule"], r["alpha"], r["alpha_v"], r["alpha_theta"])  # noqa: E731
+    rows = {name: read_sets_csv(folder / "sets.csv") for name, folder in (("whole", stores / "whole"),
+                                                                       ("joined", tmp_path / "joined"))}  # fmt: skip
+    assert len(rows["joined"]) == len(rows["whole"]) == len(parse_grid(CONFIG).sets)
+    strip = lambda r: {k: v for k, v in r.items() if k not in ("set", "final_reward", "final_reward_std")}  # noqa: E731
+    by_key = {key(r): r for r in rows["whole"]}
+    for r in rows["joined"]:
+        w = by_key[key(r)]
+        assert strip(r) == strip(w) and str(r["final_reward"]) == str(w["final_reward"]), key(r)
+    manifest = json.loads((tmp_path / "joined" / "manifest.json").read_text())
+    assert [p["store"] for p in manifest["parts"]] == [str(p) for p in parts]
+    grid = parse_grid(manifest["config"])
+    assert [r["set"] for r in rows["joined"]] == list(range(len(grid.sets)))
+    assert all(key(r) == key(vars(grid.sets[r["set"]])) for r in rows["joined"])
+    assert rows["joined"][0]["alpha"] == 1.0  # the first part's sets first
+    assert "Reported from 2 stores" in (tmp_path / "joined" / "table1.md").read_text()
+    a, b = write_comparison([stores / "whole"], tmp_path / "a"), write_comparison([tmp_path / "joined"], tmp_path / "b")
+    assert a["table1"] == b["table1"] and a["paired"] == b["paired"]
+    with pytest.raises(FileNotFoundError, match="is a report over the stores .*alpha_1.*, not a store"):
+        load_results(tmp_path / "joined")
+    swapped = write_report(parts[::-1], tmp_path / "swapped")
+    assert swapped["table"] == whole["table"]
+    assert read_sets_csv(tmp_path / "swapped" / "sets.csv")[0]["alpha"] == 1e-2
+    assert write_tensorboard(parts, tmp_path / "tb", every=2) == len(rows["whole"])
+
+
+def test_a_report_over_stores_that_are_not_parts_of_one_grid_is_refused(stores, tmp_path):
+    twice = r"the set 'NTD' \(alpha, alpha_v, alpha_theta = 0.001, 0.001, 0.001\) is also in"
+    with pytest.raises(ValueError, match=twice):
+        write_report([stores / "ntd", stores / "whole"], tmp_path / "x")
+    with pytest.raises(ValueError, match="a report over 2 stores needs an out folder"):
+        write_report([stores / "ntd", stores / "i2nac"])
+    with pytest.raises(ValueError, match="is a results store; write a report of other stores elsewhere"):
+        write_report([stores / "ntd", stores / "i2nac"], stores / "whole")
+    with pytest.raises(SystemExit) as usage:
+        cli_main(["report", str(stores / "ntd"), str(stores / "i2nac")])
+    assert usage.value.code == 2
+    assert cli_main(["report", str(stores / "ntd"), str(stores / "whole"), "--out", str(tmp_path / "y")]) == 2
+    assert not (tmp_path / "y").exists()
+    assert cli_main(["report", str(stores / "ntd"), str(stores / "i2nac"), "--out", str(tmp_path / "z")]) == 0
+    assert len(read_sets_csv(tmp_path / "z" / "sets.csv")) == len(read_sets_csv(stores / "whole" / "sets.csv"))
 
 
 def test_paired_counts_recomputed_from_the_raw_runs(stores, tmp_path):

@@ -8,6 +8,7 @@ i2nac-sweep run CONFIG --out DIR [--episodes E] [--runs N]
                 [--executor local|ray] [--address auto|HOST:PORT] [--shards-per-worker N] [--ray-num-cpus N]
 i2nac-sweep report DIR [--tensorboard LOGDIR] (table1.md/.csv, sets.csv, divergence.json, best_sets.json,
                 curves_*.png; every set as a TensorBoard run with its hyperparameters and outcome)
+i2nac-sweep report DIR DIR ... --out OUT [--tensorboard LOGDIR]   (stores that are parts of one grid, as one)
 i2nac-sweep compare DIR [DIR ...] --out OUT   (one Table 1, paired comparisons, heat maps over stores' sets.csv)
 i2nac-sweep status DIR
 i2nac-sweep export DIR --set S --run R --out MODEL.zip   (a stored run's final state as an I2NAC/INAC model)
@@ -115,7 +116,10 @@ def _parser() -> argparse.ArgumentParser:
     ray_opts.add_argument("--ray-max-retries", type=int, default=None, help="reruns of a task whose worker died (3)")
     report = sub.add_parser("report", help="write Table 1, figures and breakdowns into the results folder")
     report.set_defaults(handler=_report)
-    report.add_argument("folder")
+    report.add_argument("folders", nargs="+", metavar="folder", help="a store, or stores that are parts of one grid")
+    report.add_argument(
+        "--out", default=None, help="where the report goes (default: the store; needed for several stores)"
+    )
     report.add_argument(
         "--tensorboard", default=None, metavar="LOGDIR", help="also write every set as a TensorBoard HParams run"
     )
@@ -219,10 +223,17 @@ def _run(args: argparse.Namespace) -> int:
 def _report(args: argparse.Namespace) -> int:
     from sb3_i2nac.sweep.report import write_report, write_tensorboard
 
-    result = write_report(args.folder)
+    if len(args.folders) > 1 and args.out is None:
+        raise _UsageError(f"a report over {len(args.folders)} stores needs --out")
+    try:
+        result = write_report(args.folders, args.out)
+    except ValueError as err:
+        print(f"i2nac-sweep report: {err}", file=sys.stderr)
+        return 2
     summary = {"table1": result["table"], "figures": result["figures"]}
     if args.tensorboard is not None:
-        summary["tensorboard"] = {"logdir": args.tensorboard, "sets": write_tensorboard(args.folder, args.tensorboard)}
+        written = write_tensorboard(args.folders, args.tensorboard)
+        summary["tensorboard"] = {"logdir": args.tensorboard, "sets": written}
     print(json.dumps(summary, indent=2))
     return 0
 

@@ -28,59 +28,44 @@ from typing import Any
 
 import numpy as np
 
-from sb3_i2nac.sweep.report import TABLE1_COLUMNS, _group_key, read_sets_csv, slug, table1, table1_lines
+from sb3_i2nac.sweep.report import (
+    TABLE1_COLUMNS,
+    _group_key,
+    check_parts,
+    read_sets_csv,
+    slug,
+    table1,
+    table1_lines,
+    triple,
+)
 from sb3_i2nac.sweep.stats import bootstrap_mean_interval, sign_test_p
 
-#: what must agree between the stores compared (everything that makes a triple's runs a pair)
-SHARED_KEYS = ("seed", "runs", "episodes", "learner")
 BETA_ORDER = ("alpha", "2alpha", "10alpha", "1")
-
-Triple = tuple[float, float, float]
 
 
 def load_stores(folders: list[str | Path]) -> tuple[list[dict[str, Any]], dict[str, Any]]:
     """The rows of every store's ``sets.csv`` (with ``store``: the folder) and the settings they share.
 
     A group may lie in several stores — parts of one grid run with ``--step-sizes`` (e.g. alpha_theta's first
-    four values in one store, the last three in another): their rows are joined. Raises ``ValueError`` if the
-    stores differ in seed, runs, episodes or learner settings (their triples would not be paired), or if two
-    stores hold the same set (group and step-size triple)."""
-    rows: list[dict[str, Any]] = []
-    shared: dict[str, Any] | None = None
-    owner: dict[tuple[str, Triple], str] = {}
+    four values in one store, the last three in another): their rows are joined. Raises ``ValueError``
+    (:func:`~sb3_i2nac.sweep.report.check_parts`) if the stores differ in seed, runs, episodes or learner
+    settings (their triples would not be paired), or if two stores hold the same set (group and step-size
+    triple)."""
+    parts = []
     for folder in map(Path, folders):
         try:
             config = json.loads((folder / "manifest.json").read_text())["config"]
             mine = read_sets_csv(folder / "sets.csv")
         except (OSError, ValueError, KeyError) as err:
             raise ValueError(f"{folder}: needs manifest.json and sets.csv of an i2nac-sweep report ({err})") from None
-        settings = {key: config.get(key) for key in SHARED_KEYS}
-        if shared is None:
-            shared = settings
-        elif settings != shared:
-            differ = [key for key in SHARED_KEYS if settings[key] != shared[key]]
-            raise ValueError(f"{folder}: its {differ} differ from {folders[0]}'s; its sets are not paired with theirs")
-        for key in sorted({(_group_key(r), _triple(r)) for r in mine}):
-            if key in owner:
-                group, (a, av, at) = key
-                raise ValueError(
-                    f"{folder}: the set {group!r} (alpha, alpha_v, alpha_theta = {a:g}, {av:g}, {at:g}) is also in "
-                    f"{owner[key]}"
-                )
-            owner[key] = str(folder)
-        rows += [{**r, "store": str(folder)} for r in mine]
-    if shared is None:
-        raise ValueError("no store given")
-    return rows, shared
-
-
-def _triple(row: dict[str, Any]) -> Triple:
-    return (row["alpha"], row["alpha_v"], row["alpha_theta"])
+        parts.append((str(folder), config, mine))
+    shared = check_parts(parts)
+    return [{**r, "store": folder} for folder, _, mine in parts for r in mine], shared
 
 
 def paired(a: list[dict[str, Any]], b: list[dict[str, Any]]) -> dict[str, Any]:
     """Group ``b`` against group ``a`` over their common triples (``b_minus_a``: final rewards' difference)."""
-    by_a, by_b = {_triple(r): r for r in a}, {_triple(r): r for r in b}
+    by_a, by_b = {triple(r): r for r in a}, {triple(r): r for r in b}
     common = sorted(set(by_a) & set(by_b))
     div_a = {t: by_a[t]["divergent"] for t in common}
     div_b = {t: by_b[t]["divergent"] for t in common}
@@ -136,7 +121,7 @@ def learning_speed(groups: dict[str, list[dict[str, Any]]]) -> dict[str, dict[st
     for critic, rules in by_critic.items():
         if len(rules) < 2:
             continue
-        alive = [{_triple(r): r for r in rows if not r["divergent"]} for rows in rules.values()]
+        alive = [{triple(r): r for r in rows if not r["divergent"]} for rows in rules.values()]
         common = sorted(set.intersection(*(set(a) for a in alive)))
         if not common:
             continue
@@ -168,7 +153,7 @@ def _heat_row(plt: Any, axes: Any, rows: list[dict[str, Any]], vmin: float, vmax
     alphas = sorted({r["alpha"] for r in rows}, reverse=True)
     alpha_vs = sorted({r["alpha_v"] for r in rows}, reverse=True)
     thetas = sorted({r["alpha_theta"] for r in rows}, reverse=True)
-    by = {_triple(r): r for r in rows}
+    by = {triple(r): r for r in rows}
     image = None
     for ax, theta in zip(axes, thetas, strict=False):
         cells = np.full((len(alphas), len(alpha_vs)), np.nan)

@@ -122,6 +122,93 @@ def _by_group(rows: list[dict[str, Any]]) -> dict[str, list[dict[str, Any]]]:
 #: the step sizes the breakdowns are given by
 STEP_SIZES = ("alpha", "alpha_v", "alpha_theta")
 
+#: what must agree between stores reported or compared together (everything that makes a triple's runs a pair)
+SHARED_KEYS = ("seed", "runs", "episodes", "learner")
+
+Triple = tuple[float, float, float]
+
+
+def triple(row: dict[str, Any]) -> Triple:
+    """A set's step sizes ``(alpha, alpha_v, alpha_theta)``."""
+    return (row["alpha"], row["alpha_v"], row["alpha_theta"])
+
+
+def check_parts(parts: list[tuple[str, dict[str, Any], list[dict[str, Any]]]]) -> dict[str, Any]:
+    """The settings (:data:`SHARED_KEYS`) that the stores ``(folder, config, rows)`` share. Raises
+    ``ValueError`` if they differ in one (their triples' runs would not be paired) or if two stores hold the
+    same set (group and step-size triple)."""
+    shared: dict[str, Any] | None = None
+    owner: dict[tuple[str, Triple], str] = {}
+    for folder, config, rows in parts:
+        settings = {key: config.get(key) for key in SHARED_KEYS}
+        if shared is None:
+            shared = settings
+        elif settings != shared:
+            differ = [key for key in SHARED_KEYS if settings[key] != shared[key]]
+            raise ValueError(f"{folder}: its {differ} differ from {parts[0][0]}'s; its sets are not paired with theirs")
+        for key in sorted({(_group_key(r), triple(r)) for r in rows}):
+            if key in owner:
+                group, (a, av, at) = key
+                raise ValueError(
+                    f"{folder}: the set {group!r} (alpha, alpha_v, alpha_theta = {a:g}, {av:g}, {at:g}) is also in "
+                    f"{owner[key]}"
+                )
+            owner[key] = str(folder)
+    if shared is None:
+        raise ValueError("no store given")
+    return shared
+
+
+def union_config(configs: list[dict[str, Any]]) -> dict[str, Any]:
+    """One grid of every set of ``configs`` (parts of a grid: ``--algorithms``, ``--beta-rules`` or
+    ``--step-sizes`` slices of it): the first one's settings, and per algorithm, in order of first appearance,
+    every part's entries one after another (a list of step-size products: their union). Its sets are therefore
+    numbered algorithm by algorithm, then part by part in the order given — not as in the whole file."""
+    union = {key: value for key, value in configs[0].items() if key != "algorithms"}
+    entries: dict[str, list[Any]] = {}
+    for config in configs:
+        for name, spec in config["algorithms"].items():
+            entries.setdefault(name, []).extend(spec if isinstance(spec, list) else [spec])
+    union["algorithms"] = {name: mine[0] if len(mine) == 1 else mine for name, mine in entries.items()}
+    return union
+
+
+def load_parts(folders: list[str | Path]) -> tuple[Grid, list[dict[str, Any]], list[dict[str, Any]]]:
+    """``(grid, rows, parts)``: the finished sets (:func:`set_summaries`) of one store, or of several stores
+    that are parts of one grid, as the rows of one grid (:func:`union_config`; each row's ``set`` and label
+    are that grid's); ``parts``: per store its folder, grid fingerprint, shards and code (``load_results``').
+    Raises ``ValueError`` (:func:`check_parts`) for stores that are not parts of one grid."""
+    loaded = []
+    for folder in map(Path, folders):
+        results = load_results(folder)
+        grid = parse_grid(results["config"])
+        loaded.append((folder, results, grid, set_summaries(grid, results)))
+    if not loaded:
+        raise ValueError("no store given")
+    parts = [
+        {
+            "store": str(folder),
+            "fingerprint": grid.fingerprint(),
+            "num_shards": results["num_shards"],
+            "finished_shards": results["finished_shards"],
+            "computed_by": results["computed_by"],
+            "continued_from": results.get("continued_from"),
+        }
+        for folder, results, grid, _ in loaded
+    ]
+    if len(loaded) == 1:
+        return loaded[0][2], loaded[0][3], parts
+    check_parts([(str(folder), results["config"], rows) for folder, results, _, rows in loaded])
+    union = parse_grid(union_config([results["config"] for _, results, _, _ in loaded]))
+    index = {(s.algorithm, s.beta_rule, s.alpha, s.alpha_v, s.alpha_theta): i for i, s in enumerate(union.sets)}
+    labels = algorithm_labels(union)
+    rows = [
+        {**row, "set": index[(row["algorithm"], row["beta_rule"], *triple(row))], "label": labels[row["algorithm"]]}
+        for *_, mine in loaded
+        for row in mine
+    ]
+    return union, sorted(rows, key=lambda r: r["set"]), parts
+
 
 #: the columns of ``table1.csv`` (:func:`table1`)
 TABLE1_COLUMNS = (
@@ -391,34 +478,61 @@ def computed_by_line(computed_by: dict[str, int]) -> str:
     )
 
 
-def write_report(folder: str | Path) -> dict[str, Any]:
+def _store_lines(part: dict[str, Any]) -> list[str]:
+    """What :func:`load_parts` says about one store: its shards, the code that computed them, its origin."""
+    lines = [
+        f"Finished shards: {part['finished_shards']} of {part['num_shards']}. " + computed_by_line(part["computed_by"])
+    ]
+    if part.get("continued_from"):
+        origin = part["continued_from"]
+        lines.append(
+            f"Continued from the store `{origin['store']}` (grid {origin['fingerprint']}, "
+            f"{origin['episodes']} episodes per run): only the later episodes were computed here."
+        )
+    return lines
+
+
+def write_report(folders: str | Path | list[str | Path], out: str | Path | None = None) -> dict[str, Any]:
     """Write ``table1.csv``, ``table1.md``, ``divergence.json``, ``best_sets.json``, ``sets.csv`` and the
-    figures."""
-    folder = Path(folder)
-    results = load_results(folder)
-    grid = parse_grid(results["config"])
-    rows = set_summaries(grid, results)
+    figures of a store into ``out`` (default: the store's folder).
+
+    Several stores — parts of one grid run with ``--step-sizes``, ``--algorithms`` or ``--beta-rules`` — are
+    reported as one grid (:func:`load_parts`) into ``out``, which then also gets a ``manifest.json`` holding
+    the grid they make up (whose set numbers ``sets.csv`` uses) and the parts; ``i2nac-sweep compare`` reads
+    such a folder as it reads a store's report. Raises ``ValueError`` for stores that are not parts of one
+    grid, and for an ``out`` that is another store."""
+    folders = [folders] if isinstance(folders, str | Path) else list(folders)
+    if out is None:
+        if len(folders) != 1:
+            raise ValueError(f"a report over {len(folders)} stores needs an out folder (--out)")
+        out = folders[0]
+    folder = Path(out)
+    grid, rows, parts = load_parts(folders)
     if not rows:
-        raise FileNotFoundError(f"{folder}: no hyperparameter set has all its runs finished yet")
+        raise FileNotFoundError(f"{', '.join(map(str, folders))}: no hyperparameter set has all its runs finished yet")
+    in_place = len(parts) == 1 and folder.resolve() == Path(folders[0]).resolve()
+    existing = folder / "manifest.json"
+    if not in_place and existing.exists() and "parts" not in json.loads(existing.read_text()):
+        raise ValueError(f"{folder} is a results store; write a report of other stores elsewhere")
+    folder.mkdir(parents=True, exist_ok=True)
     warmup = grid.learner_spec().warmup_episodes
     table = table1(rows, warmup)
     with open(folder / "table1.csv", "w", newline="") as fh:
         writer = csv.DictWriter(fh, fieldnames=list(TABLE1_COLUMNS))
         writer.writeheader()
         writer.writerows(table)
-    lines = [
-        f"# Table 1: rate of divergent sets ({grid.runs} runs per set, {grid.episodes} episodes per run)",
-        "",
-        f"Finished shards: {results['finished_shards']} of {results['num_shards']}. "
-        + computed_by_line(results["computed_by"]),
-    ]
-    if results.get("continued_from"):
-        origin = results["continued_from"]
+    lines = [f"# Table 1: rate of divergent sets ({grid.runs} runs per set, {grid.episodes} episodes per run)", ""]
+    if in_place:
+        lines += _store_lines(parts[0])
+    else:
         lines += [
+            f"Reported from {len(parts)} store{'s' if len(parts) > 1 else ''} (`manifest.json`: the grid "
+            "they make up, whose set numbers `sets.csv` uses):",
             "",
-            f"Continued from the store `{origin['store']}` (grid {origin['fingerprint']}, "
-            f"{origin['episodes']} episodes per run): only the later episodes were computed here.",
         ]
+        lines += [f"- `{p['store']}` (grid {p['fingerprint']}): " + " ".join(_store_lines(p)) for p in parts]
+        manifest = {"config": grid.config, "parts": parts}
+        (folder / "manifest.json").write_text(json.dumps(manifest, indent=2) + "\n")
     lines += [
         "",
         "A set is divergent if any of its runs diverged; interval: Wilson, 95 %, over sets.",
@@ -492,8 +606,9 @@ def write_report(folder: str | Path) -> dict[str, Any]:
     }
 
 
-def write_tensorboard(folder: str | Path, logdir: str | Path, every: int = 10) -> int:
-    """Every finished set of a store as a TensorBoard run, for the HParams dashboard: returns the sets written.
+def write_tensorboard(folders: str | Path | list[str | Path], logdir: str | Path, every: int = 10) -> int:
+    """Every finished set of a store (or of stores that are parts of one grid: :func:`load_parts`) as a
+    TensorBoard run, for the HParams dashboard: returns the sets written.
 
     Run ``LOGDIR/set_00042`` holds the set's mean learning curve (scalar ``set/mean_reward`` per episode, every
     ``every``-th episode and the last, up to its first divergence) and, through the HParams plugin, its step
@@ -506,9 +621,7 @@ def write_tensorboard(folder: str | Path, logdir: str | Path, every: int = 10) -
 
     if every < 1:
         raise ValueError(f"every must be >= 1, got {every}")
-    results = load_results(Path(folder))
-    grid = parse_grid(results["config"])
-    rows = set_summaries(grid, results)
+    _, rows, _ = load_parts([folders] if isinstance(folders, str | Path) else list(folders))
     logdir = Path(logdir)
     for row in rows:
         quantities = row["diverged_quantities"]

@@ -268,6 +268,13 @@ def store_shard(out: Path, shard: int, arrays: dict[str, np.ndarray], device: st
     partial_path(out, shard).unlink(missing_ok=True)
 
 
+def _refuse_report_of_parts(out: Path, manifest: dict[str, Any]) -> None:
+    """A folder that ``i2nac-sweep report`` wrote over several stores has a manifest but no shards."""
+    if "parts" in manifest:
+        stores = ", ".join(part["store"] for part in manifest["parts"])
+        raise FileNotFoundError(f"{out} is a report over the stores {stores}, not a store; read those")
+
+
 def store_status(out: str | Path) -> dict[str, Any]:
     """Where a results folder stands, computing nothing: its grid, the finished shards and, for every shard in
     flight, its checkpoint's episode, learners, how many of them diverged so far, and whether this checkout's
@@ -278,6 +285,7 @@ def store_status(out: str | Path) -> dict[str, Any]:
         grid = parse_grid(manifest["config"])
     except (OSError, ValueError, KeyError) as err:
         raise FileNotFoundError(f"{out}: not an i2nac-sweep results folder (manifest.json: {err})") from None
+    _refuse_report_of_parts(out, manifest)
     unfinished = missing_shards(grid, out)
     this_code = {computed_by("cpu")}  # a checkpoint's "code" identity
     in_flight = []
@@ -318,6 +326,7 @@ def load_results(out: str | Path, grid: Grid | None = None) -> dict[str, Any]:
     """All finished shards of a store, concatenated in run order, with the manifest's config."""
     out = Path(out)
     manifest = json.loads((out / "manifest.json").read_text())
+    _refuse_report_of_parts(out, manifest)
     parts: dict[str, list[np.ndarray]] = {key: [] for key in SHARD_KEYS}
     computed: dict[str, int] = {}
     for i in range(manifest["num_shards"]):

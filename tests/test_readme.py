@@ -409,6 +409,53 @@ def test_beta_rule_comparisons_quoted_in_the_readme_are_the_committed_ones():
     assert sentence in text, sentence
 
 
+def _signed(x: float) -> str:
+    """``+0.044`` / ``−0.008`` (a minus sign, as the READMEs write it)."""
+    return f"{x:+.3f}".replace("-", "−")
+
+
+def test_beta_rules_readme_numbers_are_the_committed_ones():
+    """Every pair, count and learning speed in docs/results/i2nac_beta_rules_r10_e8000/README.md, from the
+    paired.json beside it."""
+    import json
+
+    folder = ROOT / "docs" / "results" / "i2nac_beta_rules_r10_e8000"
+    text = " ".join((folder / "README.md").read_text().split())
+    summary = json.loads((folder / "paired.json").read_text())
+    pairs = {(p["a"].split("=")[1], p["b"].split("=")[1]): p for p in summary["paired"]}
+    assert len(pairs) == 6 and all(p["kind"] == "beta rules" for p in pairs.values())
+    divergence = {(p["only_a_divergent"], p["only_b_divergent"], p["both_divergent"]) for p in pairs.values()}
+    assert divergence == {(0, 0, 147)}
+    assert {p["both_survive"] for p in pairs.values()} == {196}
+    name = {"alpha": "α", "2alpha": "2α", "10alpha": "10α", "1": "β = 1"}
+    words = {("alpha", "1"): "under", ("2alpha", "10alpha"): "over"}
+    for (a, b), p in pairs.items():
+        low, high = p["mean_b_minus_a_95ci"]
+        mean = f"{_signed(p['mean_b_minus_a'])} [{_signed(low)}, {_signed(high)}]"
+        count = f"{p['b_higher']} / {p['a_higher']}"
+        if b == "1" and a != "alpha":  # beta = 1 against 2alpha and 10alpha: the means only
+            assert _signed(p["mean_b_minus_a"]) in text, (a, b)
+            continue
+        sentence = f"{name[b]} {words.get((a, b), 'over')} {name[a]} {count} (p = {p['sign_test_p']:.2g}), {mean}"
+        assert sentence.replace("e-0", "e-") in text, sentence
+    p = pairs[("10alpha", "1")]
+    ties = p["both_survive"] - p["b_higher"] - p["a_higher"]
+    assert f"against 10α: {p['b_higher']} / {p['a_higher']} and {ties} ties" in text
+    rules = summary["learning_speed"]["td"]["rules"]
+    assert summary["learning_speed"]["td"]["triples"] == 196
+    for rule, r in rules.items():
+        low, high = r["mean_reward_over_run_95ci"]
+        short = {"alpha": "α", "2alpha": "2α", "10alpha": "10α", "1": "1"}[rule.split("=")[1]]
+        assert f"{short} {r['mean_reward_over_run']:.3f} [{low:.3f}, {high:.3f}]" in text, rule
+    against = [rules[f"I2NAC beta={rule}"] for rule in ("2alpha", "10alpha", "1")]
+    diffs = ", ".join(
+        f"{_signed(r['area_minus_I2NAC beta=alpha'])} [{_signed(r['area_minus_I2NAC beta=alpha_95ci'][0])}, "
+        f"{_signed(r['area_minus_I2NAC beta=alpha_95ci'][1])}]"
+        for r in against
+    )
+    assert f"against α: {diffs}" in text, diffs
+
+
 def test_implicit_critic_part_quoted_in_the_readme_is_the_committed_one():
     """The README's implicit-critic sentence at 8000 episodes: part 1's 196 sets none divergent (its sets.csv),
     and the TD(lambda) vs implicit pair from the committed paired.json."""

@@ -526,8 +526,8 @@ def write_report(folders: str | Path | list[str | Path], out: str | Path | None 
         lines += _store_lines(parts[0])
     else:
         lines += [
-            f"Reported from {len(parts)} store{'s' if len(parts) > 1 else ''} (`manifest.json`: the grid "
-            "they make up, whose set numbers `sets.csv` uses):",
+            f"Reported from {len(parts)} store{'s' if len(parts) > 1 else ''} (`manifest.json`: them and the "
+            "grid of their sets, whose set numbers `sets.csv` uses):",
             "",
         ]
         lines += [f"- `{p['store']}` (grid {p['fingerprint']}): " + " ".join(_store_lines(p)) for p in parts]

@@ -456,26 +456,68 @@ def test_beta_rules_readme_numbers_are_the_committed_ones():
     assert f"against α: {diffs}" in text, diffs
 
 
-def test_implicit_critic_part_quoted_in_the_readme_is_the_committed_one():
-    """The README's implicit-critic sentence at 8000 episodes: part 1's 196 sets none divergent (its sets.csv),
-    and the TD(lambda) vs implicit pair from the committed paired.json."""
+def test_implicit_critic_quoted_in_the_readme_is_the_committed_one():
+    """The README's implicit-critic sentence at 8000 episodes: the whole beta = alpha slice (two --step-sizes
+    parts reported as one) none divergent, from its sets.csv, and the TD(lambda) vs implicit pair from the
+    committed paired.json."""
     import json
 
     from sb3_i2nac.sweep.report import read_sets_csv
 
     text = " ".join(README.read_text().split())
     folder = ROOT / "docs" / "results"
-    part = read_sets_csv(folder / "i2nac_implicit_beta_alpha_r10_e8000_part1" / "sets.csv")
-    assert len(part) == 196 and not any(r["divergent"] for r in part)
-    assert sorted({r["alpha_theta"] for r in part}) == [5e-6, 1e-5, 5e-5, 1e-4]
+    slice_ = folder / "i2nac_implicit_beta_alpha_r10_e8000"
+    rows = read_sets_csv(slice_ / "sets.csv")
+    assert len(rows) == 343 and not any(r["divergent"] for r in rows)
+    assert sorted({r["alpha_theta"] for r in rows}) == [1e-7, 5e-7, 1e-6, 5e-6, 1e-5, 5e-5, 1e-4]
+    assert [r["set"] for r in rows] == list(range(343))
+    parts = json.loads((slice_ / "manifest.json").read_text())["parts"]
+    assert [p["finished_shards"] for p in parts] == [p["num_shards"] for p in parts] == [2, 2]
     paired = json.loads((folder / "i2nac_td_vs_implicit_critic_beta_alpha_r10_e8000" / "paired.json").read_text())
     (p,) = paired["paired"]
     assert (p["kind"], p["a"], p["b"]) == ("critic", "I2NAC beta=alpha", "I2NAC+implicit critic beta=alpha")
-    assert (p["triples"], p["only_a_divergent"], p["only_b_divergent"], p["both_divergent"]) == (196, 84, 0, 0)
-    sentence = (f"diverges in none of the {p['triples']} triples run so far at 8000 episodes (α_θ 1e-4–5e-6), "
-                f"{p['only_a_divergent']} of which diverge with the TD(λ) critic, and ends level with it where both "
-                f"survive ({p['b_higher']} / {p['a_higher']})")  # fmt: skip
+    assert (p["triples"], p["only_a_divergent"], p["only_b_divergent"], p["both_divergent"]) == (343, 147, 0, 0)
+    low, high = p["mean_b_minus_a_95ci"]
+    sentence = (f"diverges in none of the {p['triples']} triples at 8000 episodes, {p['only_a_divergent']} of which "
+                f"diverge with the TD(λ) critic; where both survive it ends higher in {p['b_higher']} of "
+                f"{p['both_survive']} (p = {p['sign_test_p']:.2g}), but by {_signed(p['mean_b_minus_a'])} "
+                f"[{_signed(low)}, {_signed(high)}]")  # fmt: skip
     assert sentence in text, sentence
+    results = " ".join((folder / "README.md").read_text().split())
+    assert f"higher in {p['b_higher']} (p = {p['sign_test_p']:.2g}) but by {_signed(p['mean_b_minus_a'])}" in results
+    best = max(rows, key=lambda r: r["final_reward"])
+    assert f"best set {best['final_reward']:.3f} at (5e-4, 5e-2, 5e-6)" in results
+    assert (best["alpha"], best["alpha_v"], best["alpha_theta"]) == (5e-4, 5e-2, 5e-6)
+
+
+def test_implicit_critic_slice_readme_recomputed_from_the_sets_csv_files():
+    """docs/results/i2nac_implicit_beta_alpha_r10_e8000/README.md: the mean final reward per alpha_theta, the
+    triples the implicit critic adds and the paired counts, from the two slices' sets.csv."""
+    import numpy as np
+
+    from sb3_i2nac.sweep.report import read_sets_csv
+
+    folder = ROOT / "docs" / "results"
+    implicit, td = (
+        {(r["alpha"], r["alpha_v"], r["alpha_theta"]): r for r in read_sets_csv(folder / name / "sets.csv")}
+        for name in ("i2nac_implicit_beta_alpha_r10_e8000", "i2nac_beta_alpha_r10_e8000")
+    )
+    text = " ".join((folder / "i2nac_implicit_beta_alpha_r10_e8000" / "README.md").read_text().split())
+    thetas = sorted({t[2] for t in implicit}, reverse=True)
+    means = {theta: np.mean([r["final_reward"] for t, r in implicit.items() if t[2] == theta]) for theta in thetas}
+    cells = ", ".join(
+        f"{theta:.0e}".replace("e-0", "e-") + f": {m:.3f}".replace("-", "−") for theta, m in means.items()
+    )
+    assert cells in text, cells
+    added = [implicit[t]["final_reward"] for t in implicit if td[t]["divergent"]]
+    other = [implicit[t]["final_reward"] for t in implicit if not td[t]["divergent"]]
+    assert f"mean final reward {np.mean(added):.3f} over them, {np.mean(other):.3f} over the other {len(other)}" in text
+    diff = np.array([implicit[t]["final_reward"] - td[t]["final_reward"] for t in implicit if not td[t]["divergent"]])
+    assert f"ends higher in {(diff > 0).sum()}, the TD(λ) critic in {(diff < 0).sum()}" in text
+    assert f"the TD(λ) critic diverges in {len(added)} (every α_v ≥ 1e-2)" in text
+    assert {t[1] for t in implicit if td[t]["divergent"]} == {0.1, 0.05, 0.01}
+    worst = max(r["final_reward"] for t, r in implicit.items() if t[2] == 1e-7)
+    assert f"at α_θ = 1e-7 the best set ends at {worst:.3f}".replace("-0.", "−0.") in text
 
 
 def test_beta_1_against_the_other_rules_per_alpha():

@@ -520,6 +520,53 @@ def test_implicit_critic_slice_readme_recomputed_from_the_sets_csv_files():
     assert f"at α_θ = 1e-7 the best set ends at {worst:.3f}".replace("-0.", "−0.") in text
 
 
+def test_ntd_implicit_critic_quoted_in_the_readme_is_the_committed_one():
+    """The README's and the results index's NTD + implicit critic numbers at 8000 episodes, from part 1's
+    table1.csv and sets.csv and the pairs folder's paired.json."""
+    import csv
+    import json
+
+    from sb3_i2nac.sweep.report import read_sets_csv
+
+    folder = ROOT / "docs" / "results"
+    text = " ".join(README.read_text().split())
+    results = " ".join((folder / "README.md").read_text().split())
+    with open(folder / "ntd_implicit_r10_e8000_part1" / "table1.csv", newline="") as fh:
+        (row,) = csv.DictReader(fh)
+    rows = read_sets_csv(folder / "ntd_implicit_r10_e8000_part1" / "sets.csv")
+    assert len(rows) == 196 and sum(r["divergent"] for r in rows) == int(row["divergent_sets"])
+    rate = f"{100 * float(row['rate']):.1f} % [{100 * float(row['rate_low']):.1f}, {100 * float(row['rate_high']):.1f}]"
+    assert (row["first_v"], row["diverged_in_warmup"], row["diverged_after"]) == ("0", "56", "33")
+    assert f"diverges in {row['divergent_sets']} ({rate}; none by the critic; {row['diverged_after']} after" in text
+    assert f"{row['divergent_sets']} divergent sets, {rate} — {row['diverged_in_warmup']} in warm-up" in results
+    late = [r for r in rows if r["divergent"] and r["first_diverged_episode"] >= 100]
+    runs = sum(sum(r["diverged_quantities"].values()) for r in late)
+    by_theta = sum(r["diverged_quantities"].get("theta", 0) for r in late)
+    assert f"{runs} runs: {by_theta} by θ" in results and f"{by_theta} of their {runs} runs by θ" in text
+    assert all(
+        r["diverged_quantities"].get("w", 0) == r["diverged_runs"] for r in rows if r["divergent"] and r not in late
+    )
+    paired = json.loads((folder / "ntd_implicit_critic_pairs_r10_e8000" / "paired.json").read_text())["paired"]
+    pairs = {(p["kind"], p["a"], p["b"]): p for p in paired}
+    p = pairs[("NTD vs I2NAC", "NTD+implicit critic", "I2NAC+implicit critic beta=alpha")]
+    assert (p["triples"], p["only_a_divergent"], p["only_b_divergent"], p["both_divergent"]) == (196, 89, 0, 0)
+    low, high = p["mean_b_minus_a_95ci"]
+    sentence = (f"ends higher in {p['b_higher']} of {p['both_survive']} (p = {p['sign_test_p']:.2g}), by "
+                f"{_signed(p['mean_b_minus_a'])} [{_signed(low)}, {_signed(high)}]").replace("e-0", "e-")  # fmt: skip
+    assert sentence in text, sentence
+    assert f"I2NAC higher in {p['b_higher']} (p = {p['sign_test_p']:.2g})" in results
+    q = pairs[("critic", "NTD", "NTD+implicit critic")]
+    low, high = q["mean_b_minus_a_95ci"]
+    assert (
+        f"{q['only_a_divergent']} triples divergent with TD(λ) only, {q['only_b_divergent']} with the implicit"
+        in results
+    )
+    assert (
+        f"({q['b_higher']} / {q['a_higher']}, {_signed(q['mean_b_minus_a'])} [{_signed(low)}, {_signed(high)}])"
+        in results
+    )
+
+
 def test_beta_1_against_the_other_rules_per_alpha():
     """The beta = 1 folder's per-alpha numbers, from the committed sets.csv files: at alpha = 0.1 beta = 1 is
     10 alpha, and its 49 sets equal beta = 10 alpha's (two stores run apart, the same runs); below, its final

@@ -567,6 +567,38 @@ def test_ntd_implicit_critic_quoted_in_the_readme_is_the_committed_one():
     )
 
 
+def test_ntd_implicit_critic_pairs_readme_recomputed_from_the_sets_csv_files():
+    """docs/results/ntd_implicit_critic_pairs_r10_e8000/README.md: what the TD(lambda) and implicit critics
+    each add to NTD's divergent triples, and how NTD + implicit critic's survivors end, from the sets.csv files."""
+    from sb3_i2nac.sweep.report import read_sets_csv
+
+    folder = ROOT / "docs" / "results"
+    implicit, td = (
+        {(r["alpha"], r["alpha_v"], r["alpha_theta"]): r for r in read_sets_csv(folder / name / "sets.csv")}
+        for name in ("ntd_implicit_r10_e8000_part1", "ntd_r10_e8000")
+    )
+    text = " ".join((folder / "ntd_implicit_critic_pairs_r10_e8000" / "README.md").read_text().split())
+    td_only = [t for t in implicit if td[t]["divergent"] and not implicit[t]["divergent"]]
+    by_v = sum("v" in td[t]["diverged_quantities"] for t in td_only)
+    by_theta = sum("theta" in td[t]["diverged_quantities"] for t in td_only)
+    assert (
+        f"removes {len(td_only)} divergent triples (in {by_v} of them runs diverged first by `v`, in {by_theta} by θ)"
+        in text
+    )
+    implicit_only = [implicit[t] for t in implicit if implicit[t]["divergent"] and not td[t]["divergent"]]
+    single = sorted(r["first_diverged_episode"] for r in implicit_only if r["diverged_quantities"] == {"theta": 1})
+    assert (
+        f"adds {len(implicit_only)}: {len(single)} by one run's θ divergence (episodes {single[0]}–{single[-1]})"
+        in text
+    )
+    (other,) = [r for r in implicit_only if r["diverged_quantities"] != {"theta": 1}]
+    assert other["diverged_quantities"] == {"theta": 1, "w": 1} and other["first_diverged_episode"] == 101
+    alive = [r["final_reward"] for r in implicit.values() if not r["divergent"]]
+    assert f"{sum(f < 0 for f in alive)} of {len(alive)} end below 0" in text
+    best = sorted(alive)[-3:]
+    assert round(best[0], 2) >= 0.90 and round(best[-1], 2) <= 0.91 and "reach 0.90–0.91" in text
+
+
 def test_beta_1_against_the_other_rules_per_alpha():
     """The beta = 1 folder's per-alpha numbers, from the committed sets.csv files: at alpha = 0.1 beta = 1 is
     10 alpha, and its 49 sets equal beta = 10 alpha's (two stores run apart, the same runs); below, its final

@@ -101,6 +101,13 @@ def _sets(folder: str) -> list[dict]:
         return list(csv.DictReader(fh))
 
 
+def _by_triple(folder: str) -> dict[tuple[float, float, float], dict]:
+    """A committed results folder's sets.csv rows (typed: ``read_sets_csv``) by (alpha, alpha_v, alpha_theta)."""
+    from sb3_i2nac.sweep.report import read_sets_csv, triple
+
+    return {triple(r): r for r in read_sets_csv(ROOT / "docs" / "results" / folder / "sets.csv")}
+
+
 #: the episode count of the README's results table (its folders: ntd_r10_e<N>, i2nac_beta_alpha_r10_e<N>)
 RESULTS_EPISODES = 8000
 
@@ -495,13 +502,8 @@ def test_implicit_critic_slice_readme_recomputed_from_the_sets_csv_files():
     triples the implicit critic adds and the paired counts, from the two slices' sets.csv."""
     import numpy as np
 
-    from sb3_i2nac.sweep.report import read_sets_csv
-
     folder = ROOT / "docs" / "results"
-    implicit, td = (
-        {(r["alpha"], r["alpha_v"], r["alpha_theta"]): r for r in read_sets_csv(folder / name / "sets.csv")}
-        for name in ("i2nac_implicit_beta_alpha_r10_e8000", "i2nac_beta_alpha_r10_e8000")
-    )
+    implicit, td = (_by_triple(name) for name in ("i2nac_implicit_beta_alpha_r10_e8000", "i2nac_beta_alpha_r10_e8000"))
     text = " ".join((folder / "i2nac_implicit_beta_alpha_r10_e8000" / "README.md").read_text().split())
     thetas = sorted({t[2] for t in implicit}, reverse=True)
     means = {theta: np.mean([r["final_reward"] for t, r in implicit.items() if t[2] == theta]) for theta in thetas}
@@ -570,13 +572,9 @@ def test_ntd_implicit_critic_quoted_in_the_readme_is_the_committed_one():
 def test_ntd_implicit_critic_pairs_readme_recomputed_from_the_sets_csv_files():
     """docs/results/ntd_implicit_critic_pairs_r10_e8000/README.md: what the TD(lambda) and implicit critics
     each add to NTD's divergent triples, and how NTD + implicit critic's survivors end, from the sets.csv files."""
-    from sb3_i2nac.sweep.report import read_sets_csv
 
     folder = ROOT / "docs" / "results"
-    implicit, td = (
-        {(r["alpha"], r["alpha_v"], r["alpha_theta"]): r for r in read_sets_csv(folder / name / "sets.csv")}
-        for name in ("ntd_implicit_r10_e8000_part1", "ntd_r10_e8000")
-    )
+    implicit, td = (_by_triple(name) for name in ("ntd_implicit_r10_e8000_part1", "ntd_r10_e8000"))
     text = " ".join((folder / "ntd_implicit_critic_pairs_r10_e8000" / "README.md").read_text().split())
     td_only = [t for t in implicit if td[t]["divergent"] and not implicit[t]["divergent"]]
     by_v = sum("v" in td[t]["diverged_quantities"] for t in td_only)
@@ -605,12 +603,8 @@ def test_beta_1_against_the_other_rules_per_alpha():
     reward against beta = alpha's falls as beta / alpha grows."""
     import numpy as np
 
-    from sb3_i2nac.sweep.report import read_sets_csv
-
     folder = ROOT / "docs" / "results"
-    rules = {rule: {(r["alpha"], r["alpha_v"], r["alpha_theta"]): r for r in
-                    read_sets_csv(folder / f"i2nac_beta_{rule}_r10_e8000" / "sets.csv")}
-             for rule in ("alpha", "10alpha", "1")}  # fmt: skip
+    rules = {rule: _by_triple(f"i2nac_beta_{rule}_r10_e8000") for rule in ("alpha", "10alpha", "1")}
     one, ten, base = rules["1"], rules["10alpha"], rules["alpha"]
     at_01 = [t for t in one if t[0] == 0.1]
     assert len(at_01) == 49

@@ -173,6 +173,11 @@ def union_config(configs: list[dict[str, Any]]) -> dict[str, Any]:
     return union
 
 
+def _folder_list(folders: str | Path | list[str | Path]) -> list[str | Path]:
+    """One store's folder, or several, as a list."""
+    return [folders] if isinstance(folders, str | Path) else list(folders)
+
+
 def load_parts(folders: list[str | Path]) -> tuple[Grid, list[dict[str, Any]], list[dict[str, Any]]]:
     """``(grid, rows, parts)``: the finished sets (:func:`set_summaries`) of one store, or of several stores
     that are parts of one grid, as the rows of one grid (:func:`union_config`; each row's ``set`` and label
@@ -501,7 +506,7 @@ def write_report(folders: str | Path | list[str | Path], out: str | Path | None 
     the grid they make up (whose set numbers ``sets.csv`` uses) and the parts; ``i2nac-sweep compare`` reads
     such a folder as it reads a store's report. Raises ``ValueError`` for stores that are not parts of one
     grid, and for an ``out`` that is another store."""
-    folders = [folders] if isinstance(folders, str | Path) else list(folders)
+    folders = _folder_list(folders)
     if out is None:
         if len(folders) != 1:
             raise ValueError(f"a report over {len(folders)} stores needs an out folder (--out)")
@@ -621,7 +626,7 @@ def write_tensorboard(folders: str | Path | list[str | Path], logdir: str | Path
 
     if every < 1:
         raise ValueError(f"every must be >= 1, got {every}")
-    _, rows, _ = load_parts([folders] if isinstance(folders, str | Path) else list(folders))
+    _, rows, _ = load_parts(_folder_list(folders))
     logdir = Path(logdir)
     for row in rows:
         quantities = row["diverged_quantities"]

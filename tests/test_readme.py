@@ -392,6 +392,31 @@ def test_session14_head_to_head_from_its_race_json():
     assert machine["torch_cpu_capability"] and machine["stable_baselines3"]
 
 
+def test_i2nac_divergence_quoted_in_the_readme_is_the_critics():
+    """The README's "I2NAC's divergence is its critic's": its divergent sets at 8000 episodes are exactly the
+    alpha_v >= 1e-2 ones, each first diverging in warm-up by v, and the runs that diverge after episode 2000
+    (the 2000-episode store's runs are their first 2000 episodes) are counted from the two sets.csv files."""
+    short, long = _by_triple("i2nac_beta_alpha_r10_e2000"), _by_triple("i2nac_beta_alpha_r10_e8000")
+    assert set(short) == set(long) and len(long) == 343
+    divergent = [t for t, r in long.items() if r["divergent"]]
+    assert sorted(divergent) == sorted(t for t in long if t[1] >= 1e-2) and len(divergent) == 147
+    assert all(long[t]["first_diverged_episode"] < 100 for t in divergent)
+    later = {q: 0 for q in ("v", "theta", "w")}
+    for t in long:
+        for q in later:
+            later[q] += long[t]["diverged_quantities"].get(q, 0) - short[t]["diverged_quantities"].get(q, 0)
+    assert all(n >= 0 for n in later.values()) and later["w"] == 0
+    words = {1: "one", 2: "two", 3: "three"}
+    runs = sum(r["diverged_runs"] for r in long.values()) - sum(r["diverged_runs"] for r in short.values())
+    assert runs == later["v"] + later["theta"]
+    text = " ".join(README.read_text().split())
+    assert all(short[t]["divergent"] for t in long if long[t]["diverged_runs"] > short[t]["diverged_runs"])
+    assert (
+        f"of its {10 * len(long)} runs, {words[runs]} that survived the warm-up in those sets diverge after episode "
+        f"2000, {words[later['v']]} by `v`, {words[later['theta']]} by θ" in text
+    )
+
+
 def test_beta_rule_comparisons_quoted_in_the_readme_are_the_committed_ones():
     """The README's beta-rule sentences at 8000 episodes, from the committed paired.json of the compare folders."""
     import json
@@ -523,8 +548,8 @@ def test_implicit_critic_slice_readme_recomputed_from_the_sets_csv_files():
 
 
 def test_ntd_implicit_critic_quoted_in_the_readme_is_the_committed_one():
-    """The README's and the results index's NTD + implicit critic numbers at 8000 episodes, from part 1's
-    table1.csv and sets.csv and the pairs folder's paired.json."""
+    """The README's and the results index's NTD + implicit critic numbers at 8000 episodes, from the whole
+    grid's table1.csv and sets.csv (two --step-sizes parts reported as one) and the pairs folder's paired.json."""
     import csv
     import json
 
@@ -533,12 +558,16 @@ def test_ntd_implicit_critic_quoted_in_the_readme_is_the_committed_one():
     folder = ROOT / "docs" / "results"
     text = " ".join(README.read_text().split())
     results = " ".join((folder / "README.md").read_text().split())
-    with open(folder / "ntd_implicit_r10_e8000_part1" / "table1.csv", newline="") as fh:
+    slice_ = folder / "ntd_implicit_r10_e8000"
+    with open(slice_ / "table1.csv", newline="") as fh:
         (row,) = csv.DictReader(fh)
-    rows = read_sets_csv(folder / "ntd_implicit_r10_e8000_part1" / "sets.csv")
-    assert len(rows) == 196 and sum(r["divergent"] for r in rows) == int(row["divergent_sets"])
+    rows = read_sets_csv(slice_ / "sets.csv")
+    assert len(rows) == 343 and sum(r["divergent"] for r in rows) == int(row["divergent_sets"])
+    assert [r["set"] for r in rows] == list(range(343))
+    parts = json.loads((slice_ / "manifest.json").read_text())["parts"]
+    assert [p["finished_shards"] for p in parts] == [p["num_shards"] for p in parts] == [4, 6]
     rate = f"{100 * float(row['rate']):.1f} % [{100 * float(row['rate_low']):.1f}, {100 * float(row['rate_high']):.1f}]"
-    assert (row["first_v"], row["diverged_in_warmup"], row["diverged_after"]) == ("0", "56", "33")
+    assert (row["first_v"], row["diverged_in_warmup"], row["diverged_after"]) == ("0", "99", "41")
     assert f"diverges in {row['divergent_sets']} ({rate}; none by the critic; {row['diverged_after']} after" in text
     assert f"{row['divergent_sets']} divergent sets, {rate} — {row['diverged_in_warmup']} in warm-up" in results
     late = [r for r in rows if r["divergent"] and r["first_diverged_episode"] >= 100]
@@ -551,7 +580,7 @@ def test_ntd_implicit_critic_quoted_in_the_readme_is_the_committed_one():
     paired = json.loads((folder / "ntd_implicit_critic_pairs_r10_e8000" / "paired.json").read_text())["paired"]
     pairs = {(p["kind"], p["a"], p["b"]): p for p in paired}
     p = pairs[("NTD vs I2NAC", "NTD+implicit critic", "I2NAC+implicit critic beta=alpha")]
-    assert (p["triples"], p["only_a_divergent"], p["only_b_divergent"], p["both_divergent"]) == (196, 89, 0, 0)
+    assert (p["triples"], p["only_a_divergent"], p["only_b_divergent"], p["both_divergent"]) == (343, 140, 0, 0)
     low, high = p["mean_b_minus_a_95ci"]
     sentence = (f"ends higher in {p['b_higher']} of {p['both_survive']} (p = {p['sign_test_p']:.2g}), by "
                 f"{_signed(p['mean_b_minus_a'])} [{_signed(low)}, {_signed(high)}]").replace("e-0", "e-")  # fmt: skip
@@ -569,12 +598,36 @@ def test_ntd_implicit_critic_quoted_in_the_readme_is_the_committed_one():
     )
 
 
+def test_ntd_implicit_slice_readme_recomputed_from_its_sets_csv():
+    """docs/results/ntd_implicit_r10_e8000/README.md: its parts' divergence counts, the runs that diverge after
+    the warm-up, how its survivors end and the mean final reward per alpha_theta, from its sets.csv."""
+    import numpy as np
+
+    rows = _by_triple("ntd_implicit_r10_e8000")
+    text = " ".join((ROOT / "docs" / "results" / "ntd_implicit_r10_e8000" / "README.md").read_text().split())
+    divergent = {part: sum(r["divergent"] for t, r in rows.items() if (t[2] > 2e-6) == part) for part in (True, False)}
+    assert f"part 1, α_θ 1e-4–5e-6: {divergent[True]} of 196; part 2, α_θ 1e-6–1e-7: {divergent[False]} of 147" in text
+    late = [r for r in rows.values() if r["divergent"] and r["first_diverged_episode"] >= 100]
+    runs = sum(sum(r["diverged_quantities"].values()) for r in late)
+    counts = {q: sum(r["diverged_quantities"].get(q, 0) for r in late) for q in ("theta", "w")}
+    assert f"{len(late)} sets diverge after the warm-up — {runs} runs, {counts['theta']} of them by θ" in text
+    assert f"{counts['w']} by `w`; {sum(r['first_diverged_episode'] >= 2000 for r in late)} of these sets" in text
+    alive = [r["final_reward"] for r in rows.values() if not r["divergent"]]
+    assert f"{len(alive)}; final reward below 0 in {sum(f < 0 for f in alive)}, above 0.5 in" in text
+    thetas = sorted({t[2] for t in rows}, reverse=True)
+    alive_at = {th: [r["final_reward"] for t, r in rows.items() if t[2] == th and not r["divergent"]] for th in thetas}
+    cells = ", ".join(
+        f"{np.mean(f):.3f}".replace("-", "−") + f" ({th:.0e})".replace("e-0", "e-") for th, f in alive_at.items()
+    )
+    assert cells in text, cells
+
+
 def test_ntd_implicit_critic_pairs_readme_recomputed_from_the_sets_csv_files():
     """docs/results/ntd_implicit_critic_pairs_r10_e8000/README.md: what the TD(lambda) and implicit critics
     each add to NTD's divergent triples, and how NTD + implicit critic's survivors end, from the sets.csv files."""
 
     folder = ROOT / "docs" / "results"
-    implicit, td = (_by_triple(name) for name in ("ntd_implicit_r10_e8000_part1", "ntd_r10_e8000"))
+    implicit, td = (_by_triple(name) for name in ("ntd_implicit_r10_e8000", "ntd_r10_e8000"))
     text = " ".join((folder / "ntd_implicit_critic_pairs_r10_e8000" / "README.md").read_text().split())
     td_only = [t for t in implicit if td[t]["divergent"] and not implicit[t]["divergent"]]
     by_v = sum("v" in td[t]["diverged_quantities"] for t in td_only)
@@ -589,8 +642,11 @@ def test_ntd_implicit_critic_pairs_readme_recomputed_from_the_sets_csv_files():
         f"adds {len(implicit_only)}: {len(single)} by one run's θ divergence (episodes {single[0]}–{single[-1]})"
         in text
     )
-    (other,) = [r for r in implicit_only if r["diverged_quantities"] != {"theta": 1}]
-    assert other["diverged_quantities"] == {"theta": 1, "w": 1} and other["first_diverged_episode"] == 101
+    (both,) = [r for r in implicit_only if r["diverged_quantities"] == {"theta": 1, "w": 1}]
+    assert both["first_diverged_episode"] == 101
+    by_w = sorted(r["first_diverged_episode"] for r in implicit_only if r["diverged_quantities"] == {"w": 1})
+    assert len(single) + 1 + len(by_w) == len(implicit_only)
+    assert f"{len(by_w)} by one run's `w` (episodes {' and '.join(map(str, by_w))}" in text
     alive = [r["final_reward"] for r in implicit.values() if not r["divergent"]]
     assert f"{sum(f < 0 for f in alive)} of {len(alive)} end below 0" in text
     best = sorted(alive)[-3:]

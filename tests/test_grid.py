@@ -143,6 +143,30 @@ def test_learner_overrides_reach_the_settings_and_the_fingerprint(tmp_path):
     assert load_results(tmp_path / "o")["config"]["learner"]["policy_kwargs"] == {"init_scale": 3}
 
 
+def test_seed_override_draws_other_runs_of_the_same_grid(tmp_path):
+    """--seed (parse_grid's ``seed``): every run's stream key changes with the root, so θ0 and the rewards do;
+    the sets, their order and the rest of the config stay the file's."""
+    base = parse_grid(TINY)
+    other = parse_grid(TINY, seed=7)
+    assert other.seed == 7 != base.seed == TINY["seed"] == parse_grid(TINY, seed=None).seed
+    assert other.sets == base.sets and other.fingerprint() != base.fingerprint()
+    assert {**other.config, "seed": base.seed} == base.config
+    assert not set(other.run_keys(np.arange(base.num_runs))) & set(base.run_keys(np.arange(base.num_runs)))
+    assert not np.array_equal(population_for(other, np.arange(2)).theta, population_for(base, np.arange(2)).theta)
+    with pytest.raises(GridError, match="seed: expected an int"):
+        parse_grid(TINY, seed=1.5)
+    path = tmp_path / "tiny.yml"
+    path.write_text(yaml.safe_dump(TINY, sort_keys=False))
+    assert cli_main(["run", str(path), "--out", str(tmp_path / "o"), "--no-progress", "--seed", "7"]) == 0
+    stored = load_results(tmp_path / "o")
+    assert stored["config"]["seed"] == 7
+    first = run_shard(other, 0)
+    rows = [list(stored["runs"]).index(run) for run in first["runs"]]
+    np.testing.assert_array_equal(stored["rewards"][rows], first["rewards"])  # the store holds --seed 7's runs
+    with pytest.raises(SystemExit):
+        cli_main(["run", str(path), "--out", str(tmp_path / "p"), "--seed", "one"])
+
+
 def _results_by_run(grid) -> dict[tuple, tuple[np.ndarray, int, int]]:
     """Every run of the grid (all shards), keyed by its set and repetition: (rewards, diverged episode and
     quantity)."""

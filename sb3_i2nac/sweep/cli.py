@@ -1,6 +1,6 @@
 """``i2nac-sweep``: run a step-size grid with the population engine, and report it.
 
-i2nac-sweep run CONFIG --out DIR [--episodes E] [--runs N]
+i2nac-sweep run CONFIG --out DIR [--episodes E] [--runs N] [--seed S]
                 [--algorithms NAME ...] [--beta-rules RULE ...] [--step-sizes KEY=[V,...] ...]
                 [--shard-size K] [--learner KEY=VALUE ...]
                 [--no-progress]
@@ -69,6 +69,9 @@ def _parser() -> argparse.ArgumentParser:
     run.add_argument("--out", required=True, help="results folder (resumable)")
     run.add_argument("--episodes", type=int, default=None, help="override the file's episodes per run")
     run.add_argument("--runs", type=int, default=None, help="override the file's runs per set")
+    run.add_argument(
+        "--seed", type=int, default=None, help="override the file's seed: other random numbers (a replication)"
+    )
     run.add_argument("--algorithms", nargs="+", default=None, help="keep only these algorithms of the file")
     run.add_argument("--beta-rules", nargs="+", default=None, help="keep only these beta entries, e.g. alpha")
     run.add_argument(
@@ -172,6 +175,7 @@ def _run(args: argparse.Namespace) -> int:
             learner=overrides,
             episodes=args.episodes,
             runs=args.runs,
+            seed=args.seed,
             beta_rules=args.beta_rules,
             shard_size=args.shard_size,
             algorithms=args.algorithms,

@@ -174,6 +174,7 @@ def parse_grid(
     algorithms: list[str] | None = None,
     learner: dict[str, Any] | None = None,
     step_sizes: dict[str, Any] | None = None,
+    seed: int | None = None,
 ) -> Grid:
     """Validate a grid mapping (before any compute) and expand its sets.
 
@@ -185,7 +186,8 @@ def parse_grid(
     reports ``i2nac-sweep compare`` joins); ``shard_size`` the learners per shard; ``learner`` sets learner
     settings, dotted keys reaching into ``policy_kwargs`` (``{"policy_kwargs.init_scale": 1.0}``). The
     overrides become part of the config (and of its fingerprint; a run's random stream does not depend on its
-    shard).
+    shard); ``seed`` replaces the root of every run's random stream (another draw of θ0, episode starts and
+    noise for the same grid: a replication).
     """
     if not isinstance(config, dict):
         raise GridError(f"a grid file must hold a mapping, got {type(config).__name__}")
@@ -202,6 +204,8 @@ def parse_grid(
         config["episodes"] = episodes
     if runs is not None:
         config["runs"] = runs
+    if seed is not None:
+        config["seed"] = seed
     if shard_size is not None:
         config["shard_size"] = shard_size
     if algorithms is not None:
@@ -411,7 +415,7 @@ def _validate_learner(learner: dict[str, Any]) -> None:
 
 
 def load_grid(path: str | Path, **overrides: Any) -> Grid:
-    """Read and validate a grid file; ``overrides`` (episodes, runs, beta_rules, step_sizes, shard_size,
+    """Read and validate a grid file; ``overrides`` (episodes, runs, seed, beta_rules, step_sizes, shard_size,
     algorithms, learner) as in :func:`parse_grid`."""
     try:
         config = yaml.safe_load(Path(path).read_text())

@@ -653,6 +653,108 @@ def test_ntd_implicit_critic_pairs_readme_recomputed_from_the_sets_csv_files():
     assert round(best[0], 2) >= 0.90 and round(best[-1], 2) <= 0.91 and "reach 0.90–0.91" in text
 
 
+def test_seed_replication_readme_recomputed_from_the_sets_csv_files():
+    """docs/results/seed1_r10_e2000/README.md (and its compare folder's): seed 1 against the seed-0 stores of the
+    same length, triple by triple, from the three committed sets.csv and the paired.json."""
+    import json
+
+    import numpy as np
+
+    from sb3_i2nac.sweep.report import read_sets_csv, triple
+    from sb3_i2nac.sweep.stats import bootstrap_mean_interval, wilson_interval
+
+    folder = ROOT / "docs" / "results"
+    text = " ".join((folder / "seed1_r10_e2000" / "README.md").read_text().split())
+    pairs_text = " ".join((folder / "ntd_vs_i2nac_beta_alpha_seed1_r10_e2000" / "README.md").read_text().split())
+    assert json.loads((folder / "seed1_r10_e2000" / "manifest.json").read_text())["config"]["seed"] == 1
+    rows = read_sets_csv(folder / "seed1_r10_e2000" / "sets.csv")
+    one = {a: {triple(r): r for r in rows if r["algorithm"] == a} for a in ("NTD", "I2NAC")}
+    zero = {"NTD": _by_triple("ntd_r10_e2000"), "I2NAC": _by_triple("i2nac_beta_alpha_r10_e2000")}
+    assert all(set(one[a]) == set(zero[a]) and len(one[a]) == 343 for a in one)
+
+    def rate(group: dict) -> str:
+        n = sum(r["divergent"] for r in group.values())
+        low, high = wilson_interval(n, len(group))
+        return f"{n}: {100 * n / len(group):.1f} % [{100 * low:.1f}, {100 * high:.1f}]"
+
+    def warm(group: dict) -> set:
+        return {t for t, r in group.items() if r["divergent"] and r["first_diverged_episode"] < 100}
+
+    ntd, i2nac = (f"{rate(zero[a])} | {rate(one[a])}" for a in ("NTD", "I2NAC"))
+    assert (
+        f"| NTD divergent sets [95 % Wilson] | {ntd} |" in text and f"| I2NAC β = α divergent sets | {i2nac} |" in text
+    )
+    late = {
+        seed: sum(r["divergent"] for r in g["NTD"].values()) - len(warm(g["NTD"])) for seed, g in ((0, zero), (1, one))
+    }
+    assert f"| ... during warm-up / after | 203 / {late[0]} | 203 / {late[1]} |" in text
+    assert warm(zero["NTD"]) == warm(one["NTD"]) and len(warm(one["NTD"])) == 203
+    divergent = {seed: {t for t, r in g["I2NAC"].items() if r["divergent"]} for seed, g in ((0, zero), (1, one))}
+    assert divergent[0] == divergent[1] == warm(one["I2NAC"]) == {t for t in one["I2NAC"] if t[1] >= 1e-2}
+    flips = [t for t in one["NTD"] if one["NTD"][t]["divergent"] != zero["NTD"][t]["divergent"]]
+    flipped = [g["NTD"][t] for t in flips for g in (zero, one) if g["NTD"][t]["divergent"]]
+    assert len(flips) == 10 and "10 triples are divergent under one seed only, each by 1 or 2 of its 10" in text
+    assert {r["diverged_runs"] for r in flipped} == {1, 2}
+    episodes = sorted(r["first_diverged_episode"] for r in flipped)
+    assert f"runs diverging after the warm-up (episodes {episodes[0]}–{episodes[-1]})" in text and episodes[0] >= 100
+    survivors = {}
+    for a in ("NTD", "I2NAC"):
+        both = [t for t in sorted(one[a]) if not one[a][t]["divergent"] and not zero[a][t]["divergent"]]
+        diff = np.array([one[a][t]["final_reward"] - zero[a][t]["final_reward"] for t in both])
+        low, high = bootstrap_mean_interval(diff)
+        survivors[a] = (len(both), f"{_signed(diff.mean())} [{_signed(low)}, {_signed(high)}]")
+    assert f"(NTD {survivors['NTD'][0]}, I2NAC {survivors['I2NAC'][0]})" in text
+    assert f"is {survivors['NTD'][1]} (NTD) and {survivors['I2NAC'][1]} (I2NAC)" in text
+    a, b = zero["I2NAC"], one["I2NAC"]
+    alive = [t for t in sorted(a) if not a[t]["divergent"]]
+    corr = np.corrcoef([a[t]["final_reward"] for t in alive], [b[t]["final_reward"] for t in alive])[0, 1]
+    diff = np.array([b[t]["final_reward"] - a[t]["final_reward"] for t in alive])
+    spread = np.array([np.hypot(a[t]["final_reward_std"], b[t]["final_reward_std"]) for t in alive])
+    z = diff / (spread / np.sqrt(10))  # the difference over its standard error from the 10 runs' s.d. of each seed
+    assert (
+        f"correlate at {corr:.2f}" in text
+        and f"has s.d. {z.std():.2f}, and {100 * np.mean(abs(z) > 1.96):.1f} %" in text
+    )
+    best = {seed: max(alive, key=lambda t, g=g: g[t]["final_reward"]) for seed, g in ((0, a), (1, b))}
+    assert best[1] == (1e-3, 1e-3, 5e-5) and best[0] == (1e-2, 5e-4, 1e-5)
+    assert (
+        f"0.675 (s.d. {b[best[1]]['final_reward_std']:.3f} over its runs), was {a[best[1]]['final_reward']:.3f} "
+        f"under seed 0, whose best, (1e-2, 5e-4, 1e-5), {a[best[0]]['final_reward']:.3f}, is "
+        f"{b[best[0]]['final_reward']:.3f} under seed 1" in text
+    ) and f"{b[best[1]]['final_reward']:.3f}" == "0.675"
+    top = [set(sorted(alive, key=lambda t, g=g: -g[t]["final_reward"])[:5]) for g in (a, b)]
+    assert f"{len(top[0] & top[1])} of the five best triples are the same" in text
+    paired = {}
+    for name in ("ntd_vs_i2nac_beta_alpha_r10_e2000", "ntd_vs_i2nac_beta_alpha_seed1_r10_e2000"):
+        (p,) = json.loads((folder / name / "paired.json").read_text())["paired"]
+        low, high = p["mean_b_minus_a_95ci"]
+        paired[name] = p
+        cells = (f"{p['only_a_divergent']} / {p['only_b_divergent']}",
+                 f"{p['b_higher']} / {p['a_higher']} (p = {p['sign_test_p']:.2g})".replace("e-0", "e-"),
+                 f"{_signed(p['mean_b_minus_a'])} [{_signed(low)}, {_signed(high)}]")  # fmt: skip
+        for cell in cells:
+            assert cell in text, (name, cell)
+    p = paired["ntd_vs_i2nac_beta_alpha_seed1_r10_e2000"]
+    low, high = p["mean_b_minus_a_95ci"]
+    assert f"| {p['only_a_divergent']} / **0** / {p['both_divergent']} |" in pairs_text and p["only_b_divergent"] == 0
+    assert (
+        f"**{p['b_higher']} / {p['a_higher']}** (sign test p = {p['sign_test_p']:.2g})".replace("e-0", "e-")
+        in pairs_text
+    )
+    assert (
+        f"**{_signed(p['mean_b_minus_a'])}** (95 % bootstrap interval over triples {_signed(low)} to {_signed(high)})"
+        in pairs_text
+    )
+    index = " ".join((folder / "README.md").read_text().split())
+    assert (
+        f"(standardised differences: s.d. {z.std():.2f})" in index and f"({len(top[0] & top[1])} of the five" in index
+    )
+    assert f"I2NAC higher in {p['b_higher']} of {p['both_survive']}, {_signed(p['mean_b_minus_a'])}" in index
+    readme = " ".join(README.read_text().split())
+    assert f"{p['only_a_divergent']} / 0 triples divergent for NTD only / I2NAC only" in readme
+    assert f"{_signed(p['mean_b_minus_a'])} [{_signed(low)}, {_signed(high)}] (seed 0: +0.173" in readme
+
+
 def test_beta_1_against_the_other_rules_per_alpha():
     """The beta = 1 folder's per-alpha numbers, from the committed sets.csv files: at alpha = 0.1 beta = 1 is
     10 alpha, and its 49 sets equal beta = 10 alpha's (two stores run apart, the same runs); below, its final

@@ -755,6 +755,104 @@ def test_seed_replication_readme_recomputed_from_the_sets_csv_files():
     assert f"{_signed(p['mean_b_minus_a'])} [{_signed(low)}, {_signed(high)}] (seed 0: +0.173" in readme
 
 
+def test_seed_replication_at_8000_recomputed_from_the_sets_csv_files():
+    """docs/results/seed1_theta_slow_r10_e8000/README.md: seed 1 against seed 0 at 8000 episodes over the
+    alpha_theta 1e-5, 5e-6 triples, from the committed sets.csv files (paired numbers by the report's statistics)."""
+    import json
+
+    import numpy as np
+
+    from sb3_i2nac.sweep.report import read_sets_csv, triple
+    from sb3_i2nac.sweep.stats import bootstrap_mean_interval, sign_test_p, wilson_interval
+
+    folder = ROOT / "docs" / "results"
+    name = "seed1_theta_slow_r10_e8000"
+    text = " ".join((folder / name / "README.md").read_text().split())
+    config = json.loads((folder / name / "manifest.json").read_text())["config"]
+    assert (config["seed"], config["episodes"]) == (1, 8000)
+    rows = read_sets_csv(folder / name / "sets.csv")
+    one = {a: {triple(r): r for r in rows if r["algorithm"] == a} for a in ("NTD", "I2NAC")}
+    zero = {
+        a: {t: r for t, r in _by_triple(f).items() if t[2] in (1e-5, 5e-6)}
+        for a, f in (("NTD", "ntd_r10_e8000"), ("I2NAC", "i2nac_beta_alpha_r10_e8000"))
+    }
+    assert all(set(one[a]) == set(zero[a]) and len(one[a]) == 98 for a in one)
+    seeds = (zero, one)
+
+    def warm(group: dict) -> set:
+        return {t for t, r in group.items() if r["divergent"] and r["first_diverged_episode"] < 100}
+
+    cells = {}
+    for a in ("NTD", "I2NAC"):
+        for g in seeds:
+            n = sum(r["divergent"] for r in g[a].values())
+            low, high = wilson_interval(n, 98)
+            cells.setdefault(a, []).append(f"{n}: {100 * n / 98:.1f} % [{100 * low:.1f}, {100 * high:.1f}]")
+    assert f"| NTD divergent sets [95 % Wilson] | {cells['NTD'][0]} | {cells['NTD'][1]} |" in text
+    assert f"| I2NAC β = α divergent sets | {cells['I2NAC'][0]} | {cells['I2NAC'][1]} |" in text
+    after = [sum(r["divergent"] for r in g["NTD"].values()) - len(warm(g["NTD"])) for g in seeds]
+    assert warm(zero["NTD"]) == warm(one["NTD"]) and len(warm(one["NTD"])) == 58
+    assert f"| ... during warm-up / after | 58 / {after[0]} | 58 / {after[1]} |" in text
+    assert warm(zero["I2NAC"]) == warm(one["I2NAC"]) == {t for t, r in one["I2NAC"].items() if r["divergent"]}
+    assert {t[1] for t in warm(one["I2NAC"])} == {0.1, 0.05, 0.01} and len(warm(one["I2NAC"])) == 42
+    flips = [t for t in one["NTD"] if one["NTD"][t]["divergent"] != zero["NTD"][t]["divergent"]]
+    flipped = [g["NTD"][t] for t in flips for g in seeds if g["NTD"][t]["divergent"]]
+    episodes = sorted(r["first_diverged_episode"] for r in flipped)
+    assert {r["diverged_runs"] for r in flipped} == {1, 2} and episodes[0] >= 100
+    assert f"{len(flips)} NTD triples are divergent under one seed only, each by 1 or 2 runs" in text
+    assert f"(episodes {episodes[0]}–{episodes[-1]})" in text
+    quoted = []
+    for g in seeds:  # NTD vs I2NAC, paired per triple, as compare computes it
+        n, i = g["NTD"], g["I2NAC"]
+        only = (
+            sum(n[t]["divergent"] and not i[t]["divergent"] for t in n),
+            sum(i[t]["divergent"] and not n[t]["divergent"] for t in n),
+        )
+        both = [t for t in sorted(n) if not n[t]["divergent"] and not i[t]["divergent"]]
+        diff = np.array([i[t]["final_reward"] - n[t]["final_reward"] for t in both])
+        wins, losses = int((diff > 0).sum()), int((diff < 0).sum())
+        low, high = bootstrap_mean_interval(diff)
+        mean = f"{_signed(diff.mean())} [{_signed(low)}, {_signed(high)}]"
+        count = f"{wins} / {losses} (p = {sign_test_p(wins, losses):.2g})".replace("e-0", "e-")
+        for cell in (f"{only[0]} / {only[1]}", count, mean):
+            assert cell in text, cell
+        quoted.append(f"{only[0]} / {only[1]}, {mean}")
+    readme = " ".join(README.read_text().split())
+    index = " ".join((folder / "README.md").read_text().split())
+    assert f"{quoted[1]} (seed 0 there: {quoted[0]})" in readme
+    for number in (quoted[0].split(", ")[1], quoted[1].split(", ")[1]):
+        assert number in index
+    best = {}
+    for a in ("NTD", "I2NAC"):
+        best[a] = [
+            max((t for t in g[a] if not g[a][t]["divergent"]), key=lambda t, g=g: g[a][t]["final_reward"])
+            for g in seeds
+        ]
+    (t0, t1), (u0, u1) = best["NTD"], best["I2NAC"]
+    n0, n1, i0, i1 = zero["NTD"], one["NTD"], zero["I2NAC"], one["I2NAC"]
+    assert t0 == t1 == (5e-4, 5e-3, 5e-6) and (u0, u1) == ((1e-3, 5e-3, 1e-5), (5e-4, 5e-3, 1e-5))
+    assert (f"(5e-4, 5e-3, 5e-6) {n0[t0]['final_reward']:.3f} ({n0[t0]['final_reward_std']:.3f}) | the same triple, "
+            f"{n1[t1]['final_reward']:.3f} ({n1[t1]['final_reward_std']:.3f})") in text  # fmt: skip
+    assert (f"(1e-3, 5e-3, 1e-5) {i0[u0]['final_reward']:.3f} ({i0[u0]['final_reward_std']:.3f}) | (5e-4, 5e-3, 1e-5) "
+            f"{i1[u1]['final_reward']:.3f} ({i1[u1]['final_reward_std']:.3f})") in text  # fmt: skip
+    assert f"ends at {i1[u0]['final_reward']:.3f} under seed 1, seed 1's best was {i0[u1]['final_reward']:.3f}" in text
+    assert max(g[a][t]["final_reward_std"] for a, ts in best.items() for g, t in zip(seeds, ts, strict=True)) <= 0.015
+    for a, words in (("NTD", "NTD, {n} triples surviving under both"), ("I2NAC", "I2NAC, {n}")):
+        x, y = zero[a], one[a]
+        alive = [t for t in sorted(x) if not x[t]["divergent"] and not y[t]["divergent"]]
+        diff = np.array([y[t]["final_reward"] - x[t]["final_reward"] for t in alive])
+        spread = np.array([np.hypot(x[t]["final_reward_std"], y[t]["final_reward_std"]) for t in alive])
+        z = diff / (spread / np.sqrt(10))
+        corr = np.corrcoef([x[t]["final_reward"] for t in alive], [y[t]["final_reward"] for t in alive])[0, 1]
+        low, high = bootstrap_mean_interval(diff)
+        assert f"{corr:.3f} ({words.format(n=len(alive))})" in text, a
+        assert f"{z.std():.2f}" in text and f"{_signed(diff.mean())} [{_signed(low)}, {_signed(high)}]" in text, a
+        if a == "I2NAC":
+            higher, lower = int((diff > 0).sum()), int((diff < 0).sum())
+            assert f"(higher in {higher}, lower in {lower}, sign test p = {sign_test_p(higher, lower):.2g})" in text
+            assert f"none but {int((abs(z) > 1.96).sum())} of the {len(alive)} differ beyond ±1.96" in text
+
+
 def test_beta_1_against_the_other_rules_per_alpha():
     """The beta = 1 folder's per-alpha numbers, from the committed sets.csv files: at alpha = 0.1 beta = 1 is
     10 alpha, and its 49 sets equal beta = 10 alpha's (two stores run apart, the same runs); below, its final

@@ -653,6 +653,45 @@ def test_ntd_implicit_critic_pairs_readme_recomputed_from_the_sets_csv_files():
     assert round(best[0], 2) >= 0.90 and round(best[-1], 2) <= 0.91 and "reach 0.90–0.91" in text
 
 
+def _warm(group: dict) -> set:
+    """The triples of a group (``_by_triple``-like rows) whose set first diverged during the warm-up."""
+    return {t for t, r in group.items() if r["divergent"] and r["first_diverged_episode"] < 100}
+
+
+def _rate_cell(group: dict) -> str:
+    """``209: 60.9 % [55.7, 65.9]``: a group's divergent sets, their rate and its Wilson 95 % interval."""
+    from sb3_i2nac.sweep.stats import wilson_interval
+
+    n = sum(r["divergent"] for r in group.values())
+    low, high = wilson_interval(n, len(group))
+    return f"{n}: {100 * n / len(group):.1f} % [{100 * low:.1f}, {100 * high:.1f}]"
+
+
+def _edge_flips(x: dict, y: dict) -> tuple[list, list[dict]]:
+    """The triples divergent under one seed only, and the divergent side's row of each."""
+    flips = [t for t in y if y[t]["divergent"] != x[t]["divergent"]]
+    return flips, [g[t] for t in flips for g in (x, y) if g[t]["divergent"]]
+
+
+def _standardised(x: dict, y: dict, triples: list) -> tuple:
+    """``(diff, z)``: y − x per triple, and that over its standard error from each seed's 10 runs' s.d."""
+    import numpy as np
+
+    diff = np.array([y[t]["final_reward"] - x[t]["final_reward"] for t in triples])
+    spread = np.array([np.hypot(x[t]["final_reward_std"], y[t]["final_reward_std"]) for t in triples])
+    return diff, diff / (spread / np.sqrt(10))
+
+
+def _ntd_vs_i2nac(ntd: dict, i2nac: dict) -> tuple:
+    """``(ntd_only, i2nac_only, diff)``: the triples divergent for one only, and I2NAC − NTD where both survive
+    (in sorted triple order, as compare's bootstrap takes them)."""
+    import numpy as np
+
+    only = [sum(a[t]["divergent"] and not b[t]["divergent"] for t in ntd) for a, b in ((ntd, i2nac), (i2nac, ntd))]
+    both = [t for t in sorted(ntd) if not ntd[t]["divergent"] and not i2nac[t]["divergent"]]
+    return (*only, np.array([i2nac[t]["final_reward"] - ntd[t]["final_reward"] for t in both]))
+
+
 def test_seed_replication_readme_recomputed_from_the_sets_csv_files():
     """docs/results/seed1_r10_e2000/README.md (and its compare folder's): seed 1 against the seed-0 stores of the
     same length, triple by triple, from the three committed sets.csv and the paired.json."""
@@ -661,7 +700,7 @@ def test_seed_replication_readme_recomputed_from_the_sets_csv_files():
     import numpy as np
 
     from sb3_i2nac.sweep.report import read_sets_csv, triple
-    from sb3_i2nac.sweep.stats import bootstrap_mean_interval, wilson_interval
+    from sb3_i2nac.sweep.stats import bootstrap_mean_interval
 
     folder = ROOT / "docs" / "results"
     text = " ".join((folder / "seed1_r10_e2000" / "README.md").read_text().split())
@@ -671,28 +710,17 @@ def test_seed_replication_readme_recomputed_from_the_sets_csv_files():
     one = {a: {triple(r): r for r in rows if r["algorithm"] == a} for a in ("NTD", "I2NAC")}
     zero = {"NTD": _by_triple("ntd_r10_e2000"), "I2NAC": _by_triple("i2nac_beta_alpha_r10_e2000")}
     assert all(set(one[a]) == set(zero[a]) and len(one[a]) == 343 for a in one)
-
-    def rate(group: dict) -> str:
-        n = sum(r["divergent"] for r in group.values())
-        low, high = wilson_interval(n, len(group))
-        return f"{n}: {100 * n / len(group):.1f} % [{100 * low:.1f}, {100 * high:.1f}]"
-
-    def warm(group: dict) -> set:
-        return {t for t, r in group.items() if r["divergent"] and r["first_diverged_episode"] < 100}
-
-    ntd, i2nac = (f"{rate(zero[a])} | {rate(one[a])}" for a in ("NTD", "I2NAC"))
+    seeds = (zero, one)
+    ntd, i2nac = (f"{_rate_cell(zero[a])} | {_rate_cell(one[a])}" for a in ("NTD", "I2NAC"))
     assert (
         f"| NTD divergent sets [95 % Wilson] | {ntd} |" in text and f"| I2NAC β = α divergent sets | {i2nac} |" in text
     )
-    late = {
-        seed: sum(r["divergent"] for r in g["NTD"].values()) - len(warm(g["NTD"])) for seed, g in ((0, zero), (1, one))
-    }
+    late = [sum(r["divergent"] for r in g["NTD"].values()) - len(_warm(g["NTD"])) for g in seeds]
     assert f"| ... during warm-up / after | 203 / {late[0]} | 203 / {late[1]} |" in text
-    assert warm(zero["NTD"]) == warm(one["NTD"]) and len(warm(one["NTD"])) == 203
-    divergent = {seed: {t for t, r in g["I2NAC"].items() if r["divergent"]} for seed, g in ((0, zero), (1, one))}
-    assert divergent[0] == divergent[1] == warm(one["I2NAC"]) == {t for t in one["I2NAC"] if t[1] >= 1e-2}
-    flips = [t for t in one["NTD"] if one["NTD"][t]["divergent"] != zero["NTD"][t]["divergent"]]
-    flipped = [g["NTD"][t] for t in flips for g in (zero, one) if g["NTD"][t]["divergent"]]
+    assert _warm(zero["NTD"]) == _warm(one["NTD"]) and len(_warm(one["NTD"])) == 203
+    divergent = [{t for t, r in g["I2NAC"].items() if r["divergent"]} for g in seeds]
+    assert divergent[0] == divergent[1] == _warm(one["I2NAC"]) == {t for t in one["I2NAC"] if t[1] >= 1e-2}
+    flips, flipped = _edge_flips(zero["NTD"], one["NTD"])
     assert len(flips) == 10 and "10 triples are divergent under one seed only, each by 1 or 2 of its 10" in text
     assert {r["diverged_runs"] for r in flipped} == {1, 2}
     episodes = sorted(r["first_diverged_episode"] for r in flipped)
@@ -700,7 +728,7 @@ def test_seed_replication_readme_recomputed_from_the_sets_csv_files():
     survivors = {}
     for a in ("NTD", "I2NAC"):
         both = [t for t in sorted(one[a]) if not one[a][t]["divergent"] and not zero[a][t]["divergent"]]
-        diff = np.array([one[a][t]["final_reward"] - zero[a][t]["final_reward"] for t in both])
+        diff, _ = _standardised(zero[a], one[a], both)
         low, high = bootstrap_mean_interval(diff)
         survivors[a] = (len(both), f"{_signed(diff.mean())} [{_signed(low)}, {_signed(high)}]")
     assert f"(NTD {survivors['NTD'][0]}, I2NAC {survivors['I2NAC'][0]})" in text
@@ -708,14 +736,12 @@ def test_seed_replication_readme_recomputed_from_the_sets_csv_files():
     a, b = zero["I2NAC"], one["I2NAC"]
     alive = [t for t in sorted(a) if not a[t]["divergent"]]
     corr = np.corrcoef([a[t]["final_reward"] for t in alive], [b[t]["final_reward"] for t in alive])[0, 1]
-    diff = np.array([b[t]["final_reward"] - a[t]["final_reward"] for t in alive])
-    spread = np.array([np.hypot(a[t]["final_reward_std"], b[t]["final_reward_std"]) for t in alive])
-    z = diff / (spread / np.sqrt(10))  # the difference over its standard error from the 10 runs' s.d. of each seed
+    _, z = _standardised(a, b, alive)
     assert (
         f"correlate at {corr:.2f}" in text
         and f"has s.d. {z.std():.2f}, and {100 * np.mean(abs(z) > 1.96):.1f} %" in text
     )
-    best = {seed: max(alive, key=lambda t, g=g: g[t]["final_reward"]) for seed, g in ((0, a), (1, b))}
+    best = [max(alive, key=lambda t, g=g: g[t]["final_reward"]) for g in (a, b)]
     assert best[1] == (1e-3, 1e-3, 5e-5) and best[0] == (1e-2, 5e-4, 1e-5)
     assert (
         f"0.675 (s.d. {b[best[1]]['final_reward_std']:.3f} over its runs), was {a[best[1]]['final_reward']:.3f} "
@@ -763,7 +789,7 @@ def test_seed_replication_at_8000_recomputed_from_the_sets_csv_files():
     import numpy as np
 
     from sb3_i2nac.sweep.report import read_sets_csv, triple
-    from sb3_i2nac.sweep.stats import bootstrap_mean_interval, sign_test_p, wilson_interval
+    from sb3_i2nac.sweep.stats import bootstrap_mean_interval, sign_test_p
 
     folder = ROOT / "docs" / "results"
     name = "seed1_theta_slow_r10_e8000"
@@ -778,38 +804,22 @@ def test_seed_replication_at_8000_recomputed_from_the_sets_csv_files():
     }
     assert all(set(one[a]) == set(zero[a]) and len(one[a]) == 98 for a in one)
     seeds = (zero, one)
-
-    def warm(group: dict) -> set:
-        return {t for t, r in group.items() if r["divergent"] and r["first_diverged_episode"] < 100}
-
-    cells = {}
-    for a in ("NTD", "I2NAC"):
-        for g in seeds:
-            n = sum(r["divergent"] for r in g[a].values())
-            low, high = wilson_interval(n, 98)
-            cells.setdefault(a, []).append(f"{n}: {100 * n / 98:.1f} % [{100 * low:.1f}, {100 * high:.1f}]")
-    assert f"| NTD divergent sets [95 % Wilson] | {cells['NTD'][0]} | {cells['NTD'][1]} |" in text
-    assert f"| I2NAC β = α divergent sets | {cells['I2NAC'][0]} | {cells['I2NAC'][1]} |" in text
-    after = [sum(r["divergent"] for r in g["NTD"].values()) - len(warm(g["NTD"])) for g in seeds]
-    assert warm(zero["NTD"]) == warm(one["NTD"]) and len(warm(one["NTD"])) == 58
+    ntd, i2nac = (f"{_rate_cell(zero[a])} | {_rate_cell(one[a])}" for a in ("NTD", "I2NAC"))
+    assert f"| NTD divergent sets [95 % Wilson] | {ntd} |" in text
+    assert f"| I2NAC β = α divergent sets | {i2nac} |" in text
+    after = [sum(r["divergent"] for r in g["NTD"].values()) - len(_warm(g["NTD"])) for g in seeds]
+    assert _warm(zero["NTD"]) == _warm(one["NTD"]) and len(_warm(one["NTD"])) == 58
     assert f"| ... during warm-up / after | 58 / {after[0]} | 58 / {after[1]} |" in text
-    assert warm(zero["I2NAC"]) == warm(one["I2NAC"]) == {t for t, r in one["I2NAC"].items() if r["divergent"]}
-    assert {t[1] for t in warm(one["I2NAC"])} == {0.1, 0.05, 0.01} and len(warm(one["I2NAC"])) == 42
-    flips = [t for t in one["NTD"] if one["NTD"][t]["divergent"] != zero["NTD"][t]["divergent"]]
-    flipped = [g["NTD"][t] for t in flips for g in seeds if g["NTD"][t]["divergent"]]
+    assert _warm(zero["I2NAC"]) == _warm(one["I2NAC"]) == {t for t, r in one["I2NAC"].items() if r["divergent"]}
+    assert {t[1] for t in _warm(one["I2NAC"])} == {0.1, 0.05, 0.01} and len(_warm(one["I2NAC"])) == 42
+    flips, flipped = _edge_flips(zero["NTD"], one["NTD"])
     episodes = sorted(r["first_diverged_episode"] for r in flipped)
     assert {r["diverged_runs"] for r in flipped} == {1, 2} and episodes[0] >= 100
     assert f"{len(flips)} NTD triples are divergent under one seed only, each by 1 or 2 runs" in text
     assert f"(episodes {episodes[0]}–{episodes[-1]})" in text
     quoted = []
     for g in seeds:  # NTD vs I2NAC, paired per triple, as compare computes it
-        n, i = g["NTD"], g["I2NAC"]
-        only = (
-            sum(n[t]["divergent"] and not i[t]["divergent"] for t in n),
-            sum(i[t]["divergent"] and not n[t]["divergent"] for t in n),
-        )
-        both = [t for t in sorted(n) if not n[t]["divergent"] and not i[t]["divergent"]]
-        diff = np.array([i[t]["final_reward"] - n[t]["final_reward"] for t in both])
+        *only, diff = _ntd_vs_i2nac(g["NTD"], g["I2NAC"])
         wins, losses = int((diff > 0).sum()), int((diff < 0).sum())
         low, high = bootstrap_mean_interval(diff)
         mean = f"{_signed(diff.mean())} [{_signed(low)}, {_signed(high)}]"
@@ -840,9 +850,7 @@ def test_seed_replication_at_8000_recomputed_from_the_sets_csv_files():
     for a, words in (("NTD", "NTD, {n} triples surviving under both"), ("I2NAC", "I2NAC, {n}")):
         x, y = zero[a], one[a]
         alive = [t for t in sorted(x) if not x[t]["divergent"] and not y[t]["divergent"]]
-        diff = np.array([y[t]["final_reward"] - x[t]["final_reward"] for t in alive])
-        spread = np.array([np.hypot(x[t]["final_reward_std"], y[t]["final_reward_std"]) for t in alive])
-        z = diff / (spread / np.sqrt(10))
+        diff, z = _standardised(x, y, alive)
         corr = np.corrcoef([x[t]["final_reward"] for t in alive], [y[t]["final_reward"] for t in alive])[0, 1]
         low, high = bootstrap_mean_interval(diff)
         assert f"{corr:.3f} ({words.format(n=len(alive))})" in text, a

@@ -16,18 +16,18 @@ rl_zoo3's ``hyperparams/*.yml``: one source of truth), I2NAC with the library's 
 of the 2000-episode I2NAC beta = alpha grid and with the best set of the small-policy-step grid
 (``zoo_configs/swingup_grid.yml``), both read from their committed ``best_sets.json``, and that last set
 trained by the population engine (one learner: the compiled pendulum inside the kernel's loop, no gym env and
-no SB3 loop), exported to an SB3 model for each evaluation; the constant-step swing-up setting recommended in
-sessions 10-11 (:data:`CONSTANT_STEP`, ``i2nac_constant*``), and the library's recommended swing-up setting
+no SB3 loop), exported to an SB3 model for each evaluation; the constant-step swing-up setting recommended
+until 2026-12-18 (:data:`CONSTANT_STEP`, ``i2nac_constant*``), and the library's recommended swing-up setting
 (:data:`sb3_i2nac.demo.RECOMMENDED`, whose policy step ramps over the budget: a :class:`~sb3_i2nac.Ramp` through
 SB3, ``alpha_theta_growth`` on the engine), through SB3 and through the engine. ``*_vec``: the same SB3 contender on
 :class:`envs.PendulumSwingUpVecEnv` (the same trajectories for a seed as on ``make_vec_env``'s DummyVecEnv, so
 the same learning, in less time).
 
 Each (contender, seed) writes ``<out>/<contender>/seed_<k>.json`` when it ends, and an existing file is not run
-again: a race split over sessions resumes. ``--report`` summarises every file present into ``<out>/race.json``
-(per contender: the fraction of seeds that reached with a Wilson interval, the medians over the seeds that
-reached, and the median over all seeds, which is "not reached" unless more than half reached) and a figure
-``<out>/race.png`` (every seed's evaluations against training CPU seconds).
+again: a race split over several invocations resumes. ``--report`` summarises every file present into
+``<out>/race.json`` (per contender: the fraction of seeds that reached with a Wilson interval, the medians over
+the seeds that reached, and the median over all seeds, which is "not reached" unless more than half reached) and a
+figure ``<out>/race.png`` (every seed's evaluations against training CPU seconds).
 
     python benchmarks/race.py --contenders ppo_default i2nac_default --seeds 0 1 2 --out docs/bench/race
     python benchmarks/race.py --report --out docs/bench/race
@@ -112,7 +112,7 @@ def swingup_best() -> dict[str, Any]:
     return best_set(SWINGUP_BEST, "I2NAC+implicit critic beta=alpha", critic="implicit")
 
 
-#: the swing-up setting recommended before the ramp (sessions 10-11; chosen in docs/results/swingup_2_r10_e3000):
+#: the swing-up setting recommended before the ramp (until 2026-12-18; chosen in docs/results/swingup_2_r10_e3000):
 #: the race's ``i2nac_constant*`` contenders
 CONSTANT_STEP: dict[str, Any] = {
     "alpha": 2e-3,
@@ -206,7 +206,7 @@ CONTENDERS: dict[str, Contender] = {
     "i2nac_swingup_best_engine": Contender(
         lambda s: _engine(s, swingup_best()), BUDGET, 50_000, swingup_best, engine=True
     ),
-    # the setting recommended in sessions 10-11 (constant policy step), through SB3, the engine, SB3 on the VecEnv
+    # the setting recommended until 2026-12-18 (constant policy step), through SB3, the engine, SB3 on the VecEnv
     "i2nac_constant": Contender(lambda s: _i2nac(s, constant_step()), BUDGET, 50_000, constant_step),
     "i2nac_constant_engine": Contender(
         lambda s: _engine(s, constant_step()), BUDGET, 50_000, constant_step, engine=True
@@ -315,8 +315,8 @@ def run_one(name: str, seed: int) -> dict[str, Any]:
     contender = CONTENDERS[name]
     warm_up(contender, seed)  # before the seed is set: the run itself is as without it
     torch.manual_seed(seed)
-    # the evaluation env: scores as on Monitor(gym.make(ENV_ID)).reset(seed=10_000 + seed), which sessions 9-10
-    # used (tests/test_vec.py checks the equality), in a quarter of the time
+    # the evaluation env: scores as on Monitor(gym.make(ENV_ID)).reset(seed=10_000 + seed), which the
+    # race's first runs (2026-12-17) used (tests/test_vec.py checks the equality), in a quarter of the time
     eval_env = PendulumSwingUpVecEnv(n_envs=1, seed=10_000 + seed)
     eval_env.reset()
     if contender.engine:
@@ -444,9 +444,9 @@ def plot(runs_of: dict[str, list[dict[str, Any]]], path: Path) -> None:
 
 
 def machine() -> dict[str, Any]:
-    """What a seed file records of the machine. A seed's run repeats exactly within a session (``ppo_zoo`` seed
-    3 twice in session 14: the same evaluations) but not always across sessions, which may run on other hosts
-    (``ppo_zoo`` seed 0: unreached in 3 M steps in session 13, reached at 50k in session 14). The likely cause,
+    """What a seed file records of the machine. A seed's run repeats exactly on the same day (``ppo_zoo`` seed
+    3 twice on 2026-12-19: the same evaluations) but not always across days, which may run on other hosts
+    (``ppo_zoo`` seed 0: unreached in 3 M steps on 2026-12-18, reached at 50k on 2026-12-19). The likely cause,
     not proven: torch picks its float kernels by the CPU (``torch_cpu_capability``), and a last-bit difference
     grows into another run."""
     import stable_baselines3

@@ -40,7 +40,7 @@ from sb3_i2nac.demo import BALANCING
 from sb3_i2nac.sweep.engine import Population
 
 EVAL_STEPS = 1000
-#: the base setting of these measurements: the demo's setting when they were made (session 9; the demo has since
+#: the base setting of these measurements: the demo's setting when they were made (2026-12-17; the demo has since
 #: moved to a smaller policy step, sb3_i2nac.demo.RECOMMENDED, chosen from what they found)
 BASE: dict[str, Any] = {"alpha": 1e-3, "alpha_v": 1e-2, "alpha_theta": 1e-4, "beta": 1e-3, "critic": "implicit"}
 #: variants: overrides of the base setting (BASE, the paper's spec); keys of the setting or the spec

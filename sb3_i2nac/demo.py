@@ -31,7 +31,7 @@ import numpy as np
 #: two ramp grids of 10 runs per set and 3000 episodes (docs/results/swingup_ramp_r10_e3000: its 3x3x3
 #: neighbourhood pools 103 of 120 runs whose training reward reaches 0.8, 86 %, in the best group of 84-87 %; the
 #: set itself 10 of 10, median episode 1750, no run diverged), against 73-75 % for the best neighbourhoods of the
-#: constant step over three grids. Before the ramp (sessions 10-11) it was alpha = beta = alpha_v = 2e-3,
+#: constant step over three grids. Before the ramp (until 2026-12-18) it was alpha = beta = alpha_v = 2e-3,
 #: alpha_theta = 2e-5 constant (benchmarks/race.py's CONSTANT_STEP). The race (docs/bench/race/) times it
 #: against PPO.
 RECOMMENDED: dict[str, Any] = {

@@ -24,7 +24,8 @@ from typing import Any, ClassVar
 import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
-from numba import njit
+
+from envs._jit import env_kernel
 
 __all__ = [
     "PendulumParams",
@@ -82,7 +83,7 @@ class PendulumParams:
         return (self.mass, self.length, self.gravity, self.friction, self.dt, self.max_speed, self.torque_scale)
 
 
-@njit(cache=True, nogil=True)
+@env_kernel
 def wrap_angle(x: Any) -> Any:
     """Wrap an angle to ``[-pi, pi]``: ``((x + pi) mod 2 pi) - pi`` (floor modulo; a float or a numpy array).
 
@@ -94,7 +95,7 @@ def wrap_angle(x: Any) -> Any:
     return ((x + math.pi) % (2.0 * math.pi)) - math.pi
 
 
-@njit(cache=True, nogil=True)
+@env_kernel
 def pendulum_transition(
     q: float,
     qdot: float,
@@ -125,7 +126,7 @@ def pendulum_transition(
     return q_next, qdot_next, reward
 
 
-@njit(cache=True, nogil=True)
+@env_kernel
 def _pendulum_rows(q, qdot, action, constants, q_next, qdot_next, reward):  # pragma: no cover - compiled
     for i in range(q.shape[0]):
         q_next[i], qdot_next[i], reward[i] = pendulum_transition(q[i], qdot[i], action[i], *constants)
@@ -149,7 +150,7 @@ def pendulum_step(q: Any, qdot: Any, action: Any, params: PendulumParams) -> tup
     return tuple(x.reshape(shape) for x in out)
 
 
-@njit(cache=True, nogil=True)
+@env_kernel
 def pendulum_reset(uniform: Any) -> tuple[Any, Any]:
     """Initial state from uniform samples: ``q0 = pi (2 u - 1) ~ U[-pi, pi)``, ``qdot0 = 0``.
 

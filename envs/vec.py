@@ -24,11 +24,11 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 from gymnasium.utils import seeding
-from numba import njit
 from stable_baselines3.common.monitor import Monitor
 from stable_baselines3.common.vec_env.base_vec_env import VecEnv, VecEnvIndices
 
 from envs import MAX_EPISODE_STEPS
+from envs._jit import env_kernel
 from envs.pendulum import (
     PendulumParams,
     pendulum_reset,
@@ -43,7 +43,7 @@ __all__ = ["PendulumSwingUpVecEnv"]
 _DEFAULTS = PendulumParams()
 
 
-@njit(cache=True, nogil=True)
+@env_kernel
 def _step_rows(q, qdot, actions, constants, elapsed, returns, max_steps, obs, rewards, dones):  # pragma: no cover
     """One transition of every row; ``elapsed`` / ``returns`` count the episode; returns the number of rows
     whose episode reached ``max_steps``, or -1 (nothing changed) if an action is not finite."""

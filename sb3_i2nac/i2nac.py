@@ -10,9 +10,9 @@ rollout buffer: every environment step does, in the rollout loop (see :meth:`I2N
 3. the NPG estimate: eq. (9) (I2NAC, ``beta > 0``) or eq. (6) (INAC/NTD, ``beta = 0``);
 4. after ``warmup_episodes`` completed episodes, the policy: ``theta += alpha_theta w``.
 
-All four happen in ONE compiled call per env step, :func:`sb3_i2nac.kernels.sb3_update` over
+All four happen in ONE compiled call per env step, :func:`sb3_i2nac.i2nac_kernels.sb3_update` over
 :func:`sb3_i2nac.kernels.learner_step`, the learner step the population engine runs too (the action and
-``psi`` come from :func:`sb3_i2nac.kernels.sb3_act`). ``n_steps`` only sets how often logs are written.
+``psi`` come from :func:`sb3_i2nac.i2nac_kernels.sb3_act`). ``n_steps`` only sets how often logs are written.
 """
 
 from __future__ import annotations
@@ -31,6 +31,7 @@ from stable_baselines3.common.type_aliases import GymEnv, MaybeCallback, Schedul
 from stable_baselines3.common.vec_env import VecEnv
 
 from sb3_i2nac import config as C
+from sb3_i2nac import i2nac_kernels as D
 from sb3_i2nac import kernels as K
 from sb3_i2nac import updates as U
 from sb3_i2nac.config import DEFAULTS
@@ -452,17 +453,17 @@ class I2NAC(OnPolicyAlgorithm):
         return buf
 
     def _act_rows(self, obs: np.ndarray, buf: _StepBuffers) -> float:
-        """Noise, action and psi for every row of ``obs`` (:func:`~sb3_i2nac.kernels.sb3_act`): into ``buf``
+        """Noise, action and psi for every row of ``obs`` (:func:`~sb3_i2nac.i2nac_kernels.sb3_act`): into ``buf``
         (``buf.clipped_actions`` is what the env takes); returns the sum of sigma; advances the noise counter."""
-        std = K.sb3_act(buf.theta, obs, np.uint64(self.noise_key), self.noise_counter, *buf.act_tail)
-        if std == K.NONFINITE_ACTION:
+        std = D.sb3_act(buf.theta, obs, np.uint64(self.noise_key), self.noise_counter, *buf.act_tail)
+        if std == D.NONFINITE_ACTION:
             self._check_finite_parameters(f"at step {self.num_timesteps}")
             raise ValueError(f"the policy produced a non-finite action at step {self.num_timesteps}")
         self.noise_counter += obs.shape[0] * buf.noise.shape[0]
         return std
 
     def _update_args(self, buf: _StepBuffers, alpha_theta: float) -> tuple[tuple, tuple]:
-        """:func:`~sb3_i2nac.kernels.sb3_update`'s arguments between the rows' inputs and ``warm``, and after
+        """:func:`~sb3_i2nac.i2nac_kernels.sb3_update`'s arguments between the rows' inputs and ``warm``, and after
         it: the model's arrays and hyperparameters as they are now (a rollout builds them once)."""
         head = (buf.psi, buf.theta, self.npg_estimate, buf.v, self.actor_trace, self.critic_trace, *buf.basis,
                 self.gamma, self.trace_lambda, self.npg_learning_rate, self.critic_learning_rate, self.beta,
@@ -482,11 +483,11 @@ class I2NAC(OnPolicyAlgorithm):
         buf: _StepBuffers,
         args: tuple[tuple, tuple],
     ) -> None:
-        """The learner step from the rows' ``(s, a, r, s')`` (:func:`~sb3_i2nac.kernels.sb3_update`, over
+        """The learner step from the rows' ``(s, a, r, s')`` (:func:`~sb3_i2nac.i2nac_kernels.sb3_update`, over
         :func:`~sb3_i2nac.kernels.learner_step`), with ``buf.psi`` from :meth:`_act_rows`, ``buf.nonterminal``
         and the policy step on if ``warm``; ``args`` from :meth:`_update_args`; raises (nothing applied) on a
         non-finite input or a divergence."""
-        code = K.sb3_update(obs, new_obs, next_obs, rewards, buf.nonterminal, starts, *args[0], warm, *args[1])
+        code = D.sb3_update(obs, new_obs, next_obs, rewards, buf.nonterminal, starts, *args[0], warm, *args[1])
         if code != -1:
             self._raise_step_error(code, new_obs, next_obs, rewards, buf.stats[4], self.divergence_threshold)
 
@@ -526,11 +527,11 @@ class I2NAC(OnPolicyAlgorithm):
     def _raise_step_error(
         self, code: int, new_obs: np.ndarray, next_obs: np.ndarray, rewards: np.ndarray, norm: float, threshold: float
     ) -> None:
-        """The error for a step :func:`~sb3_i2nac.kernels.sb3_update` refused (nothing of it was applied)."""
-        if code == K.NONFINITE_OBS:
+        """The error for a step :func:`~sb3_i2nac.i2nac_kernels.sb3_update` refused (nothing of it was applied)."""
+        if code == D.NONFINITE_OBS:
             self._check_obs(new_obs, "step")
             self._check_obs(next_obs, "step (terminal observation)")
-        if code == K.NONFINITE_REWARD:
+        if code == D.NONFINITE_REWARD:
             raise ValueError(
                 f"the environment returned a non-finite reward {rewards.tolist()} at step {self.num_timesteps}; "
                 "no parameter was updated with it"

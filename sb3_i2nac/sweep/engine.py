@@ -6,7 +6,7 @@ states ``q``, ``qdot`` (K,), and per-learner hyperparameters ``alpha``, ``alpha_
 ``beta`` (K,), ``critic`` (K,), the critic step's code (index into :data:`CRITICS`), and ``keys`` (K,), the
 learner's random stream.
 
-No equation is written here: a call of :func:`sb3_i2nac.kernels.population_run` steps every learner for a
+No equation is written here: a call of :func:`sb3_i2nac.sweep.engine_kernels.population_run` steps every learner for a
 whole episode (``prange`` over learners), each through the same :func:`~sb3_i2nac.kernels.learner_step`,
 policy kernel, Fourier kernel and :func:`envs.pendulum.pendulum_transition` as the SB3 driver.
 
@@ -34,6 +34,7 @@ from envs.pendulum import pendulum_spaces
 from sb3_i2nac import kernels as K
 from sb3_i2nac.config import CRITICS, POLICY_STEPS, LearnerSpec, alpha_theta_schedule
 from sb3_i2nac.policies import I2NACPolicy
+from sb3_i2nac.sweep.engine_kernels import population_run
 
 __all__ = ["CRITICS", "QUANTITIES", "LearnerSpec", "Population", "critic_codes", "divergence_record_of", "learner_key"]
 
@@ -166,7 +167,7 @@ class Population:
         reward_sum = np.zeros(self.num_learners)
         warm = self.episode >= self.spec.warmup_episodes
         counter = self.episode * self.spec.episode_steps + (0 if reset else self.steps_in_episode)
-        K.population_run(
+        population_run(
             n_steps, reset, self.episode, counter, warm,
             self.theta, self.w, self.v, self.e, self.z, self.q, self.qdot, self._phi, self.fisher,
             self.alpha, self.alpha_v, self.spec.alpha_theta_at(self.alpha_theta, self.episode), self.beta,

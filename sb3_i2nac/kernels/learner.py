@@ -1,0 +1,239 @@
+"""The learner's equations (paper sections 2.2-4), each a small kernel over ONE learner's vectors, and
+:func:`learner_step`, which composes them in the paper's order (critic, traces, NPG estimate, warm-up-gated
+policy step, divergence check before anything is applied). Derivations: ``docs/math.md``.
+
+Conventions: no kernel allocates inside its step loop (scratch is passed in); reductions are plain sequential
+sums (no reassociation), so a learner's numbers depend on nothing but its own inputs: not on the number of
+learners, the thread count or the machine's vector width.
+"""
+
+from __future__ import annotations
+
+import math
+
+from sb3_i2nac.kernels._compile import kernel
+
+
+@kernel
+def trace_update(trace, features, gamma_lambda, out):
+    """Accumulating eligibility trace, section 2.2: ``e_t = gamma lambda e_{t-1} + psi_t`` (and the critic's
+    ``z_t = gamma lambda z_{t-1} + phi(s_t)``), into ``out``."""
+    for j in range(out.shape[0]):
+        out[j] = gamma_lambda * trace[j] + features[j]
+
+
+@kernel
+def axpy(x, a, y, out):
+    """``out = x + a y``: every parameter step (TD(lambda) ``v + alpha_v delta z``, eq. 9's ``w + alpha eta
+    (delta - w^T psi) e``, ``theta + alpha_theta w``)."""
+    for j in range(out.shape[0]):
+        out[j] = x[j] + a * y[j]
+
+
+@kernel
+def td_error(reward, value_next, value, gamma, nonterminal):
+    """TD error, section 2.2: ``delta_t = r_t + gamma V(s_{t+1}) - V(s_t)``; ``nonterminal`` is 0 where
+    ``s_{t+1}`` is terminal (a time-limit truncation bootstraps: 1)."""
+    return reward + gamma * nonterminal * value_next - value
+
+
+@kernel
+def npg_step_size(alpha, eta, delta, w_psi):
+    """The scalar of eq. (9): ``alpha eta_t (delta_t - w_t^T psi_t)``, the step along ``e_t``
+    (``(I - beta e e^T / (1 + beta |e|^2)) e = eta e``, so eq. 9 is O(n); ``eta = 1`` is NTD's eq. 6)."""
+    return alpha * eta * (delta - w_psi)
+
+
+@kernel
+def critic_scale(critic, alpha_v, phi_z, z_z):
+    """The critic's effective step size (``updates.CRITICS`` order: 0 TD(lambda), 1 implicit, 2 normalised).
+
+    0: ``alpha_v``; 1: implicit TD(lambda) ``alpha_v / max(1 + alpha_v phi^T z, 1)`` (Tamar et al. 2014; see
+    docs/math.md); 2: normalised TD(lambda) ``alpha_v / (1 + alpha_v ||z||^2)``.
+    """
+    if critic == 1:
+        return alpha_v / max(1.0 + alpha_v * phi_z, 1.0)
+    if critic == 2:
+        return alpha_v * (1.0 / (1.0 + alpha_v * z_z))
+    return alpha_v
+
+
+@kernel
+def implicit_eta(e_e, beta):
+    """Theorem 1's ``eta_t = 1 / (1 + beta ||e_t||^2)`` from ``||e_t||^2``; 1 for beta = 0 (NTD)."""
+    return 1.0 / (1.0 + beta * e_e)
+
+
+@kernel
+def theorem1_norm(step, c, d):
+    """``||I - step e psi^T||_2`` from ``c = ||e|| ||psi||``, ``d = e^T psi``: eq. (10) (eq. (11) with
+    ``step = alpha eta``). ``max{1, sqrt(1 + (step^2 c^2 - 2 step d + step c sqrt(step^2 c^2 + 4 - 4 step d))/2)}``;
+    valid for n >= 3. The inner root is real by Cauchy-Schwarz (``c >= |d|``)."""
+    inner = max(step * step * c * c + 4.0 - 4.0 * step * d, 0.0)
+    top = 1.0 + (step * step * c * c - 2.0 * step * d + step * c * math.sqrt(inner)) / 2.0
+    return max(math.sqrt(max(top, 0.0)), 1.0)
+
+
+@kernel
+def fisher_update(mean, weight, rate, sample):
+    """Running estimate of ``w^T F w = E[(psi^T w)^2]`` (F the Fisher matrix of the policy): an exponential
+    mean of ``sample = (psi_t^T w_t)^2`` with rate ``rate`` and its weight ``1 - (1 - rate)^t`` (so that
+    ``mean / weight`` is unbiased from the first step, as in Adam). Returns the new ``(mean, weight)``."""
+    return (1.0 - rate) * mean + rate * sample, (1.0 - rate) * weight + rate
+
+
+@kernel
+def policy_step_size(policy_step, alpha_theta, fisher_mean, fisher_weight):
+    """The scalar of the policy step ``theta += step w`` (``config.POLICY_STEPS`` order).
+
+    0 ("natural", the paper): ``alpha_theta``. 1 ("kl"): ``alpha_theta / sqrt(w^T F w)`` with the running
+    estimate of :func:`fisher_update`, so that ``psi^T (theta' - theta)``, the change of ``log pi(a|s)``, has
+    RMS ``alpha_theta`` whatever the scale of ``w``: a step of KL ``alpha_theta^2 / 2`` (to second order).
+    0 while the estimate is 0 (``w = 0``: no direction yet).
+    """
+    if policy_step == 1:
+        if fisher_mean > 0.0:
+            return alpha_theta / math.sqrt(fisher_mean / fisher_weight)
+        return 0.0
+    return alpha_theta
+
+
+#: the learned quantities by divergence code (:func:`learner_step`'s return value; the engine's record)
+QUANTITIES = ("w", "theta", "v")
+
+
+@kernel
+def is_diverged(sum_of_squares, threshold):
+    """Divergence test on ``||x||^2``: ``not (||x|| <= threshold)``, so nan counts as diverged."""
+    return not (math.sqrt(sum_of_squares) <= threshold)
+
+
+@kernel
+def dot(x, y):
+    """``x . y`` with four interleaved partial sums, combined as ``(s0 + s1) + (s2 + s3)``: a fixed order on
+    every machine (no reassociation by the compiler), four times the throughput of one running sum."""
+    n = x.shape[0]
+    s0 = 0.0
+    s1 = 0.0
+    s2 = 0.0
+    s3 = 0.0
+    m = n - n % 4
+    for j in range(0, m, 4):
+        s0 += x[j] * y[j]
+        s1 += x[j + 1] * y[j + 1]
+        s2 += x[j + 2] * y[j + 2]
+        s3 += x[j + 3] * y[j + 3]
+    for j in range(m, n):
+        s0 += x[j] * y[j]
+    return (s0 + s1) + (s2 + s3)
+
+
+@kernel
+def learner_step(
+    theta, w, v, e, z, phi, phi_next, psi, reward, nonterminal,
+    gamma, lam, alpha, alpha_v, beta, alpha_theta, critic, warm, threshold, policy_step, fisher_rate, fisher,
+    e_new, z_new, w_new, v_new, theta_new, deltas, stats,
+):  # fmt: skip
+    """One update of one learner from ``n`` samples (rows; ``n = n_envs`` in the SB3 driver, 1 in the engine).
+
+    Per row i, from the SAME old parameters (section 2.2 and eqs. 6-9):
+
+    - ``delta_i = r_i + gamma nonterminal_i v^T phi(s'_i) - v^T phi(s_i)``  (TD error)
+    - ``z_i = gamma lambda z_i + phi(s_i)``, ``e_i = gamma lambda e_i + psi_i``  (accumulating traces)
+    - critic ``v + s_i delta_i z_i`` with ``s_i = critic_scale(...)``
+    - NPG estimate, eq. (9) in O(n): ``w + alpha eta_i (delta_i - w^T psi_i) e_i``, ``eta_i = 1/(1+beta|e_i|^2)``
+      (eq. 8 solved by Sherman-Morrison; beta = 0 is NTD's eq. 6)
+
+    and the new ``v``, ``w`` are the means over rows; then ``theta + step w_new`` if ``warm`` (the policy is
+    frozen during warm-up), ``step`` by :func:`policy_step_size`: ``alpha_theta`` (``policy_step`` 0, the paper)
+    or ``alpha_theta / sqrt(w^T F w)`` (1, "kl"), the Fisher estimate ``fisher = [mean, weight]`` updated with
+    the rows' mean of ``(psi_i^T w_new)^2`` at every step, warm-up included. Divergence (non-finite, or an L2
+    norm above ``threshold``) of ``w``, ``theta``, ``v`` is checked in that order BEFORE anything is written:
+    on divergence nothing changes (parameters and traces keep their last finite values) and the quantity's
+    code (0 w, 1 theta, 2 v) is returned with its norm in ``stats[4]``; otherwise everything is applied in
+    place and -1 returned.
+
+    ``deltas[i]`` gets row i's TD error; ``stats[0..3] +=`` sums over rows of delta, delta^2, eta and the
+    critic step size, ``stats[5] +=`` the policy step size (for logging).
+    """
+    n = e.shape[0]
+    num_p = w.shape[0]
+    num_f = v.shape[0]
+    gl = gamma * lam
+    for i in range(n):
+        zi = z_new[i]
+        ei = e_new[i]
+        # critic: TD error at the old v, trace z (TD(lambda)), the critic's step size
+        trace_update(z[i], phi[i], gl, zi)
+        delta = td_error(reward[i], dot(v, phi_next[i]), dot(v, phi[i]), gamma, nonterminal[i])
+        deltas[i] = delta
+        phi_z = dot(phi[i], zi) if critic == 1 else 0.0
+        z_z = dot(zi, zi) if critic == 2 else 0.0
+        scale = critic_scale(critic, alpha_v, phi_z, z_z)
+        # actor trace e; eq. (9)'s eta and step along e (residual delta - w^T psi: eq. 1's regression)
+        trace_update(e[i], psi[i], gl, ei)
+        eta = implicit_eta(dot(ei, ei), beta)
+        step_w = npg_step_size(alpha, eta, delta, dot(w, psi[i]))
+        if i == 0:
+            axpy(v, scale * delta, zi, v_new)
+            axpy(w, step_w, ei, w_new)
+        else:  # n_envs > 1: sum the rows' new values (divided by n below)
+            for j in range(num_f):
+                v_new[j] += v[j] + scale * delta * zi[j]
+            for j in range(num_p):
+                w_new[j] += w[j] + step_w * ei[j]
+        stats[0] += delta
+        stats[1] += delta * delta
+        stats[2] += eta
+        stats[3] += scale
+    if n > 1:  # the mean over rows
+        for j in range(num_f):
+            v_new[j] /= n
+        for j in range(num_p):
+            w_new[j] /= n
+    fisher_mean = fisher[0]
+    fisher_weight = fisher[1]
+    if policy_step == 1:
+        sample = 0.0
+        for i in range(n):
+            w_psi = dot(w_new, psi[i])
+            sample += w_psi * w_psi
+        fisher_mean, fisher_weight = fisher_update(fisher_mean, fisher_weight, fisher_rate, sample / n)
+    step_theta = policy_step_size(policy_step, alpha_theta, fisher_mean, fisher_weight) if warm else 0.0
+    stats[5] += step_theta
+    axpy(theta, step_theta, w_new, theta_new)  # the policy step, after warm-up
+    # check before apply: w, theta, v (the order of the divergence record)
+    w_w = dot(w_new, w_new)
+    if is_diverged(w_w, threshold):
+        stats[4] = math.sqrt(w_w)
+        return 0
+    t_t = dot(theta_new, theta_new)
+    if is_diverged(t_t, threshold):
+        stats[4] = math.sqrt(t_t)
+        return 1
+    v_v = dot(v_new, v_new)
+    if is_diverged(v_v, threshold):
+        stats[4] = math.sqrt(v_v)
+        return 2
+    for j in range(num_p):
+        w[j] = w_new[j]
+        theta[j] = theta_new[j]
+    for j in range(num_f):
+        v[j] = v_new[j]
+    fisher[0] = fisher_mean
+    fisher[1] = fisher_weight
+    for i in range(n):
+        for j in range(num_p):
+            e[i, j] = e_new[i, j]
+        for j in range(num_f):
+            z[i, j] = z_new[i, j]
+    return -1
+
+
+@kernel
+def all_finite(x):
+    """Whether every entry of the 1-D array ``x`` is finite."""
+    for j in range(x.shape[0]):
+        if not math.isfinite(x[j]):
+            return False
+    return True

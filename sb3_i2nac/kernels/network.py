@@ -1,0 +1,220 @@
+"""The policy network: the flat-parameter MLP's forward pass, ``psi = grad_theta log pi`` by hand (eqs. 1-2),
+the action heads, sampling, and the initial parameters."""
+
+from __future__ import annotations
+
+import math
+
+from sb3_i2nac.kernels._compile import kernel
+from sb3_i2nac.kernels.rng import STREAM_INIT, uniform
+
+#: hidden activations, by code (``policies.ACTIVATIONS`` order)
+SIGMOID, TANH, RELU = 0, 1, 2
+
+
+@kernel
+def sigmoid(x):
+    """Logistic function ``1 / (1 + exp(-x))`` (exp of a large ``-x`` is inf: the result 0, never nan)."""
+    return 1.0 / (1.0 + math.exp(-x))
+
+
+@kernel
+def activate(activation, x):
+    if activation == SIGMOID:
+        return sigmoid(x)
+    if activation == TANH:
+        return math.tanh(x)
+    return x if x > 0.0 else 0.0
+
+
+@kernel
+def activation_derivative(activation, y):
+    """The activation's derivative in terms of its output ``y``."""
+    if activation == SIGMOID:
+        return y * (1.0 - y)
+    if activation == TANH:
+        return 1.0 - y * y
+    return 1.0 if y > 0.0 else 0.0
+
+
+@kernel
+def dense_forward(theta, start, n_in, n_out, activation, hidden, acts, off):
+    """One layer: ``acts[off + n_in + j] = act(W_j . acts[off : off + n_in] + b_j)`` (linear unless
+    ``hidden``), with ``W`` (row-major ``(n_out, n_in)``) then ``b`` at ``theta[start:]``."""
+    nxt = off + n_in
+    bias = start + n_in * n_out
+    for j in range(n_out):
+        s = 0.0
+        row = start + j * n_in
+        for i in range(n_in):
+            s += theta[row + i] * acts[off + i]
+        o = s + theta[bias + j]
+        acts[nxt + j] = activate(activation, o) if hidden else o
+
+
+@kernel
+def dense_backward(theta, start, n_in, n_out, activation, acts, off, grad, grad_next, psi, propagate):
+    """One layer of the chain rule: ``d/db = grad``, ``d/dW = grad acts_in^T`` into ``psi``; if ``propagate``,
+    ``grad`` becomes the gradient w.r.t. the layer's input pre-activations, ``(W^T grad) * act'(acts_in)``."""
+    bias = start + n_in * n_out
+    for j in range(n_out):
+        g = grad[j]
+        psi[bias + j] = g
+        row = start + j * n_in
+        for i in range(n_in):
+            psi[row + i] = g * acts[off + i]
+    if propagate:
+        for i in range(n_in):
+            s = 0.0
+            for j in range(n_out):
+                s += theta[start + j * n_in + i] * grad[j]
+            grad_next[i] = s * activation_derivative(activation, acts[off + i])
+        for i in range(n_in):
+            grad[i] = grad_next[i]
+
+
+@kernel
+def is_paper_network(sizes):
+    """The paper's network, (cos q, sin q, qdot) -> 10 -> [mu, sigma]: the layer kernels get its sizes as
+    constants (the compiler unrolls their loops); any other network runs the same kernels with runtime sizes."""
+    return sizes.shape[0] == 3 and sizes[0] == 3 and sizes[1] == 10 and sizes[2] == 2
+
+
+@kernel
+def mlp_forward(theta, sizes, activation, acts):
+    """Forward pass of the flat-parameter MLP. ``acts`` holds every layer's input then the output
+    pre-activations, concatenated (length ``sum(sizes)``); its first ``sizes[0]`` entries are the input.
+
+    Layer ``l`` maps ``sizes[l]`` to ``sizes[l+1]`` units with ``W_l`` (row-major ``(out, in)``) then ``b_l``
+    in ``theta``; hidden layers use ``activation``, the output is linear.
+    """
+    if is_paper_network(sizes):
+        dense_forward(theta, 0, 3, 10, activation, True, acts, 0)
+        dense_forward(theta, 40, 10, 2, activation, False, acts, 3)
+        return
+    n_layers = sizes.shape[0] - 1
+    p = 0
+    off = 0
+    for layer in range(n_layers):
+        n_in = sizes[layer]
+        n_out = sizes[layer + 1]
+        dense_forward(theta, p, n_in, n_out, activation, layer < n_layers - 1, acts, off)
+        p += n_in * n_out + n_out
+        off += n_in
+
+
+@kernel
+def mlp_backward(theta, sizes, activation, acts, grad, grad_next, psi):
+    """``psi = d(scalar)/d theta`` from ``grad`` = d(scalar)/d output (first ``sizes[-1]`` entries; overwritten),
+    by the chain rule through :func:`mlp_forward`'s ``acts``. ``grad_next``: scratch of ``max(sizes)``."""
+    if is_paper_network(sizes):
+        dense_backward(theta, 40, 10, 2, activation, acts, 3, grad, grad_next, psi, True)
+        dense_backward(theta, 0, 3, 10, activation, acts, 0, grad, grad_next, psi, False)
+        return
+    n_layers = sizes.shape[0] - 1
+    p_end = psi.shape[0]
+    off_end = 0
+    for layer in range(n_layers):
+        off_end += sizes[layer]
+    for layer in range(n_layers - 1, -1, -1):
+        n_in = sizes[layer]
+        n_out = sizes[layer + 1]
+        start = p_end - n_out - n_in * n_out
+        off = off_end - n_in
+        dense_backward(theta, start, n_in, n_out, activation, acts, off, grad, grad_next, psi, layer > 0)
+        p_end = start
+        off_end = off
+
+
+@kernel
+def gaussian_head(o_mu, o_sigma, sigma0):
+    """``(mean, std, unit)`` of one Gaussian action dimension: ``tanh(o_mu)``, ``sigmoid(o_sigma) + sigma0``."""
+    unit = sigmoid(o_sigma)
+    return math.tanh(o_mu), unit + sigma0, unit
+
+
+@kernel
+def softmax(units, probs):
+    """``probs = softmax(units)`` (shifted by the maximum; ``probs`` may be longer than ``units``)."""
+    n = units.shape[0]
+    top = units[0]
+    for j in range(1, n):
+        top = max(top, units[j])
+    total = 0.0
+    for j in range(n):
+        probs[j] = math.exp(units[j] - top)
+        total += probs[j]
+    for j in range(n):
+        probs[j] = probs[j] / total
+
+
+@kernel
+def network_input(obs, angle_dims, other_dims, acts):
+    """The network input in ``acts[:in]``: ``cos`` then ``sin`` of each angle dimension, then the others."""
+    na = angle_dims.shape[0]
+    for j in range(na):
+        acts[j] = math.cos(obs[angle_dims[j]])
+        acts[na + j] = math.sin(obs[angle_dims[j]])
+    for j in range(other_dims.shape[0]):
+        acts[2 * na + j] = obs[other_dims[j]]
+
+
+@kernel
+def policy_sample(theta, obs, noise, sizes, activation, gaussian, sigma0, angle_dims, other_dims,
+                  acts, grad, grad_next, action, psi):  # fmt: skip
+    """Sample an action of ``pi(.|s; theta)`` with the given noise and compute ``psi = grad_theta log pi``.
+
+    Gaussian head (``gaussian``; output ``[o_mu, o_sigma]``): ``mu = tanh(o_mu)``, ``sigma = sigmoid(o_sigma)
+    + sigma0``, ``a = mu + sigma noise``; ``d log pi / d o`` is Remark 1's ``psi_mu = (a - mu)/sigma^2`` and
+    ``psi_sigma = ((a - mu)^2 - sigma^2)/sigma^3`` times ``tanh'`` and ``sigmoid'``. Softmax head: inverse-CDF
+    sample with the uniform ``noise[0]`` (``a = #{i < n-1 : cdf_i <= u}``), ``d log pi / d o = onehot(a) - p``.
+    Returns the sum of sigma over action dimensions (0 for softmax); ``action`` gets the sample (normalised
+    range; the index as a float for softmax).
+    """
+    network_input(obs, angle_dims, other_dims, acts)
+    mlp_forward(theta, sizes, activation, acts)
+    n_out = sizes[sizes.shape[0] - 1]
+    out = acts.shape[0] - n_out
+    std_sum = 0.0
+    if gaussian:
+        dim = n_out // 2
+        for j in range(dim):
+            mean, std, unit = gaussian_head(acts[out + j], acts[out + dim + j], sigma0)
+            a = mean + std * noise[j]
+            action[j] = a
+            diff = a - mean
+            var = std * std
+            grad[j] = diff / var * (1.0 - mean * mean)
+            grad[dim + j] = (diff * diff - var) / (var * std) * unit * (1.0 - unit)
+            std_sum += std
+    else:
+        softmax(acts[out:], grad)  # probabilities, then d log pi / d o in place
+        cdf = 0.0
+        index = 0
+        for j in range(n_out - 1):
+            cdf += grad[j]
+            if cdf <= noise[0]:
+                index += 1
+        action[0] = float(index)
+        for j in range(n_out):
+            grad[j] = (1.0 if j == index else 0.0) - grad[j]
+    mlp_backward(theta, sizes, activation, acts, grad, grad_next, psi)
+    return std_sum
+
+
+@kernel
+def init_theta(key, sizes, init_scale, out):
+    """Initial parameters: hidden weights ``U(-1/sqrt(fan_in), 1/sqrt(fan_in))`` (PyTorch's default), output
+    weights that times ``init_scale``, biases zero; uniform ``i`` is element ``i`` of the key's init stream."""
+    n_layers = sizes.shape[0] - 1
+    p = 0
+    for layer in range(n_layers):
+        n_in = sizes[layer]
+        n_out = sizes[layer + 1]
+        bound = 1.0 / math.sqrt(n_in)
+        scale = init_scale if layer == n_layers - 1 else 1.0
+        for i in range(n_in * n_out):
+            out[p + i] = (uniform(key, STREAM_INIT, p + i) * 2.0 - 1.0) * bound * scale
+        for j in range(n_out):
+            out[p + n_in * n_out + j] = 0.0
+        p += n_in * n_out + n_out

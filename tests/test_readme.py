@@ -1,4 +1,5 @@
-"""The README stays true: its hyperparameter table equals DEFAULTS, and its code examples run."""
+"""The README and the docs stay true: the hyperparameter table equals DEFAULTS, the code examples run, and every
+number they quote is recomputed from the committed files it comes from."""
 
 from __future__ import annotations
 
@@ -10,6 +11,18 @@ from sb3_i2nac import DEFAULTS
 ROOT = Path(__file__).resolve().parents[1]
 README = ROOT / "README.md"
 DOCS = sorted((ROOT / "docs").glob("*.md"))
+#: the results index (docs/results/README.md): the README's results claims in full, and the longer story
+RESULTS_README = ROOT / "docs" / "results" / "README.md"
+#: the race's README (docs/bench/race/README.md): every run of the race, its conditions and tables
+RACE = ROOT / "docs" / "bench" / "race"
+RACE_README = RACE / "README.md"
+#: the race's head-to-head folder (the README's race table): 2026-12-19, the idle machine, one process at a time
+HEAD_TO_HEAD = "2026-12-19_head_to_head"
+
+
+def _flat(path: Path) -> str:
+    """A file's text with every run of whitespace (line breaks included) one space, as prose is matched."""
+    return " ".join(path.read_text().split())
 
 
 def _python_blocks(*paths: Path) -> list[str]:
@@ -31,7 +44,7 @@ def test_every_python_block_is_tested():
 
 
 def test_links_point_to_files():
-    for path in (README, *DOCS, ROOT / "docs" / "results" / "README.md"):
+    for path in (README, *DOCS, RESULTS_README, RACE_README):
         for target in re.findall(r"\]\(((?!https?:)[^)#]+)\)", path.read_text()):
             assert (path.parent / target).exists(), f"{path.name}: {target}"
 
@@ -168,6 +181,36 @@ def test_results_table_recomputed_from_sets_csv():
     assert "where both survive [" in text
 
 
+def test_readme_results_claims_recomputed():
+    """The README's two results claims: the divergence rates from the two 8000-episode sets.csv (the table's),
+    and where both survive the paired counts and mean difference at 8000 and 2000 episodes from paired.json."""
+    import json
+
+    from sb3_i2nac.sweep.stats import wilson_interval
+
+    text = _flat(README)
+    rates = []
+    for folder in ("i2nac_beta_alpha_r10_e8000", "ntd_r10_e8000"):
+        rows = _sets(folder)
+        n = sum(r["divergent"] == "True" for r in rows)
+        low, high = wilson_interval(n, len(rows))
+        rates.append(f"{100 * n / len(rows):.1f} % [{100 * low:.1f}, {100 * high:.1f}]")
+    assert f"and at fewer: {rates[0]} of sets against {rates[1]} (table)" in text
+    quoted = []
+    for episodes in (8000, 2000):
+        path = ROOT / "docs" / "results" / f"ntd_vs_i2nac_beta_alpha_r10_e{episodes}" / "paired.json"
+        (p,) = json.loads(path.read_text())["paired"]
+        assert p["only_b_divergent"] == 0  # "at no triple where NTD survives"
+        low, high = p["mean_b_minus_a_95ci"]
+        quoted.append((p, f"{_signed(p['mean_b_minus_a'])} [{_signed(low)}, {_signed(high)}]"))
+    (p8, mean8), (p2, mean2) = quoted
+    assert (
+        f"in {p8['b_higher']} of {p8['both_survive']} triples (p = {p8['sign_test_p']:.2g}), {mean8} at 8000 episodes "
+        f"(table); at 2000, in {p2['b_higher']} of {p2['both_survive']}, by {mean2}".replace("e-0", "e-")
+        in text
+    )
+
+
 def race_module():
     """benchmarks/race.py as a module (its contenders' settings)."""
     import importlib.util
@@ -180,26 +223,26 @@ def race_module():
     return sys.modules["race"]
 
 
-#: the README race table's contenders (race.json's folders) and their labels, in the table's order
+#: the race README's full-record table (race.json, every contender): contender -> its label, in the table's order
 RACE_ROWS = {
-    "ppo_default": "PPO, SB3 defaults (session 10; seed 9 session 14)",
-    "ppo_zoo": "PPO, rl-zoo3's tuned `Pendulum-v1` hyperparameters (sessions 13–14)",
-    "sac_zoo": "SAC, rl-zoo3's tuned `Pendulum-v1` hyperparameters, 100k-step budget, evaluated every 10k (session 13)",
-    "sac_zoo_1k": "the same SAC evaluated every 1k steps (session 13)",
+    "ppo_default": "PPO, SB3 defaults (2026-12-17; seed 9 2026-12-19)",
+    "ppo_zoo": "PPO, rl-zoo3's tuned `Pendulum-v1` hyperparameters (2026-12-18–19)",
+    "sac_zoo": "SAC, rl-zoo3's tuned `Pendulum-v1` hyperparameters, 100k-step budget, evaluated every 10k (2026-12-18)",
+    "sac_zoo_1k": "the same SAC evaluated every 1k steps (2026-12-18)",
     "i2nac_recommended_vec": "I2NAC, recommended setting (α_θ ramping 2e-5 → 8e-5), SB3 driver on "
-    "`envs.PendulumSwingUpVecEnv` (session 12)",
-    "i2nac_recommended_engine": "the same setting, population engine (one learner; session 12)",
-    "i2nac_constant": "I2NAC, sessions 10–11 setting (constant α_θ), SB3 driver (`I2NAC.learn` on the gym env)",
-    "i2nac_constant_vec": "the same, SB3 driver on `envs.PendulumSwingUpVecEnv` (session 11)",
-    "i2nac_constant_engine": "the same setting, population engine (one learner)",
-    "i2nac_default": "I2NAC, the library's defaults, SB3 driver on the gym env (sessions 12–13)",
+    "`envs.PendulumSwingUpVecEnv` (2026-12-18)",
+    "i2nac_recommended_engine": "the same setting, population engine (one learner; 2026-12-18)",
+    "i2nac_constant": "I2NAC, constant-α_θ setting, SB3 driver (`I2NAC.learn` on the gym env; 2026-12-17)",
+    "i2nac_constant_vec": "the same, SB3 driver on `envs.PendulumSwingUpVecEnv` (2026-12-17, beside a sweep)",
+    "i2nac_constant_engine": "the same setting, population engine (one learner; 2026-12-17)",
+    "i2nac_default": "I2NAC, the library's defaults, SB3 driver on the gym env (2026-12-18)",
     "i2nac_grid_best": "I2NAC, best set of the paper grid's 2000-episode β = α slice (TD(λ) critic), SB3 "
-    "driver on the gym env (session 13)",
+    "driver on the gym env (2026-12-18)",
 }
 
 
-#: the README's table of session 14's head-to-head (one session, the idle machine, one process at a time)
-SESSION14_ROWS = {
+#: the README's race table: the head-to-head of 2026-12-19 (the idle machine, one process at a time)
+HEAD_TO_HEAD_ROWS = {
     "ppo_default": "PPO, SB3 defaults",
     "ppo_zoo": "PPO, rl-zoo3's tuned `Pendulum-v1` hyperparameters",
     "sac_zoo_1k": "SAC, rl-zoo3's tuned `Pendulum-v1` hyperparameters (100k-step budget, evaluated every 1k)",
@@ -209,12 +252,12 @@ SESSION14_ROWS = {
 
 
 def race_table_lines(folder: str = "", rows: dict[str, str] = RACE_ROWS, race: dict | None = None) -> list[str]:
-    """The README's rows of a race table, from a committed race.json: docs/bench/race/<folder>/race.json (or
-    from ``race``: contender -> its summary, e.g. ``race.summarise`` over some of its seed files)."""
+    """The rows of a race table, from a committed race.json: docs/bench/race/<folder>/race.json (or from
+    ``race``: contender -> its summary, e.g. ``race.summarise`` over some of its seed files)."""
     import json
 
     if race is None:
-        race = json.loads((ROOT / "docs" / "bench" / "race" / folder / "race.json").read_text())["contenders"]
+        race = json.loads((RACE / folder / "race.json").read_text())["contenders"]
 
     def seconds(value: float | None) -> str:
         return "not reached" if value is None else f"{value:.0f}" if value >= 10 else f"{value:.1f}"
@@ -232,11 +275,12 @@ def race_table_lines(folder: str = "", rows: dict[str, str] = RACE_ROWS, race: d
 
 
 def test_race_table_recomputed_from_race_json():
-    """The README's race table, from the committed race.json: 10 seeds each, the recommended setting's values."""
+    """The race README's full record, from the committed race.json: 10 seeds each, the recommended setting's
+    values; the reach counts over 40 runs that it and the README quote; the calibration of 2026-12-18."""
     import json
 
-    race = json.loads((ROOT / "docs" / "bench" / "race" / "race.json").read_text())["contenders"]
-    text = README.read_text()
+    race = json.loads((RACE / "race.json").read_text())["contenders"]
+    text = RACE_README.read_text()
     for line in race_table_lines():
         assert line in text, line
     assert set(race) == set(RACE_ROWS)  # every contender of race.json is in the table, with 10 seeds
@@ -258,45 +302,49 @@ def test_race_table_recomputed_from_race_json():
     assert RECOMMENDED["alpha_theta_growth"] == 4 and ramped["npg_learning_rate"] == RECOMMENDED["alpha"]
     assert race["i2nac_recommended_engine"]["hyperparameters"] == ramped
     # the VecEnv gives the gym env's trajectories: the same learning, seed by seed, evaluation for evaluation
-    folder = ROOT / "docs" / "bench" / "race"
     for seed in range(10):
-        runs = [json.loads((folder / name / f"seed_{seed}.json").read_text()) for name in
+        runs = [json.loads((RACE / name / f"seed_{seed}.json").read_text()) for name in
                 ("i2nac_constant", "i2nac_constant_vec")]  # fmt: skip
         scores = [[(p["steps"], p["score"]) for p in r["evaluations"]] for r in runs]
         assert scores[0] == scores[1], seed
-    more = json.loads((folder / "engine_seeds_10_29" / "race.json").read_text())["contenders"]
+    flat, readme = _flat(RACE_README), _flat(README)
+    more = json.loads((RACE / "engine_seeds_10_29" / "race.json").read_text())["contenders"]
     engine_more = more["i2nac_constant_engine"]
     assert engine_more["seeds"] == list(range(10, 30)) and engine_more["reached"] == 15
     reached = sum(race[n]["reached"] for n in ("i2nac_constant", "i2nac_constant_engine")) + 15
-    assert reached == 30 and "The constant step before it reached in 75 % (30 of 40 seeds over both drivers)" in text
+    assert reached == 30 and "the constant step before it reached in 75 % (30 of 40 seeds over both drivers)" in flat
     ramp_more = more["i2nac_recommended_engine"]
     assert ramp_more["seeds"] == list(range(10, 30)) and ramp_more["reached"] == 19
     reached = sum(race[n]["reached"] for n in ("i2nac_recommended_vec", "i2nac_recommended_engine")) + 19
     from sb3_i2nac.sweep.stats import wilson_interval
 
     low, high = (round(100 * x) for x in wilson_interval(reached, 40))
-    sentence = f"over 40 runs of both\ndrivers the recommended setting reaches 0.8 in {reached}, 90 % [{low}, {high}]"
-    assert reached == 36 and sentence in text
-    calibration = {name: json.loads((folder / "session12_calibration" / name / "seed_0.json").read_text())
+    assert reached == 36
+    assert (
+        f"Over 40 runs of both drivers the recommended setting reaches 0.8 in {reached}, 90 % [{low}, {high}]" in flat
+    )
+    assert f"Over 40 runs of both drivers it reaches in {reached}, 90 % [{low}, {high}]" in readme
+    assert f"engine seeds, [engine_seeds_10_29](engine_seeds_10_29/README.md), reach in {ramp_more['reached']})" in flat
+    calibration = {name: json.loads((RACE / "2026-12-18_calibration_beside_sweep" / name / "seed_0.json").read_text())
                    for name in ("ppo_default", "i2nac_recommended_vec")}  # fmt: skip
     ppo_s, ramp_s = (calibration[n]["at"]["cpu_s"] for n in ("ppo_default", "i2nac_recommended_vec"))
-    assert f"{ppo_s:.1f} s for PPO and {ramp_s:.1f} s for the\nrecommended setting" in text
+    assert f"{ppo_s:.1f} s for PPO and {ramp_s:.1f} s for the recommended setting" in flat
     hyper = race["i2nac_constant"]["hyperparameters"]
     assert hyper == race_module().constant_step() and race["i2nac_constant_engine"]["hyperparameters"] == hyper
 
 
-#: the race README's tables (docs/bench/race/README.md), session by session: contender -> (its row label,
-#: the folder under docs/bench/race holding its seed files, the seeds the table was made of)
+#: the race README's tables (docs/bench/race/README.md), run by run (date and condition): contender -> (its row
+#: label, the folder under docs/bench/race holding its seed files, the seeds the table was made of)
 RACE_README_TABLES = {
-    "session 10": {
-        "ppo_default": ("PPO, SB3 defaults", "", range(9)),  # seed 9 ran in session 14 (the full record)
-        "i2nac_constant": ("I2NAC, constant-step setting (sessions 10–11), SB3 driver", "", range(10)),
+    "2026-12-17, idle, one process at a time": {
+        "ppo_default": ("PPO, SB3 defaults", "", range(9)),  # seed 9 ran on 2026-12-19 (the full record)
+        "i2nac_constant": ("I2NAC, constant-step setting, SB3 driver", "", range(10)),
         "i2nac_constant_engine": ("the same setting, population engine (one learner)", "", range(10)),
     },
-    "session 11": {
+    "2026-12-17, beside a sweep": {
         "i2nac_constant_vec": ("I2NAC, constant-step setting, SB3 driver on `PendulumSwingUpVecEnv`", "", range(10)),
     },
-    "session 12": {
+    "2026-12-18, beside a sweep": {
         "i2nac_recommended_vec": (
             "I2NAC, recommended setting (ramped α_θ), SB3 driver on `PendulumSwingUpVecEnv`",
             "",
@@ -304,86 +352,85 @@ RACE_README_TABLES = {
         ),
         "i2nac_recommended_engine": ("the same setting, population engine (one learner)", "", range(10)),
     },
-    "session 13": {
+    "2026-12-18 and 2026-12-19, two race processes at a time": {
         "ppo_zoo": (
-            "PPO, rl-zoo3's tuned `Pendulum-v1` values (seeds 0, 7–9 session 13; 1–6 session 14)",
+            "PPO, rl-zoo3's tuned `Pendulum-v1` values (seeds 0, 7–9 2026-12-18; 1–6 2026-12-19)",
             "",
             range(10),
         ),
         "sac_zoo": ("SAC, rl-zoo3's tuned `Pendulum-v1` values (100k steps, evaluated every 10k)", "", range(10)),
         "sac_zoo_1k": ("the same SAC evaluated every 1k steps", "", range(10)),
-        "i2nac_default": ("I2NAC, the library's defaults (seeds 0–3 at session 12's end, idle)", "", range(10)),
+        "i2nac_default": ("I2NAC, the library's defaults (seeds 0–3 on the idle machine before)", "", range(10)),
         "i2nac_grid_best": ("I2NAC, best set of the 2000-episode β = α grid slice (TD(λ) critic)", "", range(10)),
     },
-    "session 14": {
-        "ppo_default": ("PPO, SB3 defaults", "session14", range(10)),
-        "ppo_zoo": ("PPO, rl-zoo3's tuned `Pendulum-v1` values", "session14", range(10)),
+    "2026-12-19, idle, one process at a time (the head-to-head)": {
+        "ppo_default": ("PPO, SB3 defaults", HEAD_TO_HEAD, range(10)),
+        "ppo_zoo": ("PPO, rl-zoo3's tuned `Pendulum-v1` values", HEAD_TO_HEAD, range(10)),
         "sac_zoo_1k": (
             "SAC, rl-zoo3's tuned `Pendulum-v1` values (100k steps, evaluated every 1k)",
-            "session14",
+            HEAD_TO_HEAD,
             range(10),
         ),
         "i2nac_recommended_vec": (
             "I2NAC, recommended setting, SB3 driver on `PendulumSwingUpVecEnv`",
-            "session14",
+            HEAD_TO_HEAD,
             range(10),
         ),
-        "i2nac_recommended_engine": ("the same setting, population engine (one learner)", "session14", range(10)),
+        "i2nac_recommended_engine": ("the same setting, population engine (one learner)", HEAD_TO_HEAD, range(10)),
     },
 }
 
 
 def test_race_readme_tables_recomputed_from_the_seed_files():
-    """Every row of the race README's tables, recomputed by the race's own summary from the committed seed files
-    it was made of (the session-10 PPO row from seeds 0-8: seed 9 is session 14's run)."""
+    """Every row of the race README's tables of one run, recomputed by the race's own summary from the committed
+    seed files it was made of (the 2026-12-17 PPO row from seeds 0-8: seed 9 is a 2026-12-19 run), and the full
+    record's rows from race.json (test_race_table_recomputed_from_race_json); no other row in them."""
     import json
 
     race = race_module()
-    folder = ROOT / "docs" / "bench" / "race"
-    text = (folder / "README.md").read_text()
-    rows = [line for line in text.splitlines() if line.startswith("| ") and not line.startswith("| contender")]
-    expected = []
+    rows = [line for line in RACE_README.read_text().splitlines() if line.startswith("| ")]
+    rows = [line for line in rows if not line.startswith("| contender")]
+    expected = race_table_lines()  # the full record, from race.json
     for table in RACE_README_TABLES.values():
         for name, (label, where, seeds) in table.items():
-            runs = [json.loads((folder / where / name / f"seed_{seed}.json").read_text()) for seed in seeds]
+            runs = [json.loads((RACE / where / name / f"seed_{seed}.json").read_text()) for seed in seeds]
             expected += race_table_lines(rows={name: label}, race={name: race.summarise(runs)})
     for line in expected:
         assert line in rows, line
-    assert len(rows) == len(expected)  # every table row of the README is one of them
+    assert len(rows) == len(expected)  # every table row of the race README is one of them
 
 
-def test_session14_head_to_head_from_its_race_json():
-    """The README's head-to-head table (session 14, one session, idle machine) from its race.json, and what the
-    race's README says of repeating a seed: within a session exactly; across sessions I2NAC exactly, PPO not."""
+def test_head_to_head_from_its_race_json():
+    """The README's head-to-head table (2026-12-19, idle machine, one process at a time) from its race.json, and
+    what the race's README says of repeating a seed: on the same day exactly; across days I2NAC exactly, PPO not."""
     import json
 
-    folder = ROOT / "docs" / "bench" / "race"
-    race = json.loads((folder / "session14" / "race.json").read_text())["contenders"]
+    race = json.loads((RACE / HEAD_TO_HEAD / "race.json").read_text())["contenders"]
     text = README.read_text()
-    for line in race_table_lines("session14", SESSION14_ROWS):
+    for line in race_table_lines(HEAD_TO_HEAD, HEAD_TO_HEAD_ROWS):
         assert line in text, line
-    assert set(race) == set(SESSION14_ROWS)
+    assert set(race) == set(HEAD_TO_HEAD_ROWS)
     for name in race:
         assert race[name]["seeds"] == list(range(10)), name
 
     def scores(path: Path) -> list[tuple[int, float]]:
         return [(p["steps"], p["score"]) for p in json.loads(path.read_text())["evaluations"]]
 
-    def run(name: str, seed: int, session14: bool) -> Path:
-        return folder / ("session14" if session14 else "") / name / f"seed_{seed}.json"
+    def run(name: str, seed: int, head_to_head: bool) -> Path:
+        return RACE / (HEAD_TO_HEAD if head_to_head else "") / name / f"seed_{seed}.json"
 
-    # race.json's runs from session 14 (ppo_zoo seeds 1-6, ppo_default seed 9; two processes at a time): the
-    # same runs; its PPO and SAC runs from sessions 10 and 13: every one another run of its seed
+    # race.json's runs from 2026-12-19 (ppo_zoo seeds 1-6, ppo_default seed 9; two processes at a time): the
+    # same runs; its PPO and SAC runs from 2026-12-17 and 2026-12-18: every one another run of its seed
     same = {("ppo_zoo", s) for s in range(1, 7)} | {("ppo_default", 9)}
     for name in ("ppo_default", "ppo_zoo", "sac_zoo_1k"):
         for seed in range(10):
             equal = scores(run(name, seed, True)) == scores(run(name, seed, False))
             assert equal == ((name, seed) in same), (name, seed)
-    # I2NAC's runs repeat across sessions (session 12's race.json rows), score for score
+    # I2NAC's runs repeat across days (race.json's rows of 2026-12-18), score for score
     for name in ("i2nac_recommended_vec", "i2nac_recommended_engine"):
         for seed in range(10):
             assert scores(run(name, seed, True)) == scores(run(name, seed, False)), (name, seed)
-    # the target sentence's ratios: the recommended setting's median over all seeds against each PPO's
+    # the claim's ratios: the recommended setting's median over all seeds against each PPO's
     median = {name: race[name]["median_of_all"]["cpu_s"] for name in race}
     ramp, zoo, ppo = (median[n] for n in ("i2nac_recommended_vec", "ppo_zoo", "ppo_default"))
     sentence = f"{ramp / zoo:.2f}× rl-zoo3's tuned PPO ({zoo:.0f} s) and {ramp / ppo:.2f}× PPO's defaults ({ppo:.0f} s)"
@@ -392,8 +439,8 @@ def test_session14_head_to_head_from_its_race_json():
     assert machine["torch_cpu_capability"] and machine["stable_baselines3"]
 
 
-def test_i2nac_divergence_quoted_in_the_readme_is_the_critics():
-    """The README's "I2NAC's divergence is its critic's": its divergent sets at 8000 episodes are exactly the
+def test_i2nac_divergence_quoted_in_the_results_index_is_the_critics():
+    """The results index's "I2NAC's divergence is its critic's": its divergent sets at 8000 episodes are exactly the
     alpha_v >= 1e-2 ones, each first diverging in warm-up by v, and the runs that diverge after episode 2000
     (the 2000-episode store's runs are their first 2000 episodes) are counted from the two sets.csv files."""
     short, long = _by_triple("i2nac_beta_alpha_r10_e2000"), _by_triple("i2nac_beta_alpha_r10_e8000")
@@ -409,7 +456,7 @@ def test_i2nac_divergence_quoted_in_the_readme_is_the_critics():
     words = {1: "one", 2: "two", 3: "three"}
     runs = sum(r["diverged_runs"] for r in long.values()) - sum(r["diverged_runs"] for r in short.values())
     assert runs == later["v"] + later["theta"]
-    text = " ".join(README.read_text().split())
+    text = _flat(RESULTS_README)
     assert all(short[t]["divergent"] for t in long if long[t]["diverged_runs"] > short[t]["diverged_runs"])
     assert (
         f"of its {10 * len(long)} runs, {words[runs]} that survived the warm-up in those sets diverge after episode "
@@ -417,11 +464,12 @@ def test_i2nac_divergence_quoted_in_the_readme_is_the_critics():
     )
 
 
-def test_beta_rule_comparisons_quoted_in_the_readme_are_the_committed_ones():
-    """The README's beta-rule sentences at 8000 episodes, from the committed paired.json of the compare folders."""
+def test_beta_rule_comparisons_quoted_in_the_results_index_are_the_committed_ones():
+    """The results index's beta-rule sentences at 8000 episodes, from the committed paired.json of the compare
+    folders."""
     import json
 
-    text = " ".join(README.read_text().split())
+    text = _flat(RESULTS_README)
     folder = ROOT / "docs" / "results"
     paired = json.loads((folder / "i2nac_beta_rules_r10_e8000" / "paired.json").read_text())["paired"]
     pairs = {(p["a"], p["b"]): p for p in paired}
@@ -488,15 +536,15 @@ def test_beta_rules_readme_numbers_are_the_committed_ones():
     assert f"against α: {diffs}" in text, diffs
 
 
-def test_implicit_critic_quoted_in_the_readme_is_the_committed_one():
-    """The README's implicit-critic sentence at 8000 episodes: the whole beta = alpha slice (two --step-sizes
+def test_implicit_critic_quoted_in_the_results_index_is_the_committed_one():
+    """The results index's implicit-critic sentence at 8000 episodes: the whole beta = alpha slice (two --step-sizes
     parts reported as one) none divergent, from its sets.csv, and the TD(lambda) vs implicit pair from the
     committed paired.json."""
     import json
 
     from sb3_i2nac.sweep.report import read_sets_csv
 
-    text = " ".join(README.read_text().split())
+    text = _flat(RESULTS_README)
     folder = ROOT / "docs" / "results"
     slice_ = folder / "i2nac_implicit_beta_alpha_r10_e8000"
     rows = read_sets_csv(slice_ / "sets.csv")
@@ -547,16 +595,17 @@ def test_implicit_critic_slice_readme_recomputed_from_the_sets_csv_files():
     assert f"at α_θ = 1e-7 the best set ends at {worst:.3f}".replace("-0.", "−0.") in text
 
 
-def test_ntd_implicit_critic_quoted_in_the_readme_is_the_committed_one():
-    """The README's and the results index's NTD + implicit critic numbers at 8000 episodes, from the whole
-    grid's table1.csv and sets.csv (two --step-sizes parts reported as one) and the pairs folder's paired.json."""
+def test_ntd_implicit_critic_quoted_in_the_results_index_is_the_committed_one():
+    """The results index's NTD + implicit critic numbers (its in-brief claim and its longer story) at 8000
+    episodes, from the whole grid's table1.csv and sets.csv (two --step-sizes parts reported as one) and the pairs
+    folder's paired.json."""
     import csv
     import json
 
     from sb3_i2nac.sweep.report import read_sets_csv
 
     folder = ROOT / "docs" / "results"
-    text = " ".join(README.read_text().split())
+    text = _flat(RESULTS_README)
     results = " ".join((folder / "README.md").read_text().split())
     slice_ = folder / "ntd_implicit_r10_e8000"
     with open(slice_ / "table1.csv", newline="") as fh:
@@ -776,9 +825,9 @@ def test_seed_replication_readme_recomputed_from_the_sets_csv_files():
         f"(standardised differences: s.d. {z.std():.2f})" in index and f"({len(top[0] & top[1])} of the five" in index
     )
     assert f"I2NAC higher in {p['b_higher']} of {p['both_survive']}, {_signed(p['mean_b_minus_a'])}" in index
-    readme = " ".join(README.read_text().split())
-    assert f"{p['only_a_divergent']} / 0 triples divergent for NTD only / I2NAC only" in readme
-    assert f"{_signed(p['mean_b_minus_a'])} [{_signed(low)}, {_signed(high)}] (seed 0: +0.173" in readme
+    brief = _flat(RESULTS_README)  # its in-brief claim
+    assert f"{p['only_a_divergent']} / 0 triples divergent for NTD only / I2NAC only" in brief
+    assert f"{_signed(p['mean_b_minus_a'])} [{_signed(low)}, {_signed(high)}] (seed 0: +0.173" in brief
 
 
 def test_seed_replication_at_8000_recomputed_from_the_sets_csv_files():
@@ -827,9 +876,8 @@ def test_seed_replication_at_8000_recomputed_from_the_sets_csv_files():
         for cell in (f"{only[0]} / {only[1]}", count, mean):
             assert cell in text, cell
         quoted.append(f"{only[0]} / {only[1]}, {mean}")
-    readme = " ".join(README.read_text().split())
-    index = " ".join((folder / "README.md").read_text().split())
-    assert f"{quoted[1]} (seed 0 there: {quoted[0]})" in readme
+    index = _flat(RESULTS_README)  # its in-brief claim and its longer story
+    assert f"{quoted[1]} (seed 0 there: {quoted[0]})" in index
     for number in (quoted[0].split(", ")[1], quoted[1].split(", ")[1]):
         assert number in index
     best = {}
@@ -888,7 +936,7 @@ def test_beta_1_against_the_other_rules_per_alpha():
     assert f"at 1e-2 +{mean[0.01]:.3f}, at 5e-3 −{-mean[0.005]:.3f}" in text
     low, high = sorted(-mean[a] for a in (1e-3, 5e-4, 1e-4))[::2]
     assert f"−{low:.2f} to −{high:.2f}, lower in {lower} of 84" in text
-    # the same numbers where the results index and the README quote them
+    # the same numbers where the results index quotes them (its longer story and its in-brief claims)
     index = " ".join((folder / "README.md").read_text().split())
     assert f"+{mean[0.05]:.3f} at α = 5e-2, −{-mean[0.005]:.3f} at 5e-3, −{low:.2f} to −{high:.2f} at α ≤ 1e-3" in index
-    assert f"where β is ≥ 1000α, in {lower} of 84" in " ".join(README.read_text().split())
+    assert f"where β is ≥ 1000α, in {lower} of 84" in _flat(RESULTS_README)

@@ -4,7 +4,7 @@ VENV ?= .venv
 PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed
 
-.PHONY: setup demo test test-slow lint format bench clean
+.PHONY: setup demo test lint format bench clean
 
 # torch is installed first, pinned to the CPU build, so that resolving the package never pulls a CUDA build.
 $(STAMP): pyproject.toml
@@ -21,16 +21,15 @@ demo: $(STAMP)
 test: $(STAMP)
 	$(PY) -m pytest -q
 
-test-slow: $(STAMP)
-	$(PY) -m pytest -q -m slow
-
+# ruff, then tools/check_words.py: no work-session or issue words, no absolute machine paths in tracked files
 lint: $(STAMP)
-	$(VENV)/bin/ruff check sb3_i2nac envs tests benchmarks
-	$(VENV)/bin/ruff format --check sb3_i2nac envs tests benchmarks
+	$(VENV)/bin/ruff check sb3_i2nac envs tests benchmarks tools
+	$(VENV)/bin/ruff format --check sb3_i2nac envs tests benchmarks tools
+	$(PY) tools/check_words.py
 
 format: $(STAMP)
-	$(VENV)/bin/ruff format sb3_i2nac envs tests benchmarks
-	$(VENV)/bin/ruff check --fix sb3_i2nac envs tests benchmarks
+	$(VENV)/bin/ruff format sb3_i2nac envs tests benchmarks tools
+	$(VENV)/bin/ruff check --fix sb3_i2nac envs tests benchmarks tools
 
 bench: $(STAMP)
 	$(PY) benchmarks/speed.py

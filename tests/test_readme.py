@@ -4,7 +4,10 @@ number they quote is recomputed from the committed files it comes from."""
 from __future__ import annotations
 
 import re
+import sys
 from pathlib import Path
+
+import pytest
 
 from sb3_i2nac import DEFAULTS
 
@@ -940,3 +943,22 @@ def test_beta_1_against_the_other_rules_per_alpha():
     index = " ".join((folder / "README.md").read_text().split())
     assert f"+{mean[0.05]:.3f} at α = 5e-2, −{-mean[0.005]:.3f} at 5e-3, −{low:.2f} to −{high:.2f} at α ≤ 1e-3" in index
     assert f"where β is ≥ 1000α, in {lower} of 84" in _flat(RESULTS_README)
+
+
+def test_package_files():
+    """What an installed package carries: the MIT license pyproject declares, one version (pyproject reads
+    sb3_i2nac.__version__; the changelog has its section), the PEP 561 marker shipped as package data."""
+    import importlib.metadata
+
+    import sb3_i2nac
+
+    tomllib = __import__("tomllib") if sys.version_info >= (3, 11) else pytest.importorskip("tomli")
+    project = tomllib.loads((ROOT / "pyproject.toml").read_text())
+    assert project["project"]["license"] == {"text": "MIT"}
+    assert (ROOT / "LICENSE").read_text().startswith("MIT License\n\nCopyright (c) 2026 the sb3_i2nac authors\n")
+    assert "version" not in project["project"] and project["project"]["dynamic"] == ["version"]
+    assert project["tool"]["setuptools"]["dynamic"]["version"] == {"attr": "sb3_i2nac.__version__"}
+    assert importlib.metadata.version("sb3-i2nac") == sb3_i2nac.__version__
+    assert f"\n## {sb3_i2nac.__version__} (" in (ROOT / "CHANGELOG.md").read_text()
+    assert (ROOT / "sb3_i2nac" / "py.typed").is_file()
+    assert project["tool"]["setuptools"]["package-data"]["sb3_i2nac"] == ["py.typed"]

@@ -29,6 +29,7 @@ DEFAULTS: dict[str, Any] = {
     "critic": "td",  # TD(lambda); "implicit" / "normalized": CRITICS
     "policy_step": "natural",  # theta += alpha_theta w (the paper); "kl": POLICY_STEPS
     "fisher_rate": 1e-3,  # rate of the running w^T F w of the "kl" policy step
+    "scale_rewards": False,  # divide rewards by the running std of the discounted return (deep tasks)
 }
 
 #: the critic's step, by name (its index is the kernels' code): TD(lambda), implicit TD(lambda), normalised

@@ -239,6 +239,16 @@ class FourierBasis(nn.Module):
         K.fourier_rows(rows, *self._kernel_args(), x01, phi)
         return x01, phi, obs.shape[:-1]
 
+    def standardize(self, obs: Any) -> np.ndarray:
+        """Observations ``(*batch, d)`` standardised by the running statistics (the networks' input normaliser,
+        :func:`~sb3_i2nac.kernels.standardize`; every dimension, bounded or not)."""
+        obs = np.asarray(obs, dtype=np.float64)
+        rows = np.ascontiguousarray(obs.reshape(-1, obs.shape[-1]))
+        out = np.empty_like(rows)
+        a = self.arrays()
+        K.standardize_rows(rows, np.arange(rows.shape[1]), a["count"], a["mean"], a["m2"], out)
+        return out.reshape(obs.shape)
+
     def normalize(self, obs: Any) -> np.ndarray:
         """Map observations ``(*batch, d)`` to ``[0, 1]^d`` (:func:`~sb3_i2nac.kernels.fourier_normalize`)."""
         x01, _, batch = self._rows(obs)

@@ -43,8 +43,9 @@ SelfI2NAC = TypeVar("SelfI2NAC", bound="I2NAC")
 class _StepBuffers:
     """The scratch arrays of the SB3 driver's two kernel calls for ``n_envs`` rows."""
 
-    def __init__(self, policy: I2NACPolicy, n_envs: int) -> None:
+    def __init__(self, policy: I2NACPolicy, n_envs: int, reward_scale: tuple) -> None:
         n_params, n_features, obs_dim = policy.num_params, policy.value_basis.num_features, policy.obs_dim
+        n_v = policy.num_critic_params
         per_row = 1 if policy.is_discrete else policy.action_dim
         order = int(policy.value_basis.order)
         self.n_envs = n_envs
@@ -59,8 +60,13 @@ class _StepBuffers:
             np.empty((obs_dim, order + 1)),
         )
         self.phi, self.phi_next = np.empty((n_envs, n_features)), np.empty((n_envs, n_features))
-        self.e_new, self.z_new = np.empty((n_envs, n_params)), np.empty((n_envs, n_features))
-        self.w_new, self.v_new, self.theta_new = np.empty(n_params), np.empty(n_features), np.empty(n_params)
+        self.e_new, self.z_new = np.empty((n_envs, n_params)), np.empty((n_envs, n_v))
+        self.w_new, self.v_new, self.theta_new = np.empty(n_params), np.empty(n_v), np.empty(n_params)
+        critic_sizes = (1,) if policy.critic_layout is None else policy.critic_layout.sizes
+        # the critic network's scratch: input, layer activations, two gradient rows, dV/dv per row, V(s), V(s')
+        self.critic_scratch = (np.empty(critic_sizes[0]), np.empty(sum(critic_sizes)), np.empty(max(critic_sizes)),
+                               np.empty(max(critic_sizes)), np.empty((n_envs, n_v)), np.empty(n_envs),
+                               np.empty(n_envs))  # fmt: skip
         self.stats = np.zeros(6)  # sums of delta, delta^2, eta, critic step size; a diverged norm; policy step
         self.nonterminal = np.ones(n_envs)
         self.delta = np.empty(n_envs)  # the step's TD errors
@@ -73,12 +79,14 @@ class _StepBuffers:
         self.theta = policy.theta.detach().numpy()
         self.v = policy.value_weights.detach().numpy()
         self.net = policy.kernel_args()
-        self.basis = policy.value_basis._kernel_args()
+        self.basis = (*policy.value_basis._kernel_args(), policy.tracks_observations, policy.critic_kernel_args(),
+                      reward_scale)  # fmt: skip
         # the kernels' fixed trailing arguments (built once: a step then passes three prepared tuples)
         self.act_tail = (*self.net, *self.bounds, self.acts, self.grad, self.grad_next, self.noise, self.action,
                          self.env_action, self.psi)  # fmt: skip
-        self.update_tail = (self.x01, self.cos_table, self.sin_table, self.phi, self.phi_next, self.e_new,
-                            self.z_new, self.w_new, self.v_new, self.theta_new, self.delta, self.stats)  # fmt: skip
+        self.update_tail = (self.x01, self.cos_table, self.sin_table, self.phi, self.phi_next, self.critic_scratch,
+                            self.e_new, self.z_new, self.w_new, self.v_new, self.theta_new, self.delta,
+                            self.stats)  # fmt: skip
 
     @property
     def clipped_actions(self) -> np.ndarray:
@@ -115,6 +123,9 @@ class I2NAC(OnPolicyAlgorithm):
         ``theta += learning_rate w / sqrt(w^T F w)``, with ``w^T F w = E[(psi^T w)^2]`` a running estimate, so
         ``learning_rate`` is the RMS change of ``log pi(a|s)`` per step, whatever the scale of ``w``)
     :param fisher_rate: the rate of the "kl" step's running ``w^T F w``, in (0, 1]
+    :param scale_rewards: divide each reward by the running standard deviation of the discounted return
+        (``u = gamma u (1 - terminated) + r``; as gymnasium's ``NormalizeReward``), learned with the model and
+        saved; the episode returns SB3 logs stay the env's
     :param n_steps: environment steps per env between two log dumps (no batch is collected). As in SB3's
         on-policy algorithms, ``learn(total_timesteps)`` runs whole rounds of ``n_steps`` steps per env: it
         stops at the first multiple of ``n_steps * n_envs`` at or beyond ``total_timesteps``
@@ -149,6 +160,7 @@ class I2NAC(OnPolicyAlgorithm):
         critic: str = DEFAULTS["critic"],
         policy_step: str = DEFAULTS["policy_step"],
         fisher_rate: float = DEFAULTS["fisher_rate"],
+        scale_rewards: bool = DEFAULTS["scale_rewards"],
         stats_window_size: int = 100,
         tensorboard_log: str | None = None,
         monitor_wrapper: bool = True,
@@ -227,6 +239,11 @@ class I2NAC(OnPolicyAlgorithm):
         self.divergence_threshold = threshold
         self.critic = critic
         self.policy_step, self.fisher_rate = shared.policy_step, shared.fisher_rate
+        if not isinstance(scale_rewards, (bool, np.bool_)):
+            raise ValueError(f"scale_rewards must be True or False, got {scale_rewards!r}")
+        self.scale_rewards = bool(scale_rewards)
+        self.reward_scale_stats = np.zeros(3)  # running [count, mean, M2] of the discounted return u
+        self.return_trace: np.ndarray | None = None  # u, one per env
         # learner state beyond the policy's parameters (theta, v and the Fourier normaliser live in the policy)
         self.npg_estimate: np.ndarray | None = None  # w
         self.fisher_estimate = np.zeros(2)  # the "kl" policy step's running w^T F w: [mean, weight]
@@ -280,11 +297,13 @@ class I2NAC(OnPolicyAlgorithm):
             self.noise_key = int(source.integers(0, 2**63 - 1))
 
     def _ensure_traces(self, n_envs: int) -> None:
-        n_params, n_features = self.policy.num_params, self.policy.value_basis.num_features
+        n_params, n_critic = self.policy.num_params, self.policy.num_critic_params
         if self.actor_trace is None or self.actor_trace.shape != (n_envs, n_params):
             self.actor_trace = np.zeros((n_envs, n_params))
-        if self.critic_trace is None or self.critic_trace.shape != (n_envs, n_features):
-            self.critic_trace = np.zeros((n_envs, n_features))
+        if self.critic_trace is None or self.critic_trace.shape != (n_envs, n_critic):
+            self.critic_trace = np.zeros((n_envs, n_critic))
+        if self.return_trace is None or self.return_trace.shape != (n_envs,):
+            self.return_trace = np.zeros(n_envs)
 
     @staticmethod
     def _wrap_env(env: GymEnv, verbose: int = 0, monitor_wrapper: bool = True) -> VecEnv:
@@ -448,7 +467,8 @@ class I2NAC(OnPolicyAlgorithm):
         self._ensure_traces(n_envs)
         buf = self.__dict__.get("_step_buffers")
         if buf is None or buf.n_envs != n_envs or buf.policy is not self.policy:
-            buf = _StepBuffers(self.policy, n_envs)
+            reward_scale = (self.scale_rewards, self.return_trace, self.reward_scale_stats, np.empty(n_envs))
+            buf = _StepBuffers(self.policy, n_envs, reward_scale)
             self.__dict__["_step_buffers"] = buf
         return buf
 

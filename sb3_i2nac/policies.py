@@ -46,6 +46,50 @@ Array = Any
 ACTIVATIONS = ("sigmoid", "tanh", "relu")  # kernel codes: their index
 #: the paper's hidden layers (``net_arch=None``)
 DEFAULT_NET_ARCH = (10,)
+#: what the critic network takes as input (kernel codes: their index): the Fourier features of the observation,
+#: or the standardised observation itself
+CRITIC_FEATURES = ("fourier", "observation")
+
+
+def activation_name(activation_fn: Any) -> str:
+    """An activation as its name in :data:`ACTIVATIONS`: the name itself, or SB3's form, a torch module class
+    (``nn.Sigmoid``, ``nn.Tanh``, ``nn.ReLU``)."""
+    if isinstance(activation_fn, type) and issubclass(activation_fn, nn.Module):
+        name = {nn.Sigmoid: "sigmoid", nn.Tanh: "tanh", nn.ReLU: "relu"}.get(activation_fn)
+        if name is None:
+            raise ValueError(
+                f"activation_fn {activation_fn.__name__} has no compiled kernel; use one of {ACTIVATIONS} "
+                "(or nn.Sigmoid, nn.Tanh, nn.ReLU)"
+            )
+        return name
+    if activation_fn not in ACTIVATIONS:
+        raise ValueError(f"activation_fn must be one of {ACTIVATIONS} (or nn.Sigmoid/Tanh/ReLU), got {activation_fn!r}")
+    return str(activation_fn)
+
+
+def split_net_arch(net_arch: Any) -> tuple[list[int], list[int]]:
+    """``(policy hidden layers, critic hidden layers)`` from ``net_arch``: ``None`` (the paper's ``[10]`` and
+    its linear critic), a list (the policy's layers; the critic stays linear), or SB3's
+    ``dict(pi=[...], vf=[...])`` (``vf``: the critic network's hidden layers, ``[]`` for the linear critic)."""
+    if isinstance(net_arch, dict):
+        unknown = set(net_arch) - {"pi", "vf"}
+        if unknown:
+            raise ValueError(f"net_arch as a dict takes the keys 'pi' and 'vf', got {sorted(unknown)}")
+        pi, vf = net_arch.get("pi", DEFAULT_NET_ARCH), net_arch.get("vf", ())
+    else:
+        pi, vf = (DEFAULT_NET_ARCH if net_arch is None else net_arch), ()
+    layers = []
+    for name, sizes in (("pi", pi), ("vf", vf)):
+        try:
+            sizes = [int(n) if int(n) == n else None for n in sizes]
+        except (TypeError, ValueError):
+            raise ValueError(f"net_arch: {name} must be a list of layer sizes, got {sizes!r}") from None
+        if any(n is None or n < 1 for n in sizes):
+            raise ValueError(f"net_arch: every hidden layer needs an int >= 1 units, got {name}={sizes}")
+        layers.append(sizes)
+    if not layers[0] and net_arch is not None:
+        raise ValueError("net_arch: the policy needs at least one hidden layer (pi)")
+    return layers[0], layers[1]
 
 
 @dataclass(frozen=True)
@@ -159,15 +203,25 @@ class I2NACPolicy(BasePolicy):
     :param observation_space: a 1-D Box
     :param action_space: a Box (diagonal Gaussian) or Discrete (softmax)
     :param lr_schedule: unused (the step sizes belong to the algorithm); kept for SB3's signature
-    :param net_arch: hidden layer sizes (``None``: the default ``[10]``, the paper's, as in SB3)
-    :param activation_fn: hidden activation: "sigmoid" (paper), "tanh" or "relu"
+    :param net_arch: hidden layer sizes (``None``: the default ``[10]``, the paper's) of the policy, or SB3's
+        ``dict(pi=[...], vf=[...])``: ``vf`` are the hidden layers of a critic network between the critic's
+        input and its linear value head (default none: the paper's linear critic over Fourier features)
+    :param activation_fn: hidden activation of both networks: "sigmoid" (paper), "tanh" or "relu" (or SB3's
+        ``nn.Sigmoid``, ``nn.Tanh``, ``nn.ReLU``)
+    :param normalize_input: feed the policy network the observation standardised by its running mean and
+        standard deviation (the one normaliser of the critic's basis, saved with the model) instead of raw
+    :param critic_features: the critic network's input: "fourier" (the Fourier features) or "observation"
+        (the standardised observation); only with ``vf`` layers
+    :param init_sparsity: fraction of each network's initial weights set to zero (Stream AC(lambda)'s sparse
+        initialisation uses 0.9), in [0, 1)
     :param sigma0: constant added to the standard deviation unit (paper: 0.01), > 0
     :param angle_dims: observation indices fed to the network as ``(cos, sin)``; "auto" (see module doc)
     :param fourier_order: order of the Fourier critic basis (paper: 7)
     :param fourier_coupling: "auto", None (full basis) or max non-zero coefficients per feature
     :param fourier_bounds: optional ``(low, high)`` for the critic's normalisation, overriding the space's
     :param max_fourier_features: cap on the critic's feature count
-    :param init_scale: scale of the initial output-layer weights (hidden layers use PyTorch's default)
+    :param init_scale: scale of the initial output-layer weights of the policy (hidden layers use PyTorch's
+        default; the critic network's value head too)
     """
 
     def __init__(
@@ -184,23 +238,33 @@ class I2NACPolicy(BasePolicy):
         fourier_bounds: tuple[Any, Any] | None = None,
         max_fourier_features: int = DEFAULT_MAX_FEATURES,
         init_scale: float = 0.1,
+        normalize_input: bool = False,
+        critic_features: str = "fourier",
+        init_sparsity: float = 0.0,
         use_sde: bool = False,
     ) -> None:
         check_spaces(observation_space, action_space)
         if use_sde:
             raise ValueError("use_sde is not supported by I2NAC/INAC policies")
         super().__init__(observation_space, action_space, squash_output=False)
-        net_arch = list(DEFAULT_NET_ARCH if net_arch is None else (int(n) for n in net_arch))
-        if any(n < 1 for n in net_arch):
-            raise ValueError(f"net_arch: every hidden layer needs >= 1 unit, got {net_arch}")
-        if activation_fn not in ACTIVATIONS:
-            raise ValueError(f"activation_fn must be one of {ACTIVATIONS}, got {activation_fn!r}")
+        pi_arch, vf_arch = split_net_arch(net_arch)
+        activation_fn = activation_name(activation_fn)
+        if critic_features not in CRITIC_FEATURES:
+            raise ValueError(f"critic_features must be one of {CRITIC_FEATURES}, got {critic_features!r}")
+        if not isinstance(normalize_input, (bool, np.bool_)):
+            raise ValueError(f"normalize_input must be True or False, got {normalize_input!r}")
+        if isinstance(init_sparsity, bool) or not (0.0 <= float(init_sparsity) < 1.0):
+            raise ValueError(f"init_sparsity must be a number in [0, 1), got {init_sparsity!r}")
         if not sigma0 > 0:
             raise ValueError(f"sigma0 must be > 0 (it keeps psi finite), got {sigma0}")
         if not (np.isfinite(init_scale) and init_scale >= 0):
             raise ValueError(f"init_scale must be a finite number >= 0, got {init_scale}")
-        self.net_arch = net_arch
+        self.net_arch = pi_arch
+        self.critic_net_arch = vf_arch
         self.activation_fn = activation_fn
+        self.normalize_input = bool(normalize_input)
+        self.critic_features = critic_features
+        self.init_sparsity = float(init_sparsity)
         self.sigma0 = float(sigma0)
         self.angle_dims_arg = angle_dims
         self.angle_dims = resolve_angle_dims(observation_space, angle_dims)
@@ -230,7 +294,7 @@ class I2NACPolicy(BasePolicy):
             self._action_center = (low0 + high0) / 2.0
             self._action_half_range = np.where(finite, (high0 - low0) / 2.0, 1.0)
             self._action_low, self._action_high = low, high
-        self.layout = MlpLayout((self.input_dim, *net_arch, out_dim), activation_fn)
+        self.layout = MlpLayout((self.input_dim, *pi_arch, out_dim), activation_fn)
         self.theta = nn.Parameter(self.initial_theta(), requires_grad=False)
 
         self.value_basis = FourierBasis(
@@ -241,9 +305,18 @@ class I2NACPolicy(BasePolicy):
             max_features=max_fourier_features,
             bounds=fourier_bounds,
         )
-        self.value_weights = nn.Parameter(
-            th.zeros(self.value_basis.num_features, dtype=th.float64), requires_grad=False
-        )
+        # the critic: the paper's linear weights over the features (zero), or a network's flat parameters
+        self.critic_layout: MlpLayout | None = None
+        if vf_arch:
+            n_in = self.value_basis.num_features if critic_features == "fourier" else obs_dim
+            self.critic_layout = MlpLayout((n_in, *vf_arch, 1), activation_fn)
+            key = np.array([int(th.randint(0, 2**62, ()))], dtype=np.uint64)
+            v0 = np.empty((1, self.critic_layout.num_params))
+            K.init_theta_rows(key, self.critic_layout.kernel_sizes, 1.0, self.init_sparsity, v0)
+            initial_v = th.as_tensor(v0[0])
+        else:
+            initial_v = th.zeros(self.value_basis.num_features, dtype=th.float64)
+        self.value_weights = nn.Parameter(initial_v, requires_grad=False)
 
     def initial_theta(self, keys: Any = None) -> th.Tensor:
         """Initial parameters (the kernel :func:`sb3_i2nac.kernels.init_theta`): hidden weights
@@ -255,15 +328,18 @@ class I2NACPolicy(BasePolicy):
             keys = np.array([int(th.randint(0, 2**62, ()))], dtype=np.uint64)
         keys = np.asarray(keys, dtype=np.uint64)
         out = np.empty((keys.size, self.num_params))
-        K.init_theta_rows(keys.reshape(-1), self.layout.kernel_sizes, self.init_scale, out)
+        K.init_theta_rows(keys.reshape(-1), self.layout.kernel_sizes, self.init_scale, self.init_sparsity, out)
         return th.as_tensor(out[0] if single else out.reshape(*keys.shape, self.num_params))
 
     def _get_constructor_parameters(self) -> dict[str, Any]:
         data = super()._get_constructor_parameters()
         data.pop("normalize_images", None)  # not an option of this policy (vector observations only)
         data.update(
-            net_arch=self.net_arch,
+            net_arch=dict(pi=self.net_arch, vf=self.critic_net_arch) if self.critic_net_arch else self.net_arch,
             activation_fn=self.activation_fn,
+            normalize_input=self.normalize_input,
+            critic_features=self.critic_features,
+            init_sparsity=self.init_sparsity,
             sigma0=self.sigma0,
             angle_dims=self.angle_dims_arg,
             fourier_order=self.fourier_order,
@@ -279,13 +355,20 @@ class I2NACPolicy(BasePolicy):
         """Length of theta (and of w and psi)."""
         return self.layout.num_params
 
+    @property
+    def num_critic_params(self) -> int:
+        """Length of the critic's parameters ``v`` (and of its trace ``z``)."""
+        return int(self.value_weights.shape[0])
+
     # --- the kernels' view of this policy, and their numpy face ---
 
     def kernel_args(self) -> tuple:
         """The network's description as the kernels take it: ``(sizes, activation code, gaussian, sigma0,
-        angle dims, other dims)``."""
+        angle dims, other dims, (normalize, count, mean, M2))`` — the last the input normaliser's running
+        statistics, views of the critic basis' buffers (one normaliser for both)."""
         args = self.__dict__.get("_kernel_args")
         if args is None:
+            stats = self.value_basis.arrays()
             args = (
                 self.layout.kernel_sizes,
                 self.layout.activation_code,
@@ -293,9 +376,27 @@ class I2NACPolicy(BasePolicy):
                 self.sigma0,
                 np.array(self._angle_index, dtype=np.int64),
                 np.array(self._other_index, dtype=np.int64),
+                (self.normalize_input, stats["count"], stats["mean"], stats["m2"]),
             )
             self.__dict__["_kernel_args"] = args
         return args
+
+    def critic_kernel_args(self) -> tuple:
+        """The critic's description as :func:`sb3_i2nac.i2nac_kernels.sb3_update` takes it: ``(sizes,
+        activation code, features code, all observation dims)``; ``sizes`` empty for the linear critic."""
+        layout = self.critic_layout
+        sizes = np.zeros(0, dtype=np.int64) if layout is None else layout.kernel_sizes
+        code = 0 if layout is None else layout.activation_code
+        return sizes, code, CRITIC_FEATURES.index(self.critic_features), np.arange(self.obs_dim, dtype=np.int64)
+
+    @property
+    def tracks_observations(self) -> bool:
+        """Whether a network standardises its input (the running statistics are then kept on every space)."""
+        return self.normalize_input or (self.critic_layout is not None and self.critic_features == "observation")
+
+    def _apply(self, fn: Any, *args: Any, **kwargs: Any) -> I2NACPolicy:
+        self.__dict__.pop("_kernel_args", None)  # .to()/.double() may replace the normaliser's buffers
+        return super()._apply(fn, *args, **kwargs)
 
     def _rows(self, theta: Array, obs: Array) -> tuple[np.ndarray, np.ndarray, tuple[int, ...]]:
         obs = np.asarray(obs, dtype=np.float64)
@@ -406,10 +507,28 @@ class I2NACPolicy(BasePolicy):
     def forward(self, obs: th.Tensor, deterministic: bool = False) -> th.Tensor:
         return self._predict(obs, deterministic)
 
+    def values(self, obs: Array) -> np.ndarray:
+        """The critic's ``V(s)`` of observations ``(*batch, obs_dim)``: ``v . phi(s)`` (linear) or the critic
+        network's value (:func:`sb3_i2nac.kernels.critic_rows`), shape ``batch``."""
+        obs = np.asarray(obs, dtype=np.float64)
+        rows = np.ascontiguousarray(obs.reshape(-1, self.obs_dim))
+        phi = self.value_basis.features(rows)
+        v = self.value_weights.detach().numpy()
+        if self.critic_layout is None:
+            return (phi @ v).reshape(obs.shape[:-1])
+        if self.critic_features == "fourier":
+            x = phi
+        else:
+            x = self.value_basis.standardize(rows)
+        values = np.empty(rows.shape[0])
+        grads = np.empty((rows.shape[0], self.critic_layout.num_params))
+        sizes = self.critic_layout.kernel_sizes
+        K.critic_rows(v, x, sizes, self.critic_layout.activation_code, np.empty(int(sizes.sum())), values, grads)
+        return values.reshape(obs.shape[:-1])
+
     def predict_values(self, obs: th.Tensor) -> th.Tensor:
-        """Critic ``V(s) = v . phi(s)`` for a batch of observations: shape ``(batch, 1)``."""
-        phi = self.value_basis.features(self._obs64(obs))
-        return th.as_tensor(phi @ self.value_weights.detach().numpy())[..., None]
+        """Critic ``V(s)`` (:meth:`values`) for a batch of observations: shape ``(batch, 1)``."""
+        return th.as_tensor(self.values(self._obs64(obs)))[..., None]
 
 
 def check_spaces(observation_space: spaces.Space, action_space: spaces.Space) -> None:

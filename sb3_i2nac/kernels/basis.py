@@ -1,5 +1,6 @@
-"""The critic's basis: the Fourier features (Konidaris, Osentoski & Thomas 2011) of an observation mapped to
-``[0, 1]^d``, and the running statistics (Welford) of its unbounded dimensions."""
+"""The observation's running statistics (Welford) and what is made of them — the standardised observation
+the networks take, and the critic's Fourier features (Konidaris, Osentoski & Thomas 2011) of the observation
+mapped to ``[0, 1]^d`` — and the running scale of the discounted return that rewards are divided by."""
 
 from __future__ import annotations
 
@@ -19,6 +20,39 @@ def welford_update(obs, count, mean, m2):
 
 
 @kernel
+def running_std(m2_j, n):
+    """The running standard deviation of one dimension from Welford's ``M2`` and count ``n`` (population
+    variance, ``+ 1e-8``), 1 before two samples: the one formula every normaliser uses."""
+    return math.sqrt(m2_j / n + 1e-8) if n > 1 else 1.0
+
+
+@kernel
+def standardize(obs, dims, count, mean, m2, out, offset):
+    """``out[offset + j] = (obs[dims[j]] - mean) / std`` of each listed dimension (:func:`running_std`):
+    the networks' observation normalisation (unclipped)."""
+    n = count[0]
+    for j in range(dims.shape[0]):
+        d = dims[j]
+        out[offset + j] = (obs[d] - mean[d]) / running_std(m2[d], n)
+
+
+@kernel
+def scale_rewards(reward, nonterminal, gamma, trace, stats, out):
+    """Rewards divided by the running standard deviation of the discounted return (as gymnasium's
+    ``NormalizeReward`` and Stream AC(lambda) do): per row ``u = gamma u nonterminal + r`` (the trace restarts
+    where an episode terminated), ``u`` enters the running statistics ``stats = [count, mean, M2]``, then
+    ``out = r / std(u)`` (no centring)."""
+    for i in range(reward.shape[0]):
+        trace[i] = gamma * trace[i] * nonterminal[i] + reward[i]
+        stats[0] += 1.0
+        diff = trace[i] - stats[1]
+        stats[1] += diff / stats[0]
+        stats[2] += diff * (trace[i] - stats[1])
+    for i in range(reward.shape[0]):
+        out[i] = reward[i] / running_std(stats[2], stats[0])
+
+
+@kernel
 def fourier_normalize(obs, low, inv_width, bounded, has_unbounded, count, mean, m2, out):
     """Map one observation to ``[0, 1]^d``: bounded dimensions linearly (clipped), unbounded ones by the
     running statistics, ``(1 + tanh((s - mean) / (2 std))) / 2``."""
@@ -27,8 +61,7 @@ def fourier_normalize(obs, low, inv_width, bounded, has_unbounded, count, mean, 
         if bounded[j] or not has_unbounded:
             out[j] = min(max((obs[j] - low[j]) * inv_width[j], 0.0), 1.0)
         else:
-            std = math.sqrt(m2[j] / n + 1e-8) if n > 1 else 1.0
-            out[j] = 0.5 * (1.0 + math.tanh((obs[j] - mean[j]) / (2.0 * std)))
+            out[j] = 0.5 * (1.0 + math.tanh((obs[j] - mean[j]) / (2.0 * running_std(m2[j], n))))
 
 
 @kernel

@@ -130,7 +130,7 @@ def dot(x, y):
 
 @kernel
 def learner_step(
-    theta, w, v, e, z, phi, phi_next, psi, reward, nonterminal,
+    theta, w, v, e, z, grad_v, value, value_next, psi, reward, nonterminal,
     gamma, lam, alpha, alpha_v, beta, alpha_theta, critic, warm, threshold, policy_step, fisher_rate, fisher,
     e_new, z_new, w_new, v_new, theta_new, deltas, stats,
 ):  # fmt: skip
@@ -138,8 +138,10 @@ def learner_step(
 
     Per row i, from the SAME old parameters (section 2.2 and eqs. 6-9):
 
-    - ``delta_i = r_i + gamma nonterminal_i v^T phi(s'_i) - v^T phi(s_i)``  (TD error)
-    - ``z_i = gamma lambda z_i + phi(s_i)``, ``e_i = gamma lambda e_i + psi_i``  (accumulating traces)
+    - ``delta_i = r_i + gamma nonterminal_i V(s'_i) - V(s_i)``  (TD error; the caller computes ``value_i =
+      V(s_i)``, ``value_next_i = V(s'_i)`` and ``grad_v_i``, the gradient of ``V(s_i)`` in the critic's
+      parameters ``v``: ``phi(s_i)`` for the paper's linear critic ``V = v^T phi``)
+    - ``z_i = gamma lambda z_i + grad_v_i``, ``e_i = gamma lambda e_i + psi_i``  (accumulating traces)
     - critic ``v + s_i delta_i z_i`` with ``s_i = critic_scale(...)``
     - NPG estimate, eq. (9) in O(n): ``w + alpha eta_i (delta_i - w^T psi_i) e_i``, ``eta_i = 1/(1+beta|e_i|^2)``
       (eq. 8 solved by Sherman-Morrison; beta = 0 is NTD's eq. 6)
@@ -164,10 +166,10 @@ def learner_step(
         zi = z_new[i]
         ei = e_new[i]
         # critic: TD error at the old v, trace z (TD(lambda)), the critic's step size
-        trace_update(z[i], phi[i], gl, zi)
-        delta = td_error(reward[i], dot(v, phi_next[i]), dot(v, phi[i]), gamma, nonterminal[i])
+        trace_update(z[i], grad_v[i], gl, zi)
+        delta = td_error(reward[i], value_next[i], value[i], gamma, nonterminal[i])
         deltas[i] = delta
-        phi_z = dot(phi[i], zi) if critic == 1 else 0.0
+        phi_z = dot(grad_v[i], zi) if critic == 1 else 0.0
         z_z = dot(zi, zi) if critic == 2 else 0.0
         scale = critic_scale(critic, alpha_v, phi_z, z_z)
         # actor trace e; eq. (9)'s eta and step along e (residual delta - w^T psi: eq. 1's regression)

@@ -6,7 +6,8 @@ from __future__ import annotations
 import math
 
 from sb3_i2nac.kernels._compile import kernel
-from sb3_i2nac.kernels.rng import STREAM_INIT, uniform
+from sb3_i2nac.kernels.basis import standardize
+from sb3_i2nac.kernels.rng import STREAM_INIT, STREAM_SPARSE, uniform
 
 #: hidden activations, by code (``policies.ACTIVATIONS`` order)
 SIGMOID, TANH, RELU = 0, 1, 2
@@ -64,13 +65,16 @@ def dense_backward(theta, start, n_in, n_out, activation, acts, off, grad, grad_
         for i in range(n_in):
             psi[row + i] = g * acts[off + i]
     if propagate:
+        # W^T grad with the inner loop over a row of W (contiguous); each sum in the order j = 0, 1, ...
         for i in range(n_in):
-            s = 0.0
-            for j in range(n_out):
-                s += theta[start + j * n_in + i] * grad[j]
-            grad_next[i] = s * activation_derivative(activation, acts[off + i])
+            grad_next[i] = 0.0
+        for j in range(n_out):
+            g = grad[j]
+            row = start + j * n_in
+            for i in range(n_in):
+                grad_next[i] += theta[row + i] * g
         for i in range(n_in):
-            grad[i] = grad_next[i]
+            grad[i] = grad_next[i] * activation_derivative(activation, acts[off + i])
 
 
 @kernel
@@ -127,6 +131,23 @@ def mlp_backward(theta, sizes, activation, acts, grad, grad_next, psi):
 
 
 @kernel
+def critic_value(v, x, sizes, activation, acts, grad, grad_next, grad_v, with_gradient):
+    """The critic network's value ``V(x) = v_out . h(x) + b_out`` (:func:`mlp_forward` with one linear output
+    unit, the value head, over the hidden layers ``h``) of the input ``x`` (the Fourier features or the
+    standardised observation), and, if ``with_gradient``, ``grad_v = dV/dv`` over all its weights (the
+    critic trace's increment, :func:`mlp_backward` with ``dV/d out = 1``)."""
+    n_in = sizes[0]
+    for j in range(n_in):
+        acts[j] = x[j]
+    mlp_forward(v, sizes, activation, acts)
+    value = acts[acts.shape[0] - 1]
+    if with_gradient:
+        grad[0] = 1.0
+        mlp_backward(v, sizes, activation, acts, grad, grad_next, grad_v)
+    return value
+
+
+@kernel
 def gaussian_head(o_mu, o_sigma, sigma0):
     """``(mean, std, unit)`` of one Gaussian action dimension: ``tanh(o_mu)``, ``sigmoid(o_sigma) + sigma0``."""
     unit = sigmoid(o_sigma)
@@ -149,18 +170,24 @@ def softmax(units, probs):
 
 
 @kernel
-def network_input(obs, angle_dims, other_dims, acts):
-    """The network input in ``acts[:in]``: ``cos`` then ``sin`` of each angle dimension, then the others."""
+def network_input(obs, angle_dims, other_dims, obs_norm, acts):
+    """The network input in ``acts[:in]``: ``cos`` then ``sin`` of each angle dimension, then the others —
+    raw, or standardised by the running statistics if ``obs_norm = (normalize, count, mean, M2)`` says so
+    (:func:`sb3_i2nac.kernels.basis.standardize`)."""
     na = angle_dims.shape[0]
     for j in range(na):
         acts[j] = math.cos(obs[angle_dims[j]])
         acts[na + j] = math.sin(obs[angle_dims[j]])
-    for j in range(other_dims.shape[0]):
-        acts[2 * na + j] = obs[other_dims[j]]
+    normalize, count, mean, m2 = obs_norm
+    if normalize:
+        standardize(obs, other_dims, count, mean, m2, acts, 2 * na)
+    else:
+        for j in range(other_dims.shape[0]):
+            acts[2 * na + j] = obs[other_dims[j]]
 
 
 @kernel
-def policy_sample(theta, obs, noise, sizes, activation, gaussian, sigma0, angle_dims, other_dims,
+def policy_sample(theta, obs, noise, sizes, activation, gaussian, sigma0, angle_dims, other_dims, obs_norm,
                   acts, grad, grad_next, action, psi):  # fmt: skip
     """Sample an action of ``pi(.|s; theta)`` with the given noise and compute ``psi = grad_theta log pi``.
 
@@ -171,7 +198,7 @@ def policy_sample(theta, obs, noise, sizes, activation, gaussian, sigma0, angle_
     Returns the sum of sigma over action dimensions (0 for softmax); ``action`` gets the sample (normalised
     range; the index as a float for softmax).
     """
-    network_input(obs, angle_dims, other_dims, acts)
+    network_input(obs, angle_dims, other_dims, obs_norm, acts)
     mlp_forward(theta, sizes, activation, acts)
     n_out = sizes[sizes.shape[0] - 1]
     out = acts.shape[0] - n_out
@@ -203,9 +230,11 @@ def policy_sample(theta, obs, noise, sizes, activation, gaussian, sigma0, angle_
 
 
 @kernel
-def init_theta(key, sizes, init_scale, out):
+def init_theta(key, sizes, init_scale, sparsity, out):
     """Initial parameters: hidden weights ``U(-1/sqrt(fan_in), 1/sqrt(fan_in))`` (PyTorch's default), output
-    weights that times ``init_scale``, biases zero; uniform ``i`` is element ``i`` of the key's init stream."""
+    weights that times ``init_scale``, biases zero; uniform ``i`` is element ``i`` of the key's init stream.
+    ``sparsity`` > 0: each weight is zero with that probability (uniform ``i`` of the key's sparse stream
+    below it), as Stream AC(lambda)'s sparse initialisation zeroes that fraction of each unit's inputs."""
     n_layers = sizes.shape[0] - 1
     p = 0
     for layer in range(n_layers):
@@ -215,6 +244,8 @@ def init_theta(key, sizes, init_scale, out):
         scale = init_scale if layer == n_layers - 1 else 1.0
         for i in range(n_in * n_out):
             out[p + i] = (uniform(key, STREAM_INIT, p + i) * 2.0 - 1.0) * bound * scale
+            if sparsity > 0.0 and uniform(key, STREAM_SPARSE, p + i) < sparsity:
+                out[p + i] = 0.0
         for j in range(n_out):
             out[p + n_in * n_out + j] = 0.0
         p += n_in * n_out + n_out

@@ -9,7 +9,7 @@ from __future__ import annotations
 import numpy as np
 
 from sb3_i2nac.kernels._compile import entry, gufunc, ufunc
-from sb3_i2nac.kernels.basis import fourier_features, fourier_normalize, welford_update
+from sb3_i2nac.kernels.basis import fourier_features, fourier_normalize, standardize, welford_update
 from sb3_i2nac.kernels.learner import (
     axpy,
     critic_scale,
@@ -22,6 +22,7 @@ from sb3_i2nac.kernels.learner import (
     trace_update,
 )
 from sb3_i2nac.kernels.network import (
+    critic_value,
     gaussian_head,
     init_theta,
     mlp_backward,
@@ -93,13 +94,20 @@ def fourier_rows(obs, coefficients, low, inv_width, bounded, has_unbounded, coun
 
 
 @entry
+def standardize_rows(obs, dims, count, mean, m2, out):
+    for i in range(obs.shape[0]):
+        standardize(obs[i], dims, count, mean, m2, out[i], 0)
+
+
+@entry
 def welford_rows(obs, count, mean, m2):
     for i in range(obs.shape[0]):
         welford_update(obs[i], count, mean, m2)
 
 
 @entry
-def policy_rows(theta, obs, noise, sizes, activation, gaussian, sigma0, angle_dims, other_dims, action, psi, acts_out):
+def policy_rows(theta, obs, noise, sizes, activation, gaussian, sigma0, angle_dims, other_dims, obs_norm, action, psi,
+                acts_out):  # fmt: skip
     """:func:`policy_sample` for every row (``theta``: one row per sample); ``acts_out`` keeps each row's
     layer inputs and output pre-activations (for the distribution's parameters)."""
     widest = 0
@@ -109,18 +117,18 @@ def policy_rows(theta, obs, noise, sizes, activation, gaussian, sigma0, angle_di
     grad_next = np.empty(widest)
     for i in range(obs.shape[0]):
         policy_sample(
-            theta[i], obs[i], noise[i], sizes, activation, gaussian, sigma0, angle_dims, other_dims,
+            theta[i], obs[i], noise[i], sizes, activation, gaussian, sigma0, angle_dims, other_dims, obs_norm,
             acts_out[i], grad, grad_next, action[i], psi[i],
         )  # fmt: skip
 
 
 @entry
-def distribution_rows(theta, obs, sizes, activation, gaussian, sigma0, angle_dims, other_dims, acts, params):
+def distribution_rows(theta, obs, sizes, activation, gaussian, sigma0, angle_dims, other_dims, obs_norm, acts, params):
     """The action distribution of every row: ``[mean, std, unit]`` per action dimension (Gaussian) or the
     probabilities (softmax); ``acts``: each row's layer inputs and output pre-activations."""
     n_out = sizes[sizes.shape[0] - 1]
     for i in range(obs.shape[0]):
-        network_input(obs[i], angle_dims, other_dims, acts[i])
+        network_input(obs[i], angle_dims, other_dims, obs_norm, acts[i])
         mlp_forward(theta[i], sizes, activation, acts[i])
         out = acts.shape[1] - n_out
         if gaussian:
@@ -150,9 +158,22 @@ def mlp_backward_rows(theta, sizes, activation, acts, grad, psi):
 
 
 @entry
-def init_theta_rows(keys, sizes, init_scale, out):
+def init_theta_rows(keys, sizes, init_scale, sparsity, out):
     for i in range(keys.shape[0]):
-        init_theta(keys[i], sizes, init_scale, out[i])
+        init_theta(keys[i], sizes, init_scale, sparsity, out[i])
+
+
+@entry
+def critic_rows(v, x, sizes, activation, acts, values, grads):
+    """The critic network's value ``V(x_i)`` of every row of inputs ``x`` and its gradient in the flat
+    parameters ``v`` (:func:`critic_value`); ``acts``: scratch of ``sum(sizes)``."""
+    widest = 0
+    for size in sizes:
+        widest = max(widest, size)
+    grad = np.empty(widest)
+    grad_next = np.empty(widest)
+    for i in range(x.shape[0]):
+        values[i] = critic_value(v, x[i], sizes, activation, acts, grad, grad_next, grads[i], True)
 
 
 @entry

@@ -18,8 +18,8 @@ _MIX2 = np.uint64(0x94D049BB133111EB)
 _S30, _S27, _S31, _S11 = np.uint64(30), np.uint64(27), np.uint64(31), np.uint64(11)
 _TO_UNIT = 1.0 / 9007199254740992.0  # 2 ** -53
 
-#: streams of a learner's key: initial parameters, episode starts, action noise
-STREAM_INIT, STREAM_RESET, STREAM_NOISE = 1, 2, 3
+#: streams of a learner's key: initial parameters, episode starts, action noise, which initial weights are zero
+STREAM_INIT, STREAM_RESET, STREAM_NOISE, STREAM_SPARSE = 1, 2, 3, 4
 
 
 @kernel

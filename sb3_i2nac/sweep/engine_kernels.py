@@ -10,7 +10,7 @@ from numba import prange
 from envs.pendulum import pendulum_reset, pendulum_transition
 from sb3_i2nac.kernels import parallel
 from sb3_i2nac.kernels.basis import fourier_features, fourier_normalize
-from sb3_i2nac.kernels.learner import learner_step
+from sb3_i2nac.kernels.learner import dot, learner_step
 from sb3_i2nac.kernels.network import policy_sample
 from sb3_i2nac.kernels.rng import STREAM_NOISE, STREAM_RESET, standard_normal, uniform
 
@@ -76,6 +76,9 @@ def population_run(
         sin_table = np.empty((d, order + 1))
         unused = np.zeros(d)
         count = np.zeros(1)
+        obs_norm = (False, count, unused, unused)  # the network takes the raw observation (the paper)
+        value = np.empty(1)
+        value_next = np.empty(1)
         # this learner's rows, as views made once (not per step)
         theta_k = theta[k]
         w_k = w[k]
@@ -102,7 +105,7 @@ def population_run(
             obs[0] = q[k]
             obs[1] = qdot[k]
             policy_sample(
-                theta_k, obs, noise, sizes, activation, True, sigma0, angle_dims, other_dims,
+                theta_k, obs, noise, sizes, activation, True, sigma0, angle_dims, other_dims, obs_norm,
                 acts, grad, grad_next, action, psi_row,
             )  # fmt: skip
             q_next, qdot_next, r = pendulum_transition(
@@ -113,8 +116,10 @@ def population_run(
             fourier_normalize(obs, low, inv_width, bounded, False, count, unused, unused, x01)
             fourier_features(x01, coefficients, cos_table, sin_table, phi_next_row)
             reward[0] = r
+            value[0] = dot(v_k, phi_row)
+            value_next[0] = dot(v_k, phi_next_row)
             code = learner_step(
-                theta_k, w_k, v_k, e_k, z_k, phi_k, phi_next, psi, reward, nonterminal,
+                theta_k, w_k, v_k, e_k, z_k, phi_k, value, value_next, psi, reward, nonterminal,
                 gamma, lam, alpha[k], alpha_v[k], beta[k], alpha_theta[k], critic[k], warm, threshold,
                 policy_step, fisher_rate, fisher[k], e_new, z_new, w_new, v_new, theta_new, delta, stats,
             )  # fmt: skip

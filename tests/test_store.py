@@ -16,7 +16,7 @@ from sb3_i2nac.sweep.cli import main as cli_main
 from sb3_i2nac.sweep.executors import run_grid
 from sb3_i2nac.sweep.grid import parse_grid
 from sb3_i2nac.sweep.report import write_report
-from sb3_i2nac.sweep.shard import SHARD_KEYS, run_shard
+from sb3_i2nac.sweep.shard import RUN_ARRAYS, run_shard
 from sb3_i2nac.sweep.store import (
     Checkpoint,
     StoreMismatchError,
@@ -75,7 +75,7 @@ def test_a_store_continued_to_more_episodes_equals_the_longer_run(tmp_path):
     assert code == 0
     a, b = load_results(tmp_path / "straight"), load_results(tmp_path / "continued")
     assert (a["diverged_episode"] >= 0).any() and (a["diverged_episode"] < 0).any()
-    for key in SHARD_KEYS:
+    for key in RUN_ARRAYS:
         np.testing.assert_array_equal(a[key], b[key], err_msg=key)
     assert b["continued_from"] == {"store": str(tmp_path / "short"), "episodes": 3, "fingerprint": short.fingerprint()}
     assert a["continued_from"] is None

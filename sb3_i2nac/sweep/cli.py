@@ -12,6 +12,9 @@ i2nac-sweep report DIR DIR ... --out OUT [--tensorboard LOGDIR]   (stores that a
 i2nac-sweep compare DIR [DIR ...] --out OUT   (one Table 1, paired comparisons, heat maps over stores' sets.csv)
 i2nac-sweep status DIR
 i2nac-sweep export DIR --set S --run R --out MODEL.zip   (a stored run's final state as an I2NAC/INAC model)
+
+A failure is one line on stderr naming the file, folder or key, exit code 2 (1: a worker or Ray task failed;
+130: interrupted, Ctrl-C: rerun the same command to resume from the last checkpoint).
 """
 
 from __future__ import annotations
@@ -19,6 +22,7 @@ from __future__ import annotations
 import argparse
 import json
 import sys
+import warnings
 
 from sb3_i2nac.sweep.executors import check_options
 from sb3_i2nac.sweep.grid import GridError, load_grid
@@ -144,13 +148,32 @@ def _parser() -> argparse.ArgumentParser:
     return parser
 
 
+def _one_line_warning(message, category, filename, lineno, line=None) -> str:  # noqa: ANN001
+    return f"i2nac-sweep: warning: {message}\n"
+
+
+def _os_error(err: OSError) -> str:
+    """An OSError in one line naming the file (``str(err)`` for ours, which carry their message)."""
+    if err.filename is not None and err.strerror:
+        return f"{err.filename}: {err.strerror}"
+    return str(err)
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = _parser()
     args = parser.parse_args(argv)
+    shown = warnings.formatwarning
+    warnings.formatwarning = _one_line_warning  # a warning is one line too (restored: main may run in-process)
     try:
         return args.handler(args)
     except _UsageError as err:
         parser.error(str(err))
+    except KeyboardInterrupt:
+        resume = "; rerun the same command to resume from the last checkpoint" if args.command == "run" else ""
+        print(f"\ni2nac-sweep: interrupted{resume}", file=sys.stderr)
+        return 130
+    finally:
+        warnings.formatwarning = shown
 
 
 def _run(args: argparse.Namespace) -> int:
@@ -186,7 +209,7 @@ def _run(args: argparse.Namespace) -> int:
         return 2
     from sb3_i2nac.sweep.executors import WorkerDiedError, run_grid
     from sb3_i2nac.sweep.ray_executor import RayNotInstalledError, ShardsFailedError, require_ray
-    from sb3_i2nac.sweep.store import StoreMismatchError, continue_store
+    from sb3_i2nac.sweep.store import StoreInUseError, StoreMismatchError, continue_store
 
     if args.executor == "ray":
         try:
@@ -197,8 +220,14 @@ def _run(args: argparse.Namespace) -> int:
     if args.continue_from is not None:
         try:
             seeded = continue_store(grid, args.out, args.continue_from)
-        except (StoreMismatchError, OSError, ValueError) as err:
+        except StoreInUseError as err:
+            print(f"i2nac-sweep: {err}", file=sys.stderr)
+            return 2
+        except (StoreMismatchError, ValueError) as err:
             print(f"i2nac-sweep: --continue-from {args.continue_from}: {err}", file=sys.stderr)
+            return 2
+        except OSError as err:  # a source that is not a store (its message names it), or an --out not writable
+            print(f"i2nac-sweep: {_os_error(err)}", file=sys.stderr)
             return 2
         print(f"continuing {len(seeded)} shards of {args.continue_from}", file=sys.stderr)
 
@@ -209,7 +238,7 @@ def _run(args: argparse.Namespace) -> int:
     )
     try:
         done = run_grid(grid, args.out, progress=not args.no_progress, executor=args.executor, **options)
-    except StoreMismatchError as err:
+    except (StoreMismatchError, StoreInUseError) as err:
         print(f"i2nac-sweep: {err}", file=sys.stderr)
         return 2
     except (WorkerDiedError, ShardsFailedError) as err:
@@ -220,12 +249,16 @@ def _run(args: argparse.Namespace) -> int:
             raise
         print(f"i2nac-sweep: {err}", file=sys.stderr)
         return 1
+    except OSError as err:  # an --out that cannot be written (read-only, a file, no space left)
+        print(f"i2nac-sweep: cannot write the store {args.out}: {_os_error(err)}", file=sys.stderr)
+        return 2
     print(json.dumps({"out": args.out, "shards_run": len(done), "num_shards": grid.num_shards}))
     return 0
 
 
 def _report(args: argparse.Namespace) -> int:
     from sb3_i2nac.sweep.report import write_report, write_tensorboard
+    from sb3_i2nac.sweep.store import shard_path
 
     if len(args.folders) > 1 and args.out is None:
         raise _UsageError(f"a report over {len(args.folders)} stores needs --out")
@@ -234,6 +267,16 @@ def _report(args: argparse.Namespace) -> int:
     except ValueError as err:
         print(f"i2nac-sweep report: {err}", file=sys.stderr)
         return 2
+    except OSError as err:  # not a store, no finished shard, a folder that cannot be written
+        print(f"i2nac-sweep report: {_os_error(err)}", file=sys.stderr)
+        return 2
+    for part in result["parts"]:
+        for shard, reason in part["unusable_shards"].items():
+            print(
+                f"i2nac-sweep report: warning: {shard_path(part['store'], int(shard))}: {reason}; counted as missing "
+                "(the next run recomputes it)",
+                file=sys.stderr,
+            )
     summary = {"table1": result["table"], "figures": result["figures"]}
     if args.tensorboard is not None:
         written = write_tensorboard(args.folders, args.tensorboard)
@@ -250,6 +293,15 @@ def _compare(args: argparse.Namespace) -> int:
     except ValueError as err:
         print(f"i2nac-sweep compare: {err}", file=sys.stderr)
         return 2
+    except OSError as err:
+        print(f"i2nac-sweep compare: {_os_error(err)}", file=sys.stderr)
+        return 2
+    for part in result["partly_finished"]:
+        print(
+            f"i2nac-sweep compare: warning: {part['store']} reports {part['sets']} of its grid's {part['grid_sets']} "
+            "sets (partly finished, or reported before it finished)",
+            file=sys.stderr,
+        )
     print(json.dumps({"out": args.out, "table1": result["table1"], "figures": result["figures"]}, indent=2))
     return 0
 
@@ -258,22 +310,34 @@ def _status(args: argparse.Namespace) -> int:
     from sb3_i2nac.sweep.store import store_status
 
     try:
-        print(json.dumps(store_status(args.folder), indent=2))
-    except FileNotFoundError as err:
-        print(f"i2nac-sweep: {err}", file=sys.stderr)
+        status = store_status(args.folder)
+    except (OSError, ValueError) as err:
+        print(f"i2nac-sweep status: {_os_error(err) if isinstance(err, OSError) else err}", file=sys.stderr)
         return 2
+    for bad in status["unusable_shards"]:
+        print(
+            f"i2nac-sweep status: warning: {bad['file']}: {bad['reason']}; counted as missing (the next run "
+            "recomputes it)",
+            file=sys.stderr,
+        )
+    print(json.dumps(status, indent=2))
     return 0
 
 
 def _export(args: argparse.Namespace) -> int:
-    from sb3_i2nac.sweep.store import export_run
+    from sb3_i2nac.sweep.store import export_run, model_file
 
     try:
         model = export_run(args.folder, args.set, args.run, args.out)
-    except (OSError, ValueError, KeyError) as err:
-        print(f"i2nac-sweep: {args.folder}: {err}", file=sys.stderr)
+    except (ValueError, KeyError) as err:
+        named = "" if str(args.folder) in str(err) else f"{args.folder}: "
+        print(f"i2nac-sweep export: {named}{err}", file=sys.stderr)
         return 2
-    print(json.dumps({"model": args.out, "class": type(model).__name__, "episodes": model.episodes_completed}))
+    except OSError as err:
+        print(f"i2nac-sweep export: {_os_error(err)}", file=sys.stderr)
+        return 2
+    written = str(model_file(args.out))
+    print(json.dumps({"model": written, "class": type(model).__name__, "episodes": model.episodes_completed}))
     return 0
 
 

@@ -28,6 +28,7 @@ from typing import Any
 
 import numpy as np
 
+from sb3_i2nac.sweep.grid import GridError, parse_grid
 from sb3_i2nac.sweep.report import (
     TABLE1_COLUMNS,
     _group_key,
@@ -43,6 +44,19 @@ from sb3_i2nac.sweep.stats import bootstrap_mean_interval, sign_test_p
 BETA_ORDER = ("alpha", "2alpha", "10alpha", "1")
 
 
+def _read_stores(folders: list[str | Path]) -> list[tuple[str, dict[str, Any], list[dict[str, Any]]]]:
+    """Per store ``(folder, config, rows of sets.csv)``."""
+    parts = []
+    for folder in map(Path, folders):
+        try:
+            config = json.loads((folder / "manifest.json").read_text())["config"]
+            mine = read_sets_csv(folder / "sets.csv")
+        except (OSError, ValueError, KeyError, TypeError) as err:
+            raise ValueError(f"{folder}: needs manifest.json and sets.csv of an i2nac-sweep report ({err})") from None
+        parts.append((str(folder), config, mine))
+    return parts
+
+
 def load_stores(folders: list[str | Path]) -> tuple[list[dict[str, Any]], dict[str, Any]]:
     """The rows of every store's ``sets.csv`` (with ``store``: the folder) and the settings they share.
 
@@ -51,16 +65,23 @@ def load_stores(folders: list[str | Path]) -> tuple[list[dict[str, Any]], dict[s
     (:func:`~sb3_i2nac.sweep.report.check_parts`) if the stores differ in seed, runs, episodes or learner
     settings (their triples would not be paired), or if two stores hold the same set (group and step-size
     triple)."""
-    parts = []
-    for folder in map(Path, folders):
-        try:
-            config = json.loads((folder / "manifest.json").read_text())["config"]
-            mine = read_sets_csv(folder / "sets.csv")
-        except (OSError, ValueError, KeyError) as err:
-            raise ValueError(f"{folder}: needs manifest.json and sets.csv of an i2nac-sweep report ({err})") from None
-        parts.append((str(folder), config, mine))
+    parts = _read_stores(folders)
     shared = check_parts(parts)
     return [{**r, "store": folder} for folder, _, mine in parts for r in mine], shared
+
+
+def partly_finished(parts: list[tuple[str, dict[str, Any], list[dict[str, Any]]]]) -> list[dict[str, Any]]:
+    """The stores whose ``sets.csv`` holds fewer sets than their grid (a store reported before all its shards
+    were finished, or with unusable shard files): ``{"store", "sets", "grid_sets"}`` each."""
+    out = []
+    for folder, config, rows in parts:
+        try:
+            grid_sets = len(parse_grid(config).sets)
+        except GridError:
+            continue  # a config this version cannot read: nothing to count against
+        if len(rows) < grid_sets:
+            out.append({"store": folder, "sets": len(rows), "grid_sets": grid_sets})
+    return out
 
 
 def paired(a: list[dict[str, Any]], b: list[dict[str, Any]]) -> dict[str, Any]:
@@ -239,7 +260,10 @@ def _pair_lines(results: list[dict[str, Any]]) -> list[str]:
 
 def write_comparison(folders: list[str | Path], out: str | Path) -> dict[str, Any]:
     """Write ``table1.md``, ``table1.csv``, ``paired.json`` and the heat maps of the stores into ``out``."""
-    rows, shared = load_stores(folders)
+    parts = _read_stores(folders)
+    shared = check_parts(parts)
+    rows = [{**r, "store": folder} for folder, _, mine in parts for r in mine]
+    partial = partly_finished(parts)
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     warmup = int((shared["learner"] or {}).get("warmup_episodes", 100))
@@ -260,6 +284,12 @@ def write_comparison(folders: list[str | Path], out: str | Path) -> dict[str, An
         "",
         "Stores: " + ", ".join(f"`{s}`" for s in stores) + ".",
         "",
+        *(
+            f"**Partly finished**: `{p['store']}` reports {p['sets']} of its grid's {p['grid_sets']} sets; the "
+            "missing sets are in no table or pair below."
+            for p in partial
+        ),
+        *([""] if partial else []),
         "A set is divergent if any of its runs diverged; interval: Wilson, 95 %, over sets.",
         "",
         *table1_lines(table, warmup),
@@ -291,5 +321,7 @@ def write_comparison(folders: list[str | Path], out: str | Path) -> dict[str, An
     lines += ["", "## Heat maps", ""] + [f"![{p.stem}]({p.name})" for p in figures]
     (out / "table1.md").write_text("\n".join(lines) + "\n")
     summary = {"stores": stores, "table1": table, "paired": pairs, "learning_speed": speed}
+    if partial:
+        summary["partly_finished"] = partial
     (out / "paired.json").write_text(json.dumps(summary, indent=2) + "\n")
-    return {**summary, "figures": [str(p) for p in figures]}
+    return {**summary, "partly_finished": partial, "figures": [str(p) for p in figures]}

@@ -14,7 +14,9 @@ calls it before it loads the grid, with its flags' names for the messages).
 from __future__ import annotations
 
 import os
+import signal
 import time
+import warnings
 from collections.abc import Callable, Iterable, Mapping
 from pathlib import Path
 from typing import Any
@@ -23,7 +25,16 @@ import numba
 
 from sb3_i2nac.sweep.grid import Grid, parse_grid
 from sb3_i2nac.sweep.shard import CHECKPOINT_SECONDS, run_shard
-from sb3_i2nac.sweep.store import checkpoint_episodes, open_store, partial_path, shards_to_run, store_shard
+from sb3_i2nac.sweep.store import (
+    check_shard_indices,
+    checkpoint_episodes,
+    lock_store,
+    open_store,
+    partial_path,
+    plan_shards,
+    shard_path,
+    store_shard,
+)
 
 #: the executors :func:`run_grid` dispatches to
 EXECUTORS = ("local", "ray")
@@ -112,6 +123,10 @@ def run_grid(
 
     A run's result does not depend on the executor, nor on where, or on how many threads, it ran. Options that
     do not go with the executor raise ``ValueError`` (:func:`check_options`) before anything is written.
+
+    The run holds the store's lock throughout (:func:`~sb3_i2nac.sweep.store.lock_store`): a store another run
+    is writing raises :class:`~sb3_i2nac.sweep.store.StoreInUseError` before anything is read or written. A
+    shard whose file is unusable (unreadable, or not this grid's shard) is recomputed, with a warning naming it.
     """
     check_options(
         executor,
@@ -140,21 +155,34 @@ def run_grid(
         )
     checkpoint_seconds = CHECKPOINT_SECONDS if checkpoint_seconds is None else checkpoint_seconds
     out = Path(out)
-    todo = shards_to_run(grid, out, shards)
-    open_store(grid, out)
-    steps_per_episode = grid.learner_spec().episode_steps
-    # learner-steps still to compute: a checkpointed shard continues where it stopped
-    left = {
-        i: len(grid.shard_runs(i)) * (grid.episodes - checkpoint_episodes(out, i)) * steps_per_episode for i in todo
-    }
-    bar = progress_bar(sum(left.values()), progress)
-    try:
-        if (workers or 1) <= 1:
-            _run_serial(grid, out, todo, device, threads, checkpoint_seconds, bar)
-        else:
-            _run_parallel(grid, out, todo, device, workers, checkpoint_seconds, bar, left)
-    finally:
-        bar.close()
+    chosen = check_shard_indices(grid, shards)  # before anything is written
+    with lock_store(out):
+        open_store(grid, out)
+        todo = start_shards(grid, out, chosen)
+        steps_per_episode = grid.learner_spec().episode_steps
+        # learner-steps still to compute: a checkpointed shard continues where it stopped
+        left = {
+            i: len(grid.shard_runs(i)) * (grid.episodes - checkpoint_episodes(out, i)) * steps_per_episode
+            for i in todo
+        }
+        bar = progress_bar(sum(left.values()), progress)
+        try:
+            if (workers or 1) <= 1:
+                _run_serial(grid, out, todo, device, threads, checkpoint_seconds, bar)
+            else:
+                _run_parallel(grid, out, todo, device, workers, checkpoint_seconds, bar, left)
+        finally:
+            bar.close()
+    return todo
+
+
+def start_shards(grid: Grid, out: Path, shards: list[int] | None) -> list[int]:
+    """The shards of ``shards`` (None: all) that the store lacks a sound file of, warning about each whose file
+    is there but unusable (:func:`~sb3_i2nac.sweep.store.plan_shards`): it is recomputed. The caller holds the
+    store's lock."""
+    todo, unusable = plan_shards(grid, out, shards)
+    for shard, reason in unusable.items():
+        warnings.warn(f"{shard_path(out, shard)}: {reason}; counted as missing, recomputing it", stacklevel=3)
     return todo
 
 
@@ -181,7 +209,7 @@ def _run_serial(
                 checkpoint=partial_path(out, shard),
                 checkpoint_seconds=checkpoint_seconds,
             )
-            store_shard(out, shard, result, device)
+            store_shard(grid, out, shard, result, device)
     finally:
         numba.set_num_threads(before)
 
@@ -194,6 +222,7 @@ def _init_worker(progress: Any, driver: int) -> None:
     global _PROGRESS
     _PROGRESS = progress
     numba.set_num_threads(1)  # parallelism comes from the workers
+    signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C is the driver's: it stops the workers
     _exit_with_parent(driver)
 
 
@@ -225,7 +254,7 @@ def _worker(args: tuple) -> int:
         checkpoint=partial_path(out, shard),
         checkpoint_seconds=checkpoint_seconds,
     )
-    store_shard(out, shard, result, device)
+    store_shard(grid, out, shard, result, device)
     return shard
 
 

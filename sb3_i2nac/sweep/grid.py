@@ -18,8 +18,9 @@ A grid file (YAML; see ``zoo_configs/paper_grid.yml``) holds::
       NTD_best: [{alpha: [1e-4], alpha_v: [1e-3], alpha_theta: [5e-5]},     # a list of products: their union
                  {alpha: [5e-4], alpha_v: [5e-3], alpha_theta: [5e-5]}]     # (one critic per algorithm)
 
-``beta`` entries are numbers or rules ``"<c>alpha"`` (``beta = c * alpha``). An algorithm without ``beta``
-is explicit (NTD). ``critic`` picks the critic's step (:data:`~sb3_i2nac.sweep.engine.CRITICS`); an entry
+``beta`` entries are numbers or rules ``"<c>alpha"`` (``beta = c * alpha``), held to beta's own range: a
+finite number > 0 (an algorithm with ``beta`` is I2NAC; one without it is explicit, NTD, beta = 0), ``c``
+finite and > 0, no booleans, and no rule twice (``alpha`` and ``1alpha``, ``1`` and ``1.0`` are one rule). ``critic`` picks the critic's step (:data:`~sb3_i2nac.sweep.engine.CRITICS`); an entry
 without it is TD(lambda), and a file that does not mention it keeps its fingerprint.
 The runs are enumerated in a fixed order (algorithm in file order, then beta rule, alpha, alpha_v,
 alpha_theta, run) and cut into consecutive shards of ``shard_size``; each run draws its random numbers
@@ -42,7 +43,7 @@ import numpy as np
 import yaml
 
 from envs.pendulum import pendulum_spaces
-from sb3_i2nac.config import CRITICS, LearnerSpec
+from sb3_i2nac.config import CRITICS, LearnerSpec, nonnegative
 from sb3_i2nac.sweep.engine import learner_key
 
 TOP_KEYS = {"name", "episodes", "runs", "seed", "shard_size", "learner", "algorithms"}
@@ -133,6 +134,8 @@ class Grid:
 
 
 def _positive_number(where: str, value: Any) -> float:
+    if isinstance(value, bool):  # YAML's true is no step size
+        raise GridError(f"{where}: expected a number, got {value!r}")
     try:
         number = float(value)
     except (TypeError, ValueError):
@@ -148,21 +151,54 @@ def _positive_int(where: str, value: Any) -> int:
     return value
 
 
+def _beta_rule(where: str, rule: Any) -> tuple[str, tuple[str, float]]:
+    """One ``beta`` entry as ``(label, rule)``: ``("2alpha", ("alpha", 2.0))`` (beta = 2 alpha) or ``("1",
+    ("number", 1.0))``; held to beta's range (I2NAC: finite and > 0; booleans refused)."""
+    if isinstance(rule, bool):
+        raise GridError(f"{where}: expected a number or a '<c>alpha' rule, got {rule!r}")
+    match = _RULE.match(rule) if isinstance(rule, str) else None
+    if match:
+        coef = match.group(1)
+        try:
+            factor = float(coef) if coef else 1.0
+        except ValueError:
+            raise GridError(f"{where}: cannot read the beta rule {rule!r}") from None
+        if not (math.isfinite(factor) and factor > 0):
+            raise GridError(
+                f"{where}: the beta rule {rule!r} needs a finite c > 0 in c*alpha (I2NAC's beta is > 0; beta = 0 is "
+                "NTD, an algorithm without beta)"
+            )
+        return rule.replace(" ", ""), ("alpha", factor)
+    try:
+        number = nonnegative(where, rule)
+    except ValueError as err:
+        raise GridError(f"{err} (or a '<c>alpha' rule)") from None
+    if number == 0:
+        raise GridError(f"{where}: I2NAC's beta must be > 0, got {rule!r} (beta = 0 is NTD, an algorithm without beta)")
+    return str(rule), ("number", number)
+
+
 def _beta_values(where: str, rules: Any, alpha: float) -> list[tuple[str, float]]:
+    """The ``(label, beta)`` of each rule at ``alpha``; refuses a rule out of range, a rule listed twice (in any
+    spelling) and a beta that is not finite and > 0 at this alpha."""
     if not isinstance(rules, list) or not rules:
         raise GridError(f"{where}: expected a non-empty list of numbers or 'c*alpha' rules, got {rules!r}")
-    out = []
+    out, seen = [], {}
     for rule in rules:
-        if isinstance(rule, str) and _RULE.match(rule):
-            coef = _RULE.match(rule).group(1)
-            try:
-                factor = float(coef) if coef else 1.0
-            except ValueError:
-                raise GridError(f"{where}: cannot read the beta rule {rule!r}") from None
-            out.append((rule.replace(" ", ""), factor * alpha))
-        else:
-            out.append((str(rule), _positive_number(where, rule)))
+        label, (kind, value) = _beta_rule(where, rule)
+        if (kind, value) in seen:
+            raise GridError(f"{where}: {seen[(kind, value)]!r} and {rule!r} are the same beta rule (the same sets twice)")
+        seen[(kind, value)] = rule
+        beta = value * alpha if kind == "alpha" else value
+        if not (math.isfinite(beta) and beta > 0):
+            raise GridError(f"{where}: the rule {rule!r} gives beta = {beta!r} at alpha = {alpha:g}; beta must be finite and > 0")
+        out.append((label, beta))
     return out
+
+
+def _rule_key(label: str) -> tuple[str, float]:
+    """A set's beta rule as one value per rule, whatever its spelling (``"0"``: NTD's)."""
+    return ("none", 0.0) if label == "0" else _beta_rule("beta", label)[1]
 
 
 def parse_grid(
@@ -244,13 +280,17 @@ def parse_grid(
             critics.add(sets[-1].critic)
         if len(critics) > 1:
             raise GridError(f"algorithms.{name}: its entries name different critics {sorted(critics)}")
-        mine = [(s.beta_rule, s.alpha, s.alpha_v, s.alpha_theta) for s in sets if s.algorithm == str(name)]
-        if len(set(mine)) < len(mine):
-            twice = sorted({m for m in mine if mine.count(m) > 1})[0]
-            raise GridError(
-                f"algorithms.{name}: the set (beta {twice[0]}, alpha, alpha_v, alpha_theta = "
-                f"{twice[1]:g}, {twice[2]:g}, {twice[3]:g}) is listed twice"
-            )
+        mine = [s for s in sets if s.algorithm == str(name)]
+        seen: dict[tuple, HyperSet] = {}
+        for s in mine:
+            key = (_rule_key(s.beta_rule), s.alpha, s.alpha_v, s.alpha_theta)
+            if key in seen:
+                rule = s.beta_rule if s.beta_rule == seen[key].beta_rule else f"{seen[key].beta_rule} = {s.beta_rule}"
+                raise GridError(
+                    f"algorithms.{name}: the set (beta {rule}, alpha, alpha_v, alpha_theta = "
+                    f"{s.alpha:g}, {s.alpha_v:g}, {s.alpha_theta:g}) is listed twice"
+                )
+            seen[key] = s
     if not sets:
         raise GridError("the grid is empty")
     return Grid(config, sets)

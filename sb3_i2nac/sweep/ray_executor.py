@@ -32,10 +32,10 @@ from typing import Any
 
 import numpy as np
 
-from sb3_i2nac.sweep.executors import progress_bar
+from sb3_i2nac.sweep.executors import progress_bar, start_shards
 from sb3_i2nac.sweep.grid import Grid, parse_grid
 from sb3_i2nac.sweep.shard import SHARD_KEYS, code_fingerprint, run_shard
-from sb3_i2nac.sweep.store import open_store, shards_to_run, store_shard
+from sb3_i2nac.sweep.store import check_shard_indices, lock_store, open_store, result_problem, store_shard
 
 INSTALL_HINT = "pip install 'sb3-i2nac[ray]'"
 
@@ -110,20 +110,12 @@ def run_shards_task(
 
 
 def check_result(grid: Grid, shard: int, arrays: dict[str, np.ndarray]) -> None:
-    """Refuse to store a result that does not have the shape of this grid's shard."""
+    """Refuse to store a result that is not this grid's shard (its keys, grid, index, runs, run keys, shapes)."""
     if set(arrays) != set(SHARD_KEYS):
         raise ValueError(f"shard {shard}: result has keys {sorted(arrays)}, expected {sorted(SHARD_KEYS)}")
-    runs = grid.shard_runs(shard)
-    if not np.array_equal(arrays["runs"], runs):
-        raise ValueError(f"shard {shard}: result holds runs {arrays['runs'][:3]}..., expected {runs[:3]}...")
-    shapes = {
-        "rewards": (len(runs), grid.episodes),
-        "diverged_episode": (len(runs),),
-        "diverged_quantity": (len(runs),),
-    }
-    for key, shape in shapes.items():
-        if arrays[key].shape != shape:
-            raise ValueError(f"shard {shard}: {key} has shape {arrays[key].shape}, expected {shape}")
+    problem = result_problem(grid, shard, arrays)
+    if problem is not None:
+        raise ValueError(f"shard {shard}: the result {problem}")
 
 
 def run_grid_ray(
@@ -152,36 +144,37 @@ def run_grid_ray(
     """
     check_ray_options(address, num_cpus, shards_per_task, max_retries)
     out = Path(out)
-    todo = shards_to_run(grid, out, shards)  # validates shards before Ray is touched
+    chosen = check_shard_indices(grid, shards)  # validates shards before Ray is touched
     ray = require_ray()
-    open_store(grid, out)
-    if not todo:
-        return []
-
     owned = not ray.is_initialized()
     if not owned and (address is not None or num_cpus is not None):
         raise RuntimeError("Ray is already initialised in this process: do not pass address or num_cpus")
-    if owned:
-        if address is None:
-            ray.init(address="local", num_cpus=num_cpus, include_dashboard=False)
-        else:
-            ray.init(address=address)
-    try:
-        local = owned and address is None
-        return _submit_and_store(
-            ray,
-            grid,
-            out,
-            todo,
-            shards_per_task,
-            max_retries,
-            progress,
-            on_shard,
-            local,
-        )
-    finally:
+    with lock_store(out):  # the driver is the store's one writer
+        open_store(grid, out)
+        todo = start_shards(grid, out, chosen)
+        if not todo:
+            return []
         if owned:
-            ray.shutdown()
+            if address is None:
+                ray.init(address="local", num_cpus=num_cpus, include_dashboard=False)
+            else:
+                ray.init(address=address)
+        try:
+            local = owned and address is None
+            return _submit_and_store(
+                ray,
+                grid,
+                out,
+                todo,
+                shards_per_task,
+                max_retries,
+                progress,
+                on_shard,
+                local,
+            )
+        finally:
+            if owned:
+                ray.shutdown()
 
 
 def _submit_and_store(
@@ -223,7 +216,7 @@ def _submit_and_store(
             for shard, arrays, info in results:
                 if shard in stored:
                     raise RuntimeError(f"shard {shard} arrived twice")  # cannot happen: one task per shard
-                store_shard(out, shard, arrays, "cpu")
+                store_shard(grid, out, shard, arrays, "cpu")
                 stored.add(shard)
                 bar.update(len(arrays["runs"]) * steps)
                 if on_shard is not None:

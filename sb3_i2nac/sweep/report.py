@@ -18,7 +18,7 @@ import numpy as np
 from sb3_i2nac.sweep.engine import QUANTITIES
 from sb3_i2nac.sweep.grid import Grid, parse_grid
 from sb3_i2nac.sweep.stats import wilson_interval
-from sb3_i2nac.sweep.store import load_results
+from sb3_i2nac.sweep.store import NotAStoreError, load_results, read_manifest, shard_path
 
 
 def algorithm_labels(grid: Grid) -> dict[str, str]:
@@ -198,6 +198,7 @@ def load_parts(folders: list[str | Path]) -> tuple[Grid, list[dict[str, Any]], l
             "finished_shards": results["finished_shards"],
             "computed_by": results["computed_by"],
             "continued_from": results.get("continued_from"),
+            "unusable_shards": {str(shard): why for shard, why in results["unusable_shards"].items()},
         }
         for folder, results, grid, _ in loaded
     ]
@@ -488,6 +489,14 @@ def _store_lines(part: dict[str, Any]) -> list[str]:
     lines = [
         f"Finished shards: {part['finished_shards']} of {part['num_shards']}. " + computed_by_line(part["computed_by"])
     ]
+    if part.get("unusable_shards"):
+        bad = "; ".join(
+            f"`{shard_path(part['store'], int(shard)).name}`: {why}" for shard, why in part["unusable_shards"].items()
+        )
+        lines.append(
+            f"**{len(part['unusable_shards'])} shard file(s) unusable**, counted as missing (the next `i2nac-sweep "
+            f"run` of the grid recomputes them): {bad}."
+        )
     if part.get("continued_from"):
         origin = part["continued_from"]
         lines.append(
@@ -516,9 +525,13 @@ def write_report(folders: str | Path | list[str | Path], out: str | Path | None 
     if not rows:
         raise FileNotFoundError(f"{', '.join(map(str, folders))}: no hyperparameter set has all its runs finished yet")
     in_place = len(parts) == 1 and folder.resolve() == Path(folders[0]).resolve()
-    existing = folder / "manifest.json"
-    if not in_place and existing.exists() and "parts" not in json.loads(existing.read_text()):
-        raise ValueError(f"{folder} is a results store; write a report of other stores elsewhere")
+    if not in_place and (folder / "manifest.json").exists():
+        try:
+            theirs = read_manifest(folder)
+        except NotAStoreError:
+            raise ValueError(f"{folder / 'manifest.json'} is not a report's; write the report elsewhere") from None
+        if "parts" not in theirs:
+            raise ValueError(f"{folder} is a results store; write a report of other stores elsewhere")
     folder.mkdir(parents=True, exist_ok=True)
     warmup = grid.learner_spec().warmup_episodes
     table = table1(rows, warmup)
@@ -608,6 +621,7 @@ def write_report(folders: str | Path | list[str | Path], out: str | Path | None 
         "best": best,
         "by_step_size": by_step_size,
         "figures": [str(p) for p in figures],
+        "parts": parts,  # per store: its shards, code, unusable shard files (load_parts)
     }
 
 

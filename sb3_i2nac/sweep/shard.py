@@ -25,11 +25,16 @@ import numpy as np
 from sb3_i2nac.sweep.engine import Population
 from sb3_i2nac.sweep.grid import Grid
 
-#: the arrays of a shard's result (the store's shard file holds them, stamped with ``code``)
-SHARD_KEYS = ("runs", "rewards", "diverged_episode", "diverged_quantity", "final_theta", "final_w", "final_v")
+#: what a shard's result says it is: its grid's fingerprint and its index (with ``runs`` and ``run_keys``, the
+#: store's check that a shard file belongs where it lies; shards stored before they existed lack them)
+IDENTITY_KEYS = ("grid_fingerprint", "shard")
 #: the final parameters of every run (nan rows for a diverged one): what ``i2nac-sweep export`` turns into a model;
 #: shards stored before they existed lack them
 FINAL_KEYS = ("final_theta", "final_w", "final_v")
+#: the arrays with a row per run (``runs``: global run indices, ``run_keys``: their random-stream keys)
+RUN_ARRAYS = ("runs", "run_keys", "rewards", "diverged_episode", "diverged_quantity", *FINAL_KEYS)
+#: the arrays of a shard's result (the store's shard file holds them, stamped with ``code``)
+SHARD_KEYS = (*IDENTITY_KEYS, *RUN_ARRAYS)
 #: drop frozen learners from a shard's computation once at most this fraction of the computed ones is active
 COMPACT_BELOW = 0.9
 #: seconds between two checkpoints of a shard in flight (``i2nac-sweep run --checkpoint-seconds``)
@@ -138,7 +143,10 @@ def run_shard(
         final[population.members[keep]] = values[keep]
         finals[key] = final
     return {
+        "grid_fingerprint": np.array(grid.fingerprint()),
+        "shard": np.array(shard, dtype=np.int64),
         "runs": runs,
+        "run_keys": grid.run_keys(runs),
         "rewards": rewards,
         "diverged_episode": diverged_episode,
         "diverged_quantity": diverged_quantity,

@@ -57,7 +57,7 @@ def test_hyperparameter_table_matches_defaults():
     table = {name: value.strip() for name, value in rows if name in DEFAULTS}
     assert set(table) == set(DEFAULTS)
     for name, value in table.items():
-        if isinstance(DEFAULTS[name], str):
+        if isinstance(DEFAULTS[name], str | bool):
             assert value == f"`{DEFAULTS[name]}`", name
         else:
             assert float(value) == float(DEFAULTS[name]), name

@@ -16,10 +16,10 @@ from pathlib import Path
 
 #: words about the project's own work: its sessions, its issues, the machine it ran on as "this VM"
 WORDS = re.compile(
-    r"\bsessions?[- ]?[0-9]"  # "session 14", "sessions 10-11", "session-3"
+    r"\bsessions?[- ]?[0-9]"  # a work session by its number (one or a range, spaced or hyphenated)
     r"|\b(?:this|that|the) session(?:'s)?\b"  # "beside this session's tests", "killed with that session"
-    r"|\bissue #?[0-9]"  # "issue 13's point"
-    r"|\bthe issue's\b|\bof the issue\b"  # "the issue's target", "part 5 of the issue"
+    r"|\bissue #?[0-9]"  # an issue by its number
+    r"|\bthe issue(?:'s)\b|\bof the issue\b"  # an issue's target, a part of an issue
     r"|\bthis VM\b",
     re.IGNORECASE,
 )

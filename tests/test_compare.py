@@ -183,3 +183,23 @@ def test_stores_that_are_not_paired_are_refused(stores, tmp_path, capsys):
         load_stores([stores / "alpha_1", stores / "i2nac"])
     assert cli_main(["compare", str(stores / "ntd"), str(tmp_path / "nothing"), "--out", str(tmp_path / "x")]) == 2
     assert "needs manifest.json and sets.csv" in capsys.readouterr().err
+
+
+def test_compare_says_which_stores_are_partly_finished(stores, tmp_path, capsys):
+    """Finding 10: compare over a store reported before all its shards were finished did not say so."""
+    partial = tmp_path / "partial"
+    grid = parse_grid(CONFIG, algorithms=["I2NAC"])
+    run_grid(grid, partial, progress=False, shards=[0])
+    write_report(partial)
+    reported = len(read_sets_csv(partial / "sets.csv"))
+    assert 0 < reported < len(grid.sets)
+    result = write_comparison([stores / "ntd", partial], tmp_path / "out")
+    assert result["partly_finished"] == [{"store": str(partial), "sets": reported, "grid_sets": len(grid.sets)}]
+    assert json.loads((tmp_path / "out" / "paired.json").read_text())["partly_finished"] == result["partly_finished"]
+    assert f"**Partly finished**: `{partial}` reports {reported} of its grid's {len(grid.sets)} sets" in (
+        tmp_path / "out" / "table1.md"
+    ).read_text()
+    assert cli_main(["compare", str(stores / "ntd"), str(partial), "--out", str(tmp_path / "cli")]) == 0
+    assert f"{partial} reports {reported} of its grid's {len(grid.sets)} sets (partly finished" in capsys.readouterr().err
+    whole = write_comparison([stores / "whole"], tmp_path / "whole")
+    assert whole["partly_finished"] == [] and "partly_finished" not in json.loads((tmp_path / "whole" / "paired.json").read_text())

@@ -359,3 +359,55 @@ def test_algorithm_selection():
         text=True,
     )
     assert out.returncode == 2 and "--algorithms: ['NAC'] not in" in out.stderr
+
+
+@pytest.mark.parametrize(
+    "beta, message",
+    [
+        (["-2alpha"], r"the beta rule '-2alpha' needs a finite c > 0"),  # beta < 0
+        (["1e999alpha"], r"the beta rule '1e999alpha' needs a finite c > 0"),  # beta = inf
+        (["0alpha"], r"the beta rule '0alpha' needs a finite c > 0"),  # beta = 0 reported as I2NAC
+        ([0], r"I2NAC's beta must be > 0, got 0"),
+        ([-1], r"must be a finite number >= 0, got -1"),
+        ([".inf"], r"must be a finite number >= 0"),
+        (["alpha", "1alpha"], r"'alpha' and '1alpha' are the same beta rule"),  # the same sets twice
+        (["2alpha", " 2 alpha"], r"'2alpha' and ' 2 alpha' are the same beta rule"),
+        ([1, 1.0], r"1 and 1.0 are the same beta rule"),
+        ([True], r"expected a number or a '<c>alpha' rule, got True"),  # YAML's true is not 1
+        (["1e300alpha"], r"the rule '1e300alpha' gives beta = inf at alpha = 1e\+10"),
+    ],
+)
+def test_bad_beta_rules_fail_before_compute(beta, message):
+    """Finding 4: beta rules held to beta's range (finite, > 0 for I2NAC), no rule twice in any spelling, no
+    booleans; the message names the key."""
+    config = tiny()
+    config["algorithms"]["I2NAC"]["beta"] = beta
+    if beta == ["1e300alpha"]:
+        config["algorithms"]["I2NAC"]["alpha"] = [1e10]  # finite c, but beta = c alpha overflows
+    if beta == [".inf"]:
+        config = yaml.safe_load(yaml.safe_dump(config).replace("'.inf'", ".inf"))  # YAML's infinity, a float
+    with pytest.raises(GridError, match=r"algorithms\.I2NAC\.beta.*" + message):
+        parse_grid(config)
+
+
+def test_booleans_and_respelled_rules_are_refused_across_entries(tmp_path, capsys):
+    """A step size ``true`` is no 1; a set listed in two entries under two spellings of one rule is listed
+    twice; the CLI says so in one line naming the key, before anything is computed."""
+    config = tiny()
+    config["algorithms"]["NTD"]["alpha"] = [True]
+    with pytest.raises(GridError, match=r"algorithms\.NTD\.alpha: expected a number, got True"):
+        parse_grid(config)
+    twice = tiny()
+    entry = {"alpha": [1e-2], "alpha_v": [1e-3], "alpha_theta": [1e-3]}
+    twice["algorithms"]["I2NAC"] = [{**entry, "beta": ["alpha"]}, {**entry, "beta": ["1alpha"]}]
+    with pytest.raises(GridError, match=r"algorithms\.I2NAC: the set \(beta alpha = 1alpha, .*\) is listed twice"):
+        parse_grid(twice)
+    assert len(parse_grid({**twice, "algorithms": {"I2NAC": [{**entry, "beta": ["alpha"]}, {**entry, "beta": [1]}]}}).sets) == 2
+    bad = tiny()
+    bad["algorithms"]["I2NAC"]["beta"] = ["-2alpha"]
+    path = tmp_path / "bad.yml"
+    path.write_text(yaml.safe_dump(bad))
+    assert cli_main(["run", str(path), "--out", str(tmp_path / "o")]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "algorithms.I2NAC.beta: the beta rule '-2alpha'" in err[0]
+    assert not (tmp_path / "o").exists()

@@ -81,3 +81,27 @@ def test_killed_run_continues_the_shard_in_flight(tmp_path):
     a, b = load_results(straight), load_results(resumed)
     for key in ("runs", "rewards", "diverged_episode", "diverged_quantity"):
         np.testing.assert_array_equal(a[key], b[key])
+
+
+def test_an_infinite_parameter_is_a_divergence_whatever_the_threshold():
+    """Finding 3: with ``divergence_threshold: inf`` (allowed: never diverge on size) the test
+    ``not (sqrt(||x||^2) <= threshold)`` let a parameter of infinite norm through (sqrt(inf) <= inf): a learner
+    went on with ``v = inf`` until a nan stopped it. Non-finite is a divergence under any threshold: no active
+    learner ever holds a non-finite ``w``, ``theta`` or ``v``, and the one that blows up is recorded diverged."""
+    import math
+
+    from sb3_i2nac.sweep.shard import population_for
+
+    # step sizes large enough that the critic's weights overflow within an episode (alpha = 1: w's before v's)
+    algorithms = {"NTD": {"alpha": [1.0, 1e-2], "alpha_v": [10.0], "alpha_theta": [10.0]}}
+    learner = {"warmup_episodes": 0, "episode_steps": 2000, "divergence_threshold": math.inf}
+    grid = parse_grid({**TINY, "runs": 1, "learner": learner, "algorithms": algorithms})
+    population = population_for(grid, grid.shard_runs(0))
+    population.reset_episode()
+    for step in range(grid.learner_spec().episode_steps):
+        population.step(1)
+        for name in ("w", "theta", "v"):
+            values = getattr(population, name)[population.active]
+            assert np.isfinite(values).all(), f"step {step}: an active learner holds a non-finite {name}"
+    episode, quantity = population.divergence_record()
+    assert episode[0] == 0 and quantity[0] >= 0  # alpha = 1: diverged in episode 0

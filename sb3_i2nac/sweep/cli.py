@@ -148,8 +148,9 @@ def _parser() -> argparse.ArgumentParser:
     return parser
 
 
-def _one_line_warning(message, category, filename, lineno, line=None) -> str:  # noqa: ANN001
-    return f"i2nac-sweep: warning: {message}\n"
+def _show_warning(message, category, filename, lineno, file=None, line=None) -> None:  # noqa: ANN001
+    """A warning as one line on stderr (``warnings.showwarning`` while ``main`` runs)."""
+    print(f"i2nac-sweep: warning: {message}", file=sys.stderr)
 
 
 def _os_error(err: OSError) -> str:
@@ -162,18 +163,16 @@ def _os_error(err: OSError) -> str:
 def main(argv: list[str] | None = None) -> int:
     parser = _parser()
     args = parser.parse_args(argv)
-    shown = warnings.formatwarning
-    warnings.formatwarning = _one_line_warning  # a warning is one line too (restored: main may run in-process)
-    try:
-        return args.handler(args)
-    except _UsageError as err:
-        parser.error(str(err))
-    except KeyboardInterrupt:
-        resume = "; rerun the same command to resume from the last checkpoint" if args.command == "run" else ""
-        print(f"\ni2nac-sweep: interrupted{resume}", file=sys.stderr)
-        return 130
-    finally:
-        warnings.formatwarning = shown
+    with warnings.catch_warnings():  # restores the display on return: main may run in-process
+        warnings.showwarning = _show_warning  # a warning is one line too
+        try:
+            return args.handler(args)
+        except _UsageError as err:
+            parser.error(str(err))
+        except KeyboardInterrupt:
+            resume = "; rerun the same command to resume from the last checkpoint" if args.command == "run" else ""
+            print(f"\ni2nac-sweep: interrupted{resume}", file=sys.stderr)
+            return 130
 
 
 def _run(args: argparse.Namespace) -> int:

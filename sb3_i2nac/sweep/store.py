@@ -287,7 +287,7 @@ def config_differences(a: Any, b: Any, prefix: str = "") -> list[str]:
         else:
             out += config_differences(a[key], b[key], where)
     if not out and list(a) != list(b):
-        out.append(f"{prefix or 'config'} (order)")  # the file's order orders the runs
+        out.append(f"{prefix or 'config'} (key order)")  # the file's order orders the runs
     return out
 
 
@@ -295,6 +295,9 @@ def _differences_text(old: dict[str, Any], new: dict[str, Any]) -> str:
     differ = config_differences(old, new)
     shown = []
     for key in differ[:6]:
+        if key.endswith(" (key order)"):
+            shown.append(key)
+            continue
         a, b = _lookup(old, key), _lookup(new, key)
         scalar = not isinstance(a, dict | list) and not isinstance(b, dict | list)
         shown.append(f"{key} ({a!r} there, {b!r} here)" if scalar else key)
@@ -756,8 +759,11 @@ def load_results(out: str | Path, grid: Grid | None = None) -> dict[str, Any]:
         code = str(data["code"]) if "code" in data else "unrecorded"  # shards stored before the stamp
         computed[code] = computed.get(code, 0) + 1
     if not parts["runs"]:
-        why = f" ({len(unusable)} shard file(s) unusable, e.g. {shard_path(out, min(unusable))}: {unusable[min(unusable)]})"
-        raise NotAStoreError(f"{out} holds no finished shard yet" + (why if unusable else ""))
+        why = ""
+        if unusable:
+            first = min(unusable)
+            why = f" ({len(unusable)} shard file(s) unusable, e.g. {shard_path(out, first)}: {unusable[first]})"
+        raise NotAStoreError(f"{out} holds no finished shard yet{why}")
     for key in FINAL_KEYS:  # shards with and without final states: the old ones get nan rows
         width = max(part.shape[1] for part in parts[key])
         parts[key] = [np.pad(p, ((0, 0), (0, width - p.shape[1])), constant_values=np.nan) for p in parts[key]]
@@ -774,11 +780,11 @@ def load_results(out: str | Path, grid: Grid | None = None) -> dict[str, Any]:
 def model_file(path: str | Path) -> Path:
     """Where :func:`export_run` saves a model given ``path``: with ``.zip`` appended when it has no suffix (as
     SB3's ``save`` does). ``ValueError`` for a folder."""
-    path = Path(path)
-    if path.suffix == "":
-        path = path.with_name(path.name + ".zip")
-    if path.is_dir():
-        raise ValueError(f"{path} is a folder; give the model file's path (.zip)")
+    given = Path(path)
+    path = given.with_name(given.name + ".zip") if given.suffix == "" else given
+    for candidate in (given, path):
+        if candidate.is_dir():
+            raise ValueError(f"{candidate} is a folder; give the model file's path (.zip)")
     return path
 
 

@@ -101,10 +101,15 @@ def test_cli_failures_are_one_line_naming_the_file_or_key(tmp_path, capsys):
     (empty / "shards" / "shard_00000.npz").unlink()
     fails(["report", str(empty)], f"{empty} holds no finished shard yet")
     # a store of another grid names the keys that differ
-    fails(["run", str(path), "--out", str(empty), "--no-progress", "--episodes", "5"], "differing: episodes (3 there, 5 here)")
+    fails(
+        ["run", str(path), "--out", str(empty), "--no-progress", "--episodes", "5"],
+        "differing: episodes (3 there, 5 here)",
+    )
     # an --out that cannot be written: under a file, or where even root may not write
     (tmp_path / "file").write_text("")
-    fails(["run", str(path), "--out", str(tmp_path / "file" / "out"), "--no-progress"], "cannot write the store", "file")
+    fails(
+        ["run", str(path), "--out", str(tmp_path / "file" / "out"), "--no-progress"], "cannot write the store", "file"
+    )
     if Path("/sys").is_dir():
         fails(["run", str(path), "--out", "/sys/i2nac_sweep_test", "--no-progress"], "cannot write the store", "/sys")
     full = tmp_path / "full"

@@ -196,10 +196,15 @@ def test_compare_says_which_stores_are_partly_finished(stores, tmp_path, capsys)
     result = write_comparison([stores / "ntd", partial], tmp_path / "out")
     assert result["partly_finished"] == [{"store": str(partial), "sets": reported, "grid_sets": len(grid.sets)}]
     assert json.loads((tmp_path / "out" / "paired.json").read_text())["partly_finished"] == result["partly_finished"]
-    assert f"**Partly finished**: `{partial}` reports {reported} of its grid's {len(grid.sets)} sets" in (
-        tmp_path / "out" / "table1.md"
-    ).read_text()
+    assert (
+        f"**Partly finished**: `{partial}` reports {reported} of its grid's {len(grid.sets)} sets"
+        in (tmp_path / "out" / "table1.md").read_text()
+    )
     assert cli_main(["compare", str(stores / "ntd"), str(partial), "--out", str(tmp_path / "cli")]) == 0
-    assert f"{partial} reports {reported} of its grid's {len(grid.sets)} sets (partly finished" in capsys.readouterr().err
+    assert (
+        f"{partial} reports {reported} of its grid's {len(grid.sets)} sets (partly finished" in capsys.readouterr().err
+    )
     whole = write_comparison([stores / "whole"], tmp_path / "whole")
-    assert whole["partly_finished"] == [] and "partly_finished" not in json.loads((tmp_path / "whole" / "paired.json").read_text())
+    assert whole["partly_finished"] == [] and "partly_finished" not in json.loads(
+        (tmp_path / "whole" / "paired.json").read_text()
+    )

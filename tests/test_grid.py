@@ -402,7 +402,10 @@ def test_booleans_and_respelled_rules_are_refused_across_entries(tmp_path, capsy
     twice["algorithms"]["I2NAC"] = [{**entry, "beta": ["alpha"]}, {**entry, "beta": ["1alpha"]}]
     with pytest.raises(GridError, match=r"algorithms\.I2NAC: the set \(beta alpha = 1alpha, .*\) is listed twice"):
         parse_grid(twice)
-    assert len(parse_grid({**twice, "algorithms": {"I2NAC": [{**entry, "beta": ["alpha"]}, {**entry, "beta": [1]}]}}).sets) == 2
+    assert (
+        len(parse_grid({**twice, "algorithms": {"I2NAC": [{**entry, "beta": ["alpha"]}, {**entry, "beta": [1]}]}}).sets)
+        == 2
+    )
     bad = tiny()
     bad["algorithms"]["I2NAC"]["beta"] = ["-2alpha"]
     path = tmp_path / "bad.yml"

@@ -200,7 +200,9 @@ def test_a_second_writer_is_refused_while_the_first_runs_and_the_first_is_unharm
     Now the first run holds the store's lock: a second one is refused before it touches anything."""
     learner = {"warmup_episodes": 1, "episode_steps": 30_000}  # one shard of 12 runs, about 0.3 s per episode
     straight, store, cmd = straight_run_and_cli(tmp_path, episodes=10, shard_size=20, learner=learner)
-    first = subprocess.Popen([*cmd, "--checkpoint-seconds", "0"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    first = subprocess.Popen(
+        [*cmd, "--checkpoint-seconds", "0"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True
+    )
     try:
         deadline = time.time() + 120
         while not (store / "partial" / "shard_00000.npz").exists() and time.time() < deadline:
@@ -222,7 +224,9 @@ def test_a_second_writer_is_refused_while_the_first_runs_and_the_first_is_unharm
     assert first.returncode == 0, err
     assert '"shards_run": 1' in out
     _assert_same_results(straight, store)
-    assert run_grid(parse_grid(json.loads((store / "manifest.json").read_text())["config"]), store, progress=False) == []
+    assert (
+        run_grid(parse_grid(json.loads((store / "manifest.json").read_text())["config"]), store, progress=False) == []
+    )
 
 
 def test_the_lock_is_held_for_the_block_reentrant_and_released(tmp_path):
@@ -251,7 +255,9 @@ def test_ctrl_c_during_run_says_how_to_resume(tmp_path):
     the rerun resumes from the last checkpoint to the results of an uninterrupted run."""
     learner = {"warmup_episodes": 1, "episode_steps": 30_000}
     straight, store, cmd = straight_run_and_cli(tmp_path, episodes=8, shard_size=20, learner=learner)
-    proc = subprocess.Popen([*cmd, "--checkpoint-seconds", "0"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    proc = subprocess.Popen(
+        [*cmd, "--checkpoint-seconds", "0"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True
+    )
     try:
         deadline = time.time() + 120
         while not (store / "partial" / "shard_00000.npz").exists() and time.time() < deadline:

@@ -162,8 +162,7 @@ def run_grid(
         steps_per_episode = grid.learner_spec().episode_steps
         # learner-steps still to compute: a checkpointed shard continues where it stopped
         left = {
-            i: len(grid.shard_runs(i)) * (grid.episodes - checkpoint_episodes(out, i)) * steps_per_episode
-            for i in todo
+            i: len(grid.shard_runs(i)) * (grid.episodes - checkpoint_episodes(out, i)) * steps_per_episode for i in todo
         }
         bar = progress_bar(sum(left.values()), progress)
         try:

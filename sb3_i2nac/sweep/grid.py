@@ -20,8 +20,9 @@ A grid file (YAML; see ``zoo_configs/paper_grid.yml``) holds::
 
 ``beta`` entries are numbers or rules ``"<c>alpha"`` (``beta = c * alpha``), held to beta's own range: a
 finite number > 0 (an algorithm with ``beta`` is I2NAC; one without it is explicit, NTD, beta = 0), ``c``
-finite and > 0, no booleans, and no rule twice (``alpha`` and ``1alpha``, ``1`` and ``1.0`` are one rule). ``critic`` picks the critic's step (:data:`~sb3_i2nac.sweep.engine.CRITICS`); an entry
-without it is TD(lambda), and a file that does not mention it keeps its fingerprint.
+finite and > 0, no booleans, and no rule twice (``alpha`` and ``1alpha``, ``1`` and ``1.0`` are one rule).
+``critic`` picks the critic's step (:data:`~sb3_i2nac.sweep.engine.CRITICS`); an entry without it is
+TD(lambda), and a file that does not mention it keeps its fingerprint.
 The runs are enumerated in a fixed order (algorithm in file order, then beta rule, alpha, alpha_v,
 alpha_theta, run) and cut into consecutive shards of ``shard_size``; each run draws its random numbers
 from its own key (:meth:`Grid.run_keys`: seed, step sizes, repetition). So the runs' results depend on the
@@ -187,11 +188,15 @@ def _beta_values(where: str, rules: Any, alpha: float) -> list[tuple[str, float]
     for rule in rules:
         label, (kind, value) = _beta_rule(where, rule)
         if (kind, value) in seen:
-            raise GridError(f"{where}: {seen[(kind, value)]!r} and {rule!r} are the same beta rule (the same sets twice)")
+            raise GridError(
+                f"{where}: {seen[(kind, value)]!r} and {rule!r} are the same beta rule (the same sets twice)"
+            )
         seen[(kind, value)] = rule
         beta = value * alpha if kind == "alpha" else value
         if not (math.isfinite(beta) and beta > 0):
-            raise GridError(f"{where}: the rule {rule!r} gives beta = {beta!r} at alpha = {alpha:g}; beta must be finite and > 0")
+            raise GridError(
+                f"{where}: the rule {rule!r} gives beta = {beta!r} at alpha = {alpha:g}; beta must be finite and > 0"
+            )
         out.append((label, beta))
     return out
 

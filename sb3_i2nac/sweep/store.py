@@ -316,7 +316,9 @@ def _lookup(config: Any, dotted: str) -> Any:
 # --- shard files -----------------------------------------------------------------------------------------------
 
 
-def result_problem(grid: Grid, shard: int, arrays: dict[str, Any], shapes: dict[str, tuple] | None = None) -> str | None:
+def result_problem(
+    grid: Grid, shard: int, arrays: dict[str, Any], shapes: dict[str, tuple] | None = None
+) -> str | None:
     """Why ``arrays`` (a shard file's entries, or a result of :func:`~sb3_i2nac.sweep.shard.run_shard`) are not
     shard ``shard`` of ``grid``, or ``None``. ``shapes``: every entry's shape, where ``arrays`` holds only the
     identity entries. A file stored before shard files carried their grid and index (no ``grid_fingerprint``,
@@ -387,7 +389,11 @@ def check_shard_file(grid: Grid, out: str | Path, shard: int) -> None:
             for info in archive.infolist():
                 with archive.open(info) as fh:
                     version = np.lib.format.read_magic(fh)
-                    header = np.lib.format.read_array_header_1_0 if version == (1, 0) else np.lib.format.read_array_header_2_0
+                    header = (
+                        np.lib.format.read_array_header_1_0
+                        if version == (1, 0)
+                        else np.lib.format.read_array_header_2_0
+                    )
                     shapes[info.filename.removesuffix(".npy")] = header(fh)[0]
         with np.load(path) as data:
             arrays = {key: data[key] for key in _IDENTITY_ENTRIES if key in data.files}
@@ -606,7 +612,9 @@ def _check_adoptable(grid: Grid, out: Path) -> None:
             foreign.append((path, found))
     if foreign:
         path, found = foreign[0]
-        whose = f"of the grid {found}" if found else "that do not say which grid they are of (stored by an older version)"
+        whose = (
+            f"of the grid {found}" if found else "that do not say which grid they are of (stored by an older version)"
+        )
         raise StoreMismatchError(
             f"{out} has no manifest.json but holds {len(foreign)} shard or checkpoint file(s) {whose}, not of "
             f"this grid ({mine}), e.g. {path.relative_to(out)}; use another --out folder"
@@ -720,7 +728,8 @@ def store_status(out: str | Path) -> dict[str, Any]:
         "num_shards": grid.num_shards,
         "finished_shards": len(finished),
         "unusable_shards": [
-            {"shard": shard, "file": str(shard_path(out, shard)), "reason": reason} for shard, reason in unusable.items()
+            {"shard": shard, "file": str(shard_path(out, shard)), "reason": reason}
+            for shard, reason in unusable.items()
         ],
         "in_flight": in_flight,
         "this_code": code_fingerprint(),
@@ -736,7 +745,9 @@ def load_results(out: str | Path, grid: Grid | None = None) -> dict[str, Any]:
     _refuse_report_of_parts(out, manifest)
     mine = manifest_grid(out, manifest)
     if grid is not None and grid.fingerprint() != mine.fingerprint():
-        raise StoreMismatchError(f"{out} holds results of another grid ({mine.fingerprint()}, not {grid.fingerprint()})")
+        raise StoreMismatchError(
+            f"{out} holds results of another grid ({mine.fingerprint()}, not {grid.fingerprint()})"
+        )
     grid = mine
     parts: dict[str, list[np.ndarray]] = {key: [] for key in RUN_ARRAYS}
     computed: dict[str, int] = {}

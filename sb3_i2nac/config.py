@@ -30,10 +30,12 @@ DEFAULTS: dict[str, Any] = {
     "policy_step": "natural",  # theta += alpha_theta w (the paper); "kl": POLICY_STEPS
     "fisher_rate": 1e-3,  # rate of the running w^T F w of the "kl" policy step
     "scale_rewards": False,  # divide rewards by the running std of the discounted return (deep tasks)
+    "critic_kappa": 2.0,  # kappa of the "obgd" critic step (Stream AC(lambda)'s value kappa)
+    "fisher_damping": 1e-2,  # mu of the "kl" policy step (F + mu I): ||theta' - theta|| <= alpha_theta / sqrt(mu)
 }
 
 #: the critic's step, by name (its index is the kernels' code): TD(lambda), implicit TD(lambda), normalised
-CRITICS = ("td", "implicit", "normalized")
+CRITICS = ("td", "implicit", "normalized", "obgd")
 
 #: the policy step, by name (its index is the kernels' code): the paper's ``theta += alpha_theta w``, or the
 #: step bounded in KL ``theta += alpha_theta w / sqrt(w^T F w)`` (kernels.policy_step_size; docs/math.md)

@@ -62,7 +62,7 @@ class _StepBuffers:
         self.phi, self.phi_next = np.empty((n_envs, n_features)), np.empty((n_envs, n_features))
         self.e_new, self.z_new = np.empty((n_envs, n_params)), np.empty((n_envs, n_v))
         self.w_new, self.v_new, self.theta_new = np.empty(n_params), np.empty(n_v), np.empty(n_params)
-        critic_sizes = (1,) if policy.critic_layout is None else policy.critic_layout.sizes
+        critic_sizes = (1,) if policy.critic_layout is None else policy.critic_layout.sizes  # grad_v: phi if linear
         # the critic network's scratch: input, layer activations, two gradient rows, dV/dv per row, V(s), V(s')
         self.critic_scratch = (np.empty(critic_sizes[0]), np.empty(sum(critic_sizes)), np.empty(max(critic_sizes)),
                                np.empty(max(critic_sizes)), np.empty((n_envs, n_v)), np.empty(n_envs),
@@ -108,8 +108,10 @@ class I2NAC(OnPolicyAlgorithm):
     :param critic_learning_rate: alpha_v, the TD(lambda) step size of the critic weights ``v``
     :param critic: the critic's step: "td" (TD(lambda), ``v += alpha_v delta z``), "implicit" (implicit
         TD(lambda), :func:`sb3_i2nac.updates.implicit_td_lambda_update`: step ``alpha_v / max(1, 1 + alpha_v
-        phi^T z)``) or "normalized" (:func:`sb3_i2nac.updates.normalized_td_lambda_update`: step
-        ``alpha_v / (1 + alpha_v ||z||^2)``)
+        phi^T z)``), "normalized" (:func:`sb3_i2nac.updates.normalized_td_lambda_update`: step
+        ``alpha_v / (1 + alpha_v ||z||^2)``) or "obgd" (ObGD's step, :func:`sb3_i2nac.updates.obgd_scale`:
+        ``alpha_v / max(1, alpha_v critic_kappa max(|delta|, 1) ||z||_1)``); with a critic network ``phi`` is
+        the gradient of ``V(s)`` and ``z`` its trace over all the network's weights
     :param beta: beta >= 0, the implicit regulariser of eq. (7); Theorem 1 bounds the update for beta >= alpha.
         ``beta = 0`` is the explicit NTD update (that is :class:`INAC`)
     :param gamma: discount factor gamma in [0, 1] (paper: 0.98)
@@ -123,6 +125,10 @@ class I2NAC(OnPolicyAlgorithm):
         ``theta += learning_rate w / sqrt(w^T F w)``, with ``w^T F w = E[(psi^T w)^2]`` a running estimate, so
         ``learning_rate`` is the RMS change of ``log pi(a|s)`` per step, whatever the scale of ``w``)
     :param fisher_rate: the rate of the "kl" step's running ``w^T F w``, in (0, 1]
+    :param critic_kappa: kappa > 0 of the "obgd" critic step
+    :param fisher_damping: mu >= 0 of the "kl" policy step, ``theta += learning_rate w / sqrt(w^T F w + mu
+        ||w||^2)``: where the Fisher matrix is nearly singular along ``w`` (saturated units), the parameter step
+        stays below ``learning_rate / sqrt(mu)``
     :param scale_rewards: divide each reward by the running standard deviation of the discounted return
         (``u = gamma u (1 - terminated) + r``; as gymnasium's ``NormalizeReward``), learned with the model and
         saved; the episode returns SB3 logs stay the env's
@@ -161,6 +167,8 @@ class I2NAC(OnPolicyAlgorithm):
         policy_step: str = DEFAULTS["policy_step"],
         fisher_rate: float = DEFAULTS["fisher_rate"],
         scale_rewards: bool = DEFAULTS["scale_rewards"],
+        critic_kappa: float = DEFAULTS["critic_kappa"],
+        fisher_damping: float = DEFAULTS["fisher_damping"],
         stats_window_size: int = 100,
         tensorboard_log: str | None = None,
         monitor_wrapper: bool = True,
@@ -242,6 +250,10 @@ class I2NAC(OnPolicyAlgorithm):
         if not isinstance(scale_rewards, (bool, np.bool_)):
             raise ValueError(f"scale_rewards must be True or False, got {scale_rewards!r}")
         self.scale_rewards = bool(scale_rewards)
+        self.critic_kappa = C.nonnegative("critic_kappa", critic_kappa)
+        if not self.critic_kappa > 0:
+            raise ValueError(f"critic_kappa must be > 0, got {critic_kappa!r}")
+        self.fisher_damping = C.nonnegative("fisher_damping", fisher_damping)
         self.reward_scale_stats = np.zeros(3)  # running [count, mean, M2] of the discounted return u
         self.return_trace: np.ndarray | None = None  # u, one per env
         # learner state beyond the policy's parameters (theta, v and the Fourier normaliser live in the policy)
@@ -485,11 +497,23 @@ class I2NAC(OnPolicyAlgorithm):
     def _update_args(self, buf: _StepBuffers, alpha_theta: float) -> tuple[tuple, tuple]:
         """:func:`~sb3_i2nac.i2nac_kernels.sb3_update`'s arguments between the rows' inputs and ``warm``, and after
         it: the model's arrays and hyperparameters as they are now (a rollout builds them once)."""
+        settings = K.LearnerSettings(
+            gamma=float(self.gamma),
+            lam=float(self.trace_lambda),
+            alpha=float(self.npg_learning_rate),
+            alpha_v=float(self.critic_learning_rate),
+            beta=float(self.beta),
+            alpha_theta=float(alpha_theta),
+            critic=U.CRITICS.index(self.critic),
+            threshold=float(self.divergence_threshold),
+            policy_step=C.POLICY_STEPS.index(self.policy_step),
+            fisher_rate=float(self.fisher_rate),
+            critic_kappa=float(self.critic_kappa),
+            fisher_damping=float(self.fisher_damping),
+        )
         head = (buf.psi, buf.theta, self.npg_estimate, buf.v, self.actor_trace, self.critic_trace, *buf.basis,
-                self.gamma, self.trace_lambda, self.npg_learning_rate, self.critic_learning_rate, self.beta,
-                alpha_theta, U.CRITICS.index(self.critic))  # fmt: skip
-        tail = (self.divergence_threshold, C.POLICY_STEPS.index(self.policy_step), self.fisher_rate,
-                self.fisher_estimate, *buf.update_tail)  # fmt: skip
+                settings)  # fmt: skip
+        tail = (self.fisher_estimate, *buf.update_tail)
         return head, tail
 
     def _update_rows(

@@ -6,7 +6,7 @@ from __future__ import annotations
 
 from sb3_i2nac.kernels import hot, kernel
 from sb3_i2nac.kernels.basis import fourier_features, fourier_normalize, scale_rewards, standardize, welford_update
-from sb3_i2nac.kernels.learner import all_finite, dot, learner_step
+from sb3_i2nac.kernels.learner import LearnerState, all_finite, dot, learner_step
 from sb3_i2nac.kernels.network import critic_value, policy_sample
 from sb3_i2nac.kernels.rng import draw_action_noise
 
@@ -53,8 +53,7 @@ def critic_input(obs, phi_row, features, all_dims, count, mean, m2, x):
 def sb3_update(obs, new_obs, next_obs, reward, nonterminal, starts, psi, theta, w, v, e, z,
                coefficients, low, inv_width, bounded, has_unbounded, count, mean, m2, track_obs,
                critic_net, reward_scale,
-               gamma, lam, alpha, alpha_v, beta, alpha_theta, critic, warm, threshold,
-               policy_step, fisher_rate, fisher,
+               settings, warm, fisher,
                x01, cos_table, sin_table, phi, phi_next, critic_scratch, e_new, z_new, w_new, v_new, theta_new,
                deltas, stats):  # fmt: skip
     """One env step's update of the SB3 learner: checks, trace reset, normalisers, critic, :func:`learner_step`.
@@ -104,9 +103,15 @@ def sb3_update(obs, new_obs, next_obs, reward, nonterminal, starts, psi, theta, 
             value[i] = critic_value(v, x, sizes, activation, acts, grad, grad_next, grad_v[i], True)
     scaled, trace, scale_stats, rewards_out = reward_scale
     if scaled:
-        scale_rewards(reward, nonterminal, gamma, trace, scale_stats, rewards_out)
+        scale_rewards(reward, nonterminal, settings.gamma, trace, scale_stats, rewards_out)
+    else:
+        for i in range(n):
+            rewards_out[i] = reward[i]
+    if linear:
+        for i in range(n):
+            for j in range(phi.shape[1]):
+                grad_v[i, j] = phi[i, j]
     return learner_step(
-        theta, w, v, e, z, phi if linear else grad_v, value, value_next, psi, rewards_out if scaled else reward,
-        nonterminal, gamma, lam, alpha, alpha_v, beta, alpha_theta, critic, warm, threshold, policy_step,
-        fisher_rate, fisher, e_new, z_new, w_new, v_new, theta_new, deltas, stats,
+        LearnerState(theta, w, v, e, z, fisher), settings, warm, grad_v, value, value_next, psi, rewards_out,
+        nonterminal, (e_new, z_new, w_new, v_new, theta_new), deltas, stats,
     )  # fmt: skip

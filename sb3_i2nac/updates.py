@@ -128,13 +128,33 @@ def normalized_td_lambda_update(v: Array, z: Array, delta: Array, alpha_v: Any) 
     return td_lambda_update(v, z, delta, normalized_td_scale(z, alpha_v))
 
 
-def critic_step_scale(critic: str, z: Array, phi: Array, alpha_v: Any) -> Any:
+def obgd_scale(z: Array, delta: Array, alpha_v: Any, kappa: Any = C.DEFAULTS["critic_kappa"]) -> Array:
+    """ObGD's step size (Elsayed et al. 2024): ``alpha_v / max(1, alpha_v kappa max(|delta|, 1) ||z||_1)``,
+    so that the step ``scale delta z`` cannot overshoot the TD target (their bound); shape ``batch``."""
+    return K.u_obgd_scale(_f64(alpha_v), _f64(delta), K.gu_l1_norm(_f64(z)), _f64(kappa))
+
+
+def obgd_td_lambda_update(
+    v: Array, z: Array, delta: Array, alpha_v: Any, kappa: Any = C.DEFAULTS["critic_kappa"]
+) -> Array:
+    """TD(lambda) with ObGD's step size :func:`obgd_scale`: ``v + scale delta z``."""
+    return td_lambda_update(v, z, delta, obgd_scale(z, delta, alpha_v, kappa))
+
+
+def critic_step_scale(
+    critic: str, z: Array, phi: Array, alpha_v: Any, delta: Array | None = None, kappa: Any = C.DEFAULTS["critic_kappa"]
+) -> Any:
     """The effective step size of the critic step ``critic`` (one of :data:`CRITICS`).
 
     Every critic step is ``td_lambda_update(v, z, delta, critic_step_scale(critic, z, phi, alpha_v))``;
-    "td" returns ``alpha_v`` itself (a float stays a float), the others shape ``batch``.
+    "td" returns ``alpha_v`` itself (a float stays a float), the others shape ``batch``. "obgd" needs the TD
+    error ``delta`` (and ObGD's ``kappa``).
     """
     critic = C.critic_name(critic)  # the one check of a critic's name (its message names the allowed ones)
+    if critic == "obgd":
+        if delta is None:
+            raise ValueError("critic_step_scale('obgd', ...) needs the TD error delta")
+        return obgd_scale(z, delta, alpha_v, kappa)
     if critic == "implicit":
         return implicit_td_scale(z, phi, alpha_v)
     if critic == "normalized":

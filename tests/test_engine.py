@@ -10,7 +10,7 @@ from stable_baselines3.common.callbacks import BaseCallback
 from envs.pendulum import PendulumParams, pendulum_reset, pendulum_step
 from sb3_i2nac import I2NAC, Ramp
 from sb3_i2nac import kernels as K
-from sb3_i2nac.config import ramp_value
+from sb3_i2nac.config import DEFAULTS, ramp_value
 from sb3_i2nac.sweep.engine import CRITICS, QUANTITIES, LearnerSpec, Population, learner_key
 
 STATE = ("theta", "w", "v", "e", "z", "q", "qdot", "_phi", "active", "diverged_episode", "diverged_quantity")
@@ -62,7 +62,12 @@ def test_engine_step_equals_updates_by_hand(critic):
         "td": alpha_v,
         "implicit": alpha_v / (1.0 + alpha_v * phi_z),  # implicit TD(lambda), Sherman-Morrison
         "normalized": alpha_v / (1.0 + alpha_v * z_z),
+        # ObGD at its default kappa: alpha_v / max(1, alpha_v kappa max(|delta|, 1) ||z||_1)
+        "obgd": alpha_v
+        / np.maximum(1.0, alpha_v * DEFAULTS["critic_kappa"] * np.maximum(abs(delta), 1.0) * abs(z).sum(-1)),
     }[critic]
+    if critic == "obgd":
+        scale = scale[:, None]
     v_td = v + alpha_v * delta[:, None] * z
     v = v + scale * delta[:, None] * z
     assert critic == "td" or not np.allclose(v, v_td, rtol=1e-3, atol=0)
@@ -183,7 +188,7 @@ def test_mixed_critics_equal_single_critic_populations():
     assert mixed.critic.tolist() == [0, 2, 0, 2] and mixed.members.tolist() == [0, 2, 3, 5]
 
 
-@pytest.mark.parametrize("critic", ["lstd", ["td"] * 2, [3], [True]])
+@pytest.mark.parametrize("critic", ["lstd", ["td"] * 2, [4], [True]])
 def test_bad_critic_codes_raise(critic):
     with pytest.raises(ValueError, match="critic"):
         Population([1e-2], [1e-3], [1e-3], [1e-2], critic=critic)

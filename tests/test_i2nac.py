@@ -51,6 +51,7 @@ CRITIC_UPDATES = {
     "td": lambda v, z, phi, delta, alpha_v: U.td_lambda_update(v, z, delta, alpha_v),
     "implicit": U.implicit_td_lambda_update,
     "normalized": lambda v, z, phi, delta, alpha_v: U.normalized_td_lambda_update(v, z, delta, alpha_v),
+    "obgd": lambda v, z, phi, delta, alpha_v: U.obgd_td_lambda_update(v, z, delta, alpha_v),
 }
 
 
@@ -144,6 +145,8 @@ def test_each_critic_trains_on_the_paper_pendulum(critic):
     assert len(scales) == 3
     if critic == "td":
         assert scales == [pytest.approx(alpha_v, rel=1e-12)] * 3
+    elif critic == "obgd":  # ObGD's bound binds only where alpha_v kappa max(|delta|, 1) ||z||_1 > 1
+        assert all(0 < s <= alpha_v * (1 + 1e-12) for s in scales)  # (a mean of per-step scales)
     else:
         assert all(0 < s < alpha_v for s in scales)  # the implicit/normalised step is smaller
 

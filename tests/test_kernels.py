@@ -92,6 +92,9 @@ def reference_step(model, before: dict, obs, next_obs, rewards, nonterminal, noi
         "td": np.full(n, alpha_v),
         "implicit": alpha_v / np.maximum(1.0 + alpha_v * np.sum(phi * z, -1), 1.0),
         "normalized": alpha_v / (1.0 + alpha_v * np.sum(z * z, -1)),
+        # ObGD (Elsayed et al. 2024): alpha_v / max(1, alpha_v kappa max(|delta|, 1) ||z||_1)
+        "obgd": alpha_v
+        / np.maximum(1.0, alpha_v * model.critic_kappa * np.maximum(np.abs(delta), 1.0) * np.abs(z).sum(-1)),
     }[model.critic]
     v_new = np.mean(v + (scale * delta)[:, None] * z, axis=0)
     # eq. (8): (I + beta e e^T)^-1 applied by a dense solve, not eq. (9)'s eta
@@ -101,11 +104,11 @@ def reference_step(model, before: dict, obs, next_obs, rewards, nonterminal, noi
         w_rows.append(w + alpha * np.linalg.solve(matrix, (delta[i] - w @ psis[i]) * e[i]))
     w_new = np.mean(w_rows, axis=0)
     fisher = before["fisher"].copy()
-    if model.policy_step == "kl":  # theta += alpha_theta w / sqrt(w^T F w), the running mean of (psi^T w)^2
+    if model.policy_step == "kl":  # theta += alpha_theta w / sqrt(w^T (F + mu I) w), F: the running mean of psi psi^T
         rho = model.fisher_rate
         sample = np.mean([(psi @ w_new) ** 2 for psi in psis])
         fisher = np.array([(1 - rho) * fisher[0] + rho * sample, (1 - rho) * fisher[1] + rho])
-        step = alpha_theta / np.sqrt(fisher[0] / fisher[1])
+        step = alpha_theta / np.sqrt(fisher[0] / fisher[1] + model.fisher_damping * (w_new @ w_new))
     else:
         step = alpha_theta
     return {

@@ -16,6 +16,7 @@ from sb3_i2nac.updates import (
     normalized_td_lambda_update,
     normalized_td_scale,
     npg_update,
+    obgd_td_lambda_update,
     td_error,
     td_lambda_update,
     theorem1_norms,
@@ -442,6 +443,7 @@ def test_critic_updates_batched(batch: tuple[int, ...]) -> None:
         "td": lambda v, z, phi, d, a: td_lambda_update(v, z, d, a),
         "implicit": implicit_td_lambda_update,
         "normalized": lambda v, z, phi, d, a: normalized_td_lambda_update(v, z, d, a),
+        "obgd": lambda v, z, phi, d, a: obgd_td_lambda_update(v, z, d, a),
     }
     assert tuple(updates) == CRITICS
     for name, update in updates.items():
@@ -451,7 +453,8 @@ def test_critic_updates_batched(batch: tuple[int, ...]) -> None:
             one = update(v[idx], z[idx], phi[idx], float(delta[idx]), float(alpha_v[idx]))
             np.testing.assert_allclose(got[idx], one, rtol=1e-13, atol=1e-14)
         # every critic step is TD(lambda)'s with the critic's step size
-        np.testing.assert_array_equal(got, td_lambda_update(v, z, delta, critic_step_scale(name, z, phi, alpha_v)))
+        scale = critic_step_scale(name, z, phi, alpha_v, delta=delta)
+        np.testing.assert_array_equal(got, td_lambda_update(v, z, delta, scale))
         # a scalar alpha_v broadcasts over the batch
         got_s = update(v, z, phi, delta, 0.3)
         for idx in np.ndindex(*batch):
@@ -459,6 +462,14 @@ def test_critic_updates_batched(batch: tuple[int, ...]) -> None:
     assert critic_step_scale("td", z, phi, 0.3) == 0.3
     with pytest.raises(ValueError, match="critic must be one of"):
         critic_step_scale("lstd", z, phi, 0.3)
+    with pytest.raises(ValueError, match="needs the TD error"):
+        critic_step_scale("obgd", z, phi, 0.3)
+    # ObGD by hand: z = (1, -2, 2), ||z||_1 = 5, delta = 3, kappa 2, alpha_v 1: 1 / (1 * 2 * 3 * 5) = 1/30;
+    # a small step is left as it is: alpha_v 0.01 -> 0.01 * 2 * 3 * 5 = 0.3 <= 1
+    z3 = np.array([1.0, -2.0, 2.0])
+    assert float(critic_step_scale("obgd", z3, z3, 1.0, delta=3.0)) == pytest.approx(1.0 / 30.0, rel=1e-15)
+    assert float(critic_step_scale("obgd", z3, z3, 0.01, delta=3.0)) == 0.01
+    assert float(critic_step_scale("obgd", z3, z3, 1.0, delta=0.5, kappa=1.0)) == pytest.approx(1.0 / 5.0, rel=1e-15)
 
 
 def test_critic_steps_vanish_at_delta_zero() -> None:
@@ -545,14 +556,14 @@ def test_critic_sample_updates_fixed_points() -> None:
     # realizable: r = phi^T v_true - gamma phi'^T v_true, so delta = 0 at v_true on every transition
     v_true = np.array([0.5, -1.0, 2.0])
     realizable = mrp.phi @ v_true - mrp.gamma * mrp.phi_next @ v_true
-    for critic in CRITICS:
+    for critic in ("td", "implicit", "normalized"):  # (ObGD's step depends on delta: no linear fixed point)
         np.testing.assert_allclose(mrp.sample_fixed_point(critic, 0.1, realizable), v_true, rtol=0, atol=1e-12)
-    # and the stochastic iteration gets there
+    # and the stochastic iteration of every critic step gets there
     v = {critic: np.zeros(3) for critic in CRITICS}
     for t in range(5000):
         for critic in CRITICS:
             delta = td_error(realizable[t], mrp.phi_next[t] @ v[critic], mrp.phi[t] @ v[critic], mrp.gamma, 1.0)
-            scale = critic_step_scale(critic, mrp.z[t], mrp.phi[t], 0.05)
+            scale = critic_step_scale(critic, mrp.z[t], mrp.phi[t], 0.05, delta=delta)
             v[critic] = td_lambda_update(v[critic], mrp.z[t], delta, scale)
     for critic in CRITICS:
         np.testing.assert_allclose(v[critic], v_true, rtol=0, atol=1e-9, err_msg=critic)

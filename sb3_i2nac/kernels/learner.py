@@ -10,8 +10,21 @@ learners, the thread count or the machine's vector width.
 from __future__ import annotations
 
 import math
+from collections import namedtuple
 
 from sb3_i2nac.kernels._compile import kernel
+
+#: what a learner learns and keeps between steps: the policy's ``theta``, the NPG estimate ``w``, the critic's
+#: ``v``, the traces ``e`` and ``z`` (one row per sample) and the "kl" step's running ``[w^T F w, weight]``
+LearnerState = namedtuple("LearnerState", "theta w v e z fisher")
+#: a learner's settings (paper symbols): gamma, lambda, alpha (the NPG estimate's step), alpha_v (the critic's),
+#: beta (eq. 7; 0 is NTD), alpha_theta (the policy's), the critic step's code (``config.CRITICS``), the
+#: divergence threshold, the policy step's code (``config.POLICY_STEPS``), the Fisher estimate's rate, ObGD's
+#: kappa, the "kl" step's damping mu
+LearnerSettings = namedtuple(
+    "LearnerSettings",
+    "gamma lam alpha alpha_v beta alpha_theta critic threshold policy_step fisher_rate critic_kappa fisher_damping",
+)
 
 
 @kernel
@@ -46,16 +59,34 @@ def npg_step_size(alpha, eta, delta, w_psi):
 
 @kernel
 def critic_scale(critic, alpha_v, phi_z, z_z):
-    """The critic's effective step size (``updates.CRITICS`` order: 0 TD(lambda), 1 implicit, 2 normalised).
+    """The critic's effective step size (``updates.CRITICS`` order: 0 TD(lambda), 1 implicit, 2 normalised;
+    3, ObGD, is :func:`obgd_scale`).
 
     0: ``alpha_v``; 1: implicit TD(lambda) ``alpha_v / max(1 + alpha_v phi^T z, 1)`` (Tamar et al. 2014; see
-    docs/math.md); 2: normalised TD(lambda) ``alpha_v / (1 + alpha_v ||z||^2)``.
+    docs/math.md); 2: normalised TD(lambda) ``alpha_v / (1 + alpha_v ||z||^2)``. With a critic network,
+    ``phi`` is the gradient of ``V(s)`` in its weights (the step of the critic linearised at ``v``).
     """
     if critic == 1:
         return alpha_v / max(1.0 + alpha_v * phi_z, 1.0)
     if critic == 2:
         return alpha_v * (1.0 / (1.0 + alpha_v * z_z))
     return alpha_v
+
+
+@kernel
+def obgd_scale(alpha_v, delta, z_l1, kappa):
+    """ObGD's step size (Elsayed, Vasan & Mahmood 2024, "Streaming Deep RL Finally Works", their eq. for
+    the overshooting bound): ``alpha_v / max(1, alpha_v kappa max(|delta|, 1) ||z||_1)``; critic code 3."""
+    return alpha_v / max(1.0, alpha_v * kappa * max(abs(delta), 1.0) * z_l1)
+
+
+@kernel
+def l1_norm(x):
+    """``sum_j |x_j|`` in index order."""
+    s = 0.0
+    for j in range(x.shape[0]):
+        s += abs(x[j])
+    return s
 
 
 @kernel
@@ -83,17 +114,19 @@ def fisher_update(mean, weight, rate, sample):
 
 
 @kernel
-def policy_step_size(policy_step, alpha_theta, fisher_mean, fisher_weight):
+def policy_step_size(policy_step, alpha_theta, fisher_mean, fisher_weight, damping_w_w):
     """The scalar of the policy step ``theta += step w`` (``config.POLICY_STEPS`` order).
 
-    0 ("natural", the paper): ``alpha_theta``. 1 ("kl"): ``alpha_theta / sqrt(w^T F w)`` with the running
-    estimate of :func:`fisher_update`, so that ``psi^T (theta' - theta)``, the change of ``log pi(a|s)``, has
-    RMS ``alpha_theta`` whatever the scale of ``w``: a step of KL ``alpha_theta^2 / 2`` (to second order).
-    0 while the estimate is 0 (``w = 0``: no direction yet).
+    0 ("natural", the paper): ``alpha_theta``. 1 ("kl"): ``alpha_theta / sqrt(w^T F w + mu ||w||^2)`` with the
+    running estimate of :func:`fisher_update` and ``damping_w_w = mu ||w||^2`` (Tikhonov damping of the
+    Fisher matrix, ``F + mu I``), so that ``psi^T (theta' - theta)``, the change of ``log pi(a|s)``, has RMS at
+    most ``alpha_theta`` whatever the scale of ``w`` (a step of KL ``alpha_theta^2 / 2`` to second order) and
+    ``||theta' - theta|| <= alpha_theta / sqrt(mu)`` where ``F`` is nearly singular along ``w``.
+    0 while both are 0 (``w = 0``: no direction yet).
     """
     if policy_step == 1:
-        if fisher_mean > 0.0:
-            return alpha_theta / math.sqrt(fisher_mean / fisher_weight)
+        if fisher_mean > 0.0 or damping_w_w > 0.0:
+            return alpha_theta / math.sqrt((fisher_mean / fisher_weight if fisher_mean > 0.0 else 0.0) + damping_w_w)
         return 0.0
     return alpha_theta
 
@@ -104,8 +137,9 @@ QUANTITIES = ("w", "theta", "v")
 
 @kernel
 def is_diverged(sum_of_squares, threshold):
-    """Divergence test on ``||x||^2``: ``not (||x|| <= threshold)``, so nan counts as diverged."""
-    return not (math.sqrt(sum_of_squares) <= threshold)
+    """Divergence test on ``||x||^2``: ``not (||x|| <= threshold)``, so nan counts as diverged, and an infinite
+    ``||x||^2`` is diverged whatever the threshold (``inf`` included: a non-finite parameter is never kept)."""
+    return not (sum_of_squares < math.inf and math.sqrt(sum_of_squares) <= threshold)
 
 
 @kernel
@@ -129,12 +163,12 @@ def dot(x, y):
 
 
 @kernel
-def learner_step(
-    theta, w, v, e, z, grad_v, value, value_next, psi, reward, nonterminal,
-    gamma, lam, alpha, alpha_v, beta, alpha_theta, critic, warm, threshold, policy_step, fisher_rate, fisher,
-    e_new, z_new, w_new, v_new, theta_new, deltas, stats,
-):  # fmt: skip
+def learner_step(state, settings, warm, grad_v, value, value_next, psi, reward, nonterminal, scratch, deltas, stats):
     """One update of one learner from ``n`` samples (rows; ``n = n_envs`` in the SB3 driver, 1 in the engine).
+
+    ``state``: the learner's :class:`LearnerState` (updated in place), ``settings``: its
+    :class:`LearnerSettings`, ``scratch``: ``(e_new, z_new, w_new, v_new, theta_new)`` shaped like ``e``, ``z``,
+    ``w``, ``v``, ``theta``.
 
     Per row i, from the SAME old parameters (section 2.2 and eqs. 6-9):
 
@@ -158,6 +192,22 @@ def learner_step(
     ``deltas[i]`` gets row i's TD error; ``stats[0..3] +=`` sums over rows of delta, delta^2, eta and the
     critic step size, ``stats[5] +=`` the policy step size (for logging).
     """
+    theta, w, v, e, z, fisher = state
+    (
+        gamma,
+        lam,
+        alpha,
+        alpha_v,
+        beta,
+        alpha_theta,
+        critic,
+        threshold,
+        policy_step,
+        fisher_rate,
+        critic_kappa,
+        fisher_damping,
+    ) = settings
+    e_new, z_new, w_new, v_new, theta_new = scratch
     n = e.shape[0]
     num_p = w.shape[0]
     num_f = v.shape[0]
@@ -171,7 +221,10 @@ def learner_step(
         deltas[i] = delta
         phi_z = dot(grad_v[i], zi) if critic == 1 else 0.0
         z_z = dot(zi, zi) if critic == 2 else 0.0
-        scale = critic_scale(critic, alpha_v, phi_z, z_z)
+        if critic == 3:
+            scale = obgd_scale(alpha_v, delta, l1_norm(zi), critic_kappa)
+        else:
+            scale = critic_scale(critic, alpha_v, phi_z, z_z)
         # actor trace e; eq. (9)'s eta and step along e (residual delta - w^T psi: eq. 1's regression)
         trace_update(e[i], psi[i], gl, ei)
         eta = implicit_eta(dot(ei, ei), beta)
@@ -201,11 +254,12 @@ def learner_step(
             w_psi = dot(w_new, psi[i])
             sample += w_psi * w_psi
         fisher_mean, fisher_weight = fisher_update(fisher_mean, fisher_weight, fisher_rate, sample / n)
-    step_theta = policy_step_size(policy_step, alpha_theta, fisher_mean, fisher_weight) if warm else 0.0
+    w_w = dot(w_new, w_new)
+    damping_w_w = fisher_damping * w_w if policy_step == 1 else 0.0
+    step_theta = policy_step_size(policy_step, alpha_theta, fisher_mean, fisher_weight, damping_w_w) if warm else 0.0
     stats[5] += step_theta
     axpy(theta, step_theta, w_new, theta_new)  # the policy step, after warm-up
     # check before apply: w, theta, v (the order of the divergence record)
-    w_w = dot(w_new, w_new)
     if is_diverged(w_w, threshold):
         stats[4] = math.sqrt(w_w)
         return 0

@@ -16,7 +16,9 @@ from sb3_i2nac.kernels.learner import (
     dot,
     implicit_eta,
     is_diverged,
+    l1_norm,
     npg_step_size,
+    obgd_scale,
     td_error,
     theorem1_norm,
     trace_update,
@@ -39,6 +41,11 @@ def gu_dot(x, y, out):  # pragma: no cover - compiled
     out[0] = dot(x, y)
 
 
+@gufunc(["void(float64[:], float64[:])"], "(n)->()")
+def gu_l1_norm(x, out):  # pragma: no cover - compiled
+    out[0] = l1_norm(x)
+
+
 @gufunc(["void(float64[:], float64[:], float64, float64[:])"], "(n),(n),()->(n)")
 def gu_trace_update(trace, features, gamma_lambda, out):  # pragma: no cover - compiled
     trace_update(trace, features, gamma_lambda, out)
@@ -57,6 +64,11 @@ def u_td_error(reward, value_next, value, gamma, nonterminal):  # pragma: no cov
 @ufunc(["float64(int64, float64, float64, float64)"])
 def u_critic_scale(critic, alpha_v, phi_z, z_z):  # pragma: no cover - compiled
     return critic_scale(critic, alpha_v, phi_z, z_z)
+
+
+@ufunc(["float64(float64, float64, float64, float64)"])
+def u_obgd_scale(alpha_v, delta, z_l1, kappa):  # pragma: no cover - compiled
+    return obgd_scale(alpha_v, delta, z_l1, kappa)
 
 
 @ufunc(["float64(float64, float64)"])

@@ -32,7 +32,7 @@ import torch as th
 
 from envs.pendulum import pendulum_spaces
 from sb3_i2nac import kernels as K
-from sb3_i2nac.config import CRITICS, POLICY_STEPS, LearnerSpec, alpha_theta_schedule
+from sb3_i2nac.config import CRITICS, DEFAULTS, POLICY_STEPS, LearnerSpec, alpha_theta_schedule
 from sb3_i2nac.policies import I2NACPolicy
 from sb3_i2nac.sweep.engine_kernels import population_run
 
@@ -149,6 +149,8 @@ class Population:
             self.spec.divergence_threshold,
             POLICY_STEPS.index(self.spec.policy_step),
             self.spec.fisher_rate,
+            DEFAULTS["critic_kappa"],  # ObGD's kappa and the kl step's damping: the defaults in a population
+            DEFAULTS["fisher_damping"],
             net[0],
             net[1],
             net[3],

@@ -21,7 +21,8 @@ def population_run(
     theta, w, v, e, z, q, qdot, phi, fisher,
     alpha, alpha_v, alpha_theta, beta, critic, keys,
     active, diverged_episode, diverged_quantity, reward_sum,
-    gamma, lam, threshold, policy_step, fisher_rate, sizes, activation, sigma0, angle_dims, other_dims,
+    gamma, lam, threshold, policy_step, fisher_rate, critic_kappa, fisher_damping,
+    sizes, activation, sigma0, angle_dims, other_dims,
     coefficients, low, inv_width, env,
 ):  # fmt: skip
     """``n_steps`` steps of every active learner (``prange`` over learners), each on its own pendulum.
@@ -118,10 +119,15 @@ def population_run(
             reward[0] = r
             value[0] = dot(v_k, phi_row)
             value_next[0] = dot(v_k, phi_next_row)
+            # (plain tuples in the order of LearnerState / LearnerSettings: numba's parallel array analysis
+            # fails on namedtuples built inside prange)
+            settings = (
+                gamma, lam, alpha[k], alpha_v[k], beta[k], alpha_theta[k], critic[k], threshold, policy_step,
+                fisher_rate, critic_kappa, fisher_damping,
+            )  # fmt: skip
             code = learner_step(
-                theta_k, w_k, v_k, e_k, z_k, phi_k, value, value_next, psi, reward, nonterminal,
-                gamma, lam, alpha[k], alpha_v[k], beta[k], alpha_theta[k], critic[k], warm, threshold,
-                policy_step, fisher_rate, fisher[k], e_new, z_new, w_new, v_new, theta_new, delta, stats,
+                (theta_k, w_k, v_k, e_k, z_k, fisher[k]), settings, warm, phi_k, value, value_next,
+                psi, reward, nonterminal, (e_new, z_new, w_new, v_new, theta_new), delta, stats,
             )  # fmt: skip
             if code >= 0:
                 active[k] = False

@@ -4,13 +4,13 @@ VENV ?= .venv
 PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed
 
-.PHONY: setup demo test lint format bench clean
+.PHONY: setup demo test lint format bench bench-mujoco clean
 
 # torch is installed first, pinned to the CPU build, so that resolving the package never pulls a CUDA build.
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
 	$(PY) -m pip install "torch==2.13.0"
-	$(PY) -m pip install -e ".[dev,zoo,sweep,ray]"
+	$(PY) -m pip install -e ".[dev,zoo,sweep,ray,mujoco]"
 	touch $(STAMP)
 
 setup: $(STAMP)
@@ -34,6 +34,11 @@ format: $(STAMP)
 bench: $(STAMP)
 	$(PY) benchmarks/speed.py
 	$(PY) benchmarks/learning.py
+
+# the continuous-control benchmark, reduced: one seed, 200k steps, InvertedPendulum-v5 and Hopper-v5, I2NAC and
+# PPO (about 5 min on a 2-core machine); the full runs and their results: docs/benchmarks.md
+bench-mujoco: $(STAMP)
+	$(PY) benchmarks/continuous_control.py --quick --contenders i2nac ppo --out outputs/mujoco_quick
 
 clean:
 	rm -rf $(VENV) runs outputs .pytest_cache

@@ -19,6 +19,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+import torch as th
 import yaml
 
 from sb3_i2nac import DEFAULTS, I2NAC, INAC, zoo
@@ -26,7 +27,15 @@ from sb3_i2nac.demo import RECOMMENDED
 
 ROOT = Path(__file__).resolve().parents[1]
 CONFIGS = {algo: ROOT / "zoo_configs" / f"{algo}.yml" for algo in ("i2nac", "inac")}
-ENVS = ["PendulumSwingUp-v0", "Pendulum-v1", "MountainCarContinuous-v0", "CartPole-v1", "Acrobot-v1"]
+ENVS = [
+    "PendulumSwingUp-v0",
+    "Pendulum-v1",
+    "MountainCarContinuous-v0",
+    "CartPole-v1",
+    "Acrobot-v1",
+    "InvertedPendulum-v5",
+    "Hopper-v5",
+]
 PAPER_ENV = "PendulumSwingUp-v0"
 STEP_SIZES = ("npg_learning_rate", "critic_learning_rate", "beta")
 
@@ -176,8 +185,16 @@ def test_configs_cover_every_env_and_build(tmp_path, algo):
         assert model.lr_schedule(1.0) == pytest.approx(start)
         assert model.warmup_episodes == entry["warmup_episodes"] and model.fourier_order == entry["fourier_order"]
         assert model.beta == (float(entry["beta"]) if algo == "i2nac" else 0.0)
-        if "policy_kwargs" in entry:  # a string: the zoo evaluates it
-            assert model.policy.sigma0 == eval(entry["policy_kwargs"]).get("sigma0", 0.01)
+        if "policy_kwargs" in entry:  # a string: the zoo evaluates it (with torch's nn in scope)
+            kwargs = eval(entry["policy_kwargs"], {"nn": th.nn})
+            assert model.policy.sigma0 == kwargs.get("sigma0", 0.01)
+            arch = kwargs.get("net_arch", {})
+            if isinstance(arch, dict) and arch.get("vf"):  # the deep entries: a critic network of those layers
+                assert list(model.policy.critic_layout.sizes[1:-1]) == arch["vf"]
+                assert model.policy.normalize_input == kwargs.get("normalize_input", False)
+        for key in ("scale_rewards", "critic"):
+            if key in entry:
+                assert getattr(model, key) == entry[key], key
         assert (Path(exp.params_path) / "config.yml").is_file()
     # the paper's env: I2NAC offers the recommended swing-up setting (sb3_i2nac.demo.RECOMMENDED), INAC the
     # library's defaults (the paper's); both with the paper's gamma, lambda, basis and warm-up

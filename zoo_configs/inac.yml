@@ -74,3 +74,38 @@ MountainCarContinuous-v0:
   fourier_order: 7
   n_steps: 999
   policy_kwargs: "dict(sigma0=1.0)"
+
+# gymnasium's MuJoCo tasks: I2NAC's settings (zoo_configs/i2nac.yml) with the explicit update (beta = 0), the
+# paper's comparison at scale. The policy and a critic
+# network of two tanh layers (net_arch pi/vf), the policy fed the standardised observation and the critic too
+# (critic_features), rewards divided by the running std of the discounted return, the normalised critic step.
+# How these were chosen: docs/benchmarks.md (a small grid on one tuning seed per env, 300k-1M steps).
+InvertedPendulum-v5:
+  n_timesteps: !!float 1e5
+  policy: 'MlpPolicy'
+  learning_rate: 1.0e-3
+  npg_learning_rate: 1.0e-3
+  critic_learning_rate: 1.0e-2
+  critic: 'normalized'
+  gamma: 0.99
+  trace_lambda: 0.9
+  warmup_episodes: 10
+  fourier_order: 3
+  scale_rewards: True
+  n_steps: 1000
+  policy_kwargs: "dict(net_arch=dict(pi=[64, 64], vf=[64, 64]), activation_fn=nn.Tanh, normalize_input=True, critic_features='observation')"
+
+Hopper-v5:
+  n_timesteps: !!float 2e6
+  policy: 'MlpPolicy'
+  learning_rate: 1.0e-3
+  npg_learning_rate: 1.0e-4
+  critic_learning_rate: 1.0e-2
+  critic: 'normalized'
+  gamma: 0.99
+  trace_lambda: 0.8
+  warmup_episodes: 10
+  fourier_order: 3
+  scale_rewards: True
+  n_steps: 1000
+  policy_kwargs: "dict(net_arch=dict(pi=[128, 128], vf=[128, 128]), activation_fn=nn.Tanh, normalize_input=True, critic_features='observation')"

@@ -44,13 +44,41 @@ def dense_forward(theta, start, n_in, n_out, activation, hidden, acts, off):
     ``hidden``), with ``W`` (row-major ``(n_out, n_in)``) then ``b`` at ``theta[start:]``."""
     nxt = off + n_in
     bias = start + n_in * n_out
-    for j in range(n_out):
+    # four rows at a time: four independent running sums (each still summed in the order i = 0, 1, ..., so
+    # every unit's value is the one-row loop's, bit for bit), which a core runs in parallel instead of
+    # waiting on one chain of dependent additions
+    j = 0
+    while j + 4 <= n_out:
+        r0 = start + j * n_in
+        r1 = r0 + n_in
+        r2 = r1 + n_in
+        r3 = r2 + n_in
+        s0 = 0.0
+        s1 = 0.0
+        s2 = 0.0
+        s3 = 0.0
+        for i in range(n_in):
+            x = acts[off + i]
+            s0 += theta[r0 + i] * x
+            s1 += theta[r1 + i] * x
+            s2 += theta[r2 + i] * x
+            s3 += theta[r3 + i] * x
+        o0 = s0 + theta[bias + j]
+        o1 = s1 + theta[bias + j + 1]
+        o2 = s2 + theta[bias + j + 2]
+        o3 = s3 + theta[bias + j + 3]
+        acts[nxt + j] = activate(activation, o0) if hidden else o0
+        acts[nxt + j + 1] = activate(activation, o1) if hidden else o1
+        acts[nxt + j + 2] = activate(activation, o2) if hidden else o2
+        acts[nxt + j + 3] = activate(activation, o3) if hidden else o3
+        j += 4
+    for jj in range(j, n_out):
         s = 0.0
-        row = start + j * n_in
+        row = start + jj * n_in
         for i in range(n_in):
             s += theta[row + i] * acts[off + i]
-        o = s + theta[bias + j]
-        acts[nxt + j] = activate(activation, o) if hidden else o
+        o = s + theta[bias + jj]
+        acts[nxt + jj] = activate(activation, o) if hidden else o
 
 
 @kernel
@@ -66,11 +94,30 @@ def dense_backward(theta, start, n_in, n_out, activation, acts, off, grad, grad_
             psi[row + i] = g * acts[off + i]
     if propagate:
         # W^T grad with the inner loop over a row of W (contiguous); each sum in the order j = 0, 1, ...
+        # four rows at a time, each sum still in the order j = 0, 1, ... (the one-row loop's value, bit for bit)
         for i in range(n_in):
             grad_next[i] = 0.0
-        for j in range(n_out):
-            g = grad[j]
-            row = start + j * n_in
+        j = 0
+        while j + 4 <= n_out:
+            g0 = grad[j]
+            g1 = grad[j + 1]
+            g2 = grad[j + 2]
+            g3 = grad[j + 3]
+            r0 = start + j * n_in
+            r1 = r0 + n_in
+            r2 = r1 + n_in
+            r3 = r2 + n_in
+            for i in range(n_in):
+                t = grad_next[i]
+                t += theta[r0 + i] * g0
+                t += theta[r1 + i] * g1
+                t += theta[r2 + i] * g2
+                t += theta[r3 + i] * g3
+                grad_next[i] = t
+            j += 4
+        for jj in range(j, n_out):
+            g = grad[jj]
+            row = start + jj * n_in
             for i in range(n_in):
                 grad_next[i] += theta[row + i] * g
         for i in range(n_in):

@@ -1,0 +1,109 @@
+"""benchmarks/continuous_control.py without training: the zoo entries it reads, its table's statistics, its report."""
+
+from __future__ import annotations
+
+import importlib.util
+import json
+import math
+import statistics
+import sys
+from pathlib import Path
+
+import pytest
+
+from sb3_i2nac import Ramp
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+@pytest.fixture(scope="module")
+def bench():
+    spec = importlib.util.spec_from_file_location("continuous_control", ROOT / "benchmarks" / "continuous_control.py")
+    module = importlib.util.module_from_spec(spec)
+    sys.path.insert(0, str(ROOT / "benchmarks"))
+    spec.loader.exec_module(module)
+    return module
+
+
+def test_zoo_entry_reads_ours_and_falls_back_to_v4(bench):
+    ours = bench.zoo_entry("i2nac", "Hopper-v5")
+    assert ours["source"] == "i2nac.yml:Hopper-v5"
+    assert ours["npg_learning_rate"] == 1e-4 and ours["n_timesteps"] == 2e6
+    pytest.importorskip("rl_zoo3")
+    ppo = bench.zoo_entry("ppo", "Hopper-v5")  # rl-zoo3 tunes the -v4 task: the same dynamics
+    assert ppo["source"] in ("ppo.yml:Hopper-v5", "ppo.yml:Hopper-v4")
+    with pytest.raises(KeyError, match="i2nac.yml has no entry for Nope-v5"):
+        bench.zoo_entry("i2nac", "Nope-v5")
+
+
+def test_algo_kwargs_evaluates_the_zoo_strings(bench):
+    entry = {"source": "x", "n_timesteps": 1e6, "policy": "MlpPolicy", "normalize": "True", "n_envs": 1,
+             "learning_rate": "lin_3e-4", "policy_kwargs": "dict(net_arch=[8], activation_fn=nn.ReLU)",
+             "gamma": 0.9}  # fmt: skip
+    kwargs = bench.algo_kwargs(entry)
+    assert set(kwargs) == {"learning_rate", "policy_kwargs", "gamma"}
+    assert kwargs["learning_rate"](0.5) == pytest.approx(1.5e-4) and kwargs["learning_rate"](1.0) == pytest.approx(3e-4)
+    import torch
+
+    assert kwargs["policy_kwargs"] == {"net_arch": [8], "activation_fn": torch.nn.ReLU}
+    ramp = bench.algo_kwargs({"learning_rate": "ramp_1e-4_2e-3"})["learning_rate"]
+    assert isinstance(ramp, Ramp)
+
+
+def test_mean_interval_against_hand_values(bench):
+    one = bench.mean_interval([5.0])
+    assert one == {"n": 1, "mean": 5.0, "ci95": None}
+    # 1, 2, 3: mean 2, sample s.d. 1, t(0.975, 2) = 4.303: half width 4.303 / sqrt(3) = 2.4843
+    three = bench.mean_interval([1.0, 2.0, 3.0])
+    assert three["mean"] == 2.0
+    assert three["ci95"] == pytest.approx([2 - 4.303 / math.sqrt(3), 2 + 4.303 / math.sqrt(3)])
+    # 21 values: 20 degrees of freedom are not in the table, the next smaller (19: 2.093) is used, a wider interval
+    values = [float(i) for i in range(21)]
+    half = 2.093 * statistics.stdev(values) / math.sqrt(21)
+    assert bench.mean_interval(values)["ci95"] == pytest.approx([10 - half, 10 + half])
+    assert math.isnan(bench.mean_interval([])["mean"])
+
+
+def _run(seed, finals, diverged=False, steps=1000):
+    evals = [
+        {"steps": 500 * (i + 1), "cpu_s": 1.0 + i, "mean": m, "std": 0.0, "returns": [m]} for i, m in enumerate(finals)
+    ]
+    episodes = [[100, 1.0, 100], [950, 10.0 + seed, 50], [1000, 20.0 + seed, 50]]
+    return {"contender": "i2nac", "env": "Hopper-v5", "seed": seed, "steps_done": steps, "diverged": diverged,
+            "evaluations": evals, "episodes": episodes, "cpu_s_per_1m_steps": 100.0 * (seed + 1),
+            "hyperparameters": {"source": "i2nac.yml:Hopper-v5"}}  # fmt: skip
+
+
+def test_final_training_return_is_the_last_tenth(bench):
+    run = _run(0, [1.0])
+    # episodes ending after 900 of 1000 steps: returns 10 and 20
+    assert bench.final_training_return(run) == 15.0
+    assert math.isnan(bench.final_training_return({**run, "episodes": [[10, 3.0, 10]]}))
+
+
+def test_report_on_synthetic_runs(bench, tmp_path):
+    folder = tmp_path / "Hopper-v5" / "i2nac"
+    folder.mkdir(parents=True)
+    runs = [_run(0, [100.0, 300.0]), _run(1, [200.0, 500.0]), _run(2, [50.0], diverged=True)]
+    for run in runs:
+        (folder / f"seed_{run['seed']}.json").write_text(json.dumps(run))
+    table = bench.report(tmp_path)
+    s = table["Hopper-v5"]["i2nac"]
+    assert s["seeds"] == [0, 1, 2] and s["diverged"] == 1 and s["errors"] == 0
+    # a diverged run counts with what it reached (its last evaluation): 300, 500, 50
+    assert s["final_eval"]["n"] == 3 and s["final_eval"]["mean"] == pytest.approx(850 / 3)
+    assert s["last_10pct_training"]["mean"] == pytest.approx(statistics.fmean([15.0, 16.0, 17.0]))
+    assert s["cpu_s_per_1m_steps"] == 200.0
+    md = (tmp_path / "table.md").read_text().splitlines()
+    assert md[2].startswith("| Hopper-v5 | i2nac | 3 | 0.001M | 283 [") and md[2].endswith("| 1 | 200 |")
+    assert json.loads((tmp_path / "table.json").read_text()) == table
+    assert (tmp_path / "Hopper-v5.png").stat().st_size > 0
+
+
+def test_cli_refuses_bad_arguments(bench, capsys):
+    with pytest.raises(SystemExit) as exit_info:
+        bench.main(["--steps", "0", "--envs", "Hopper-v5"])
+    assert exit_info.value.code == 2 and "--steps must be a positive number" in capsys.readouterr().err
+    with pytest.raises(SystemExit):
+        bench.main([])
+    assert "give --envs to run, or --report" in capsys.readouterr().err

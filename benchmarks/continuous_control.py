@@ -163,9 +163,29 @@ def evaluate(model: Any, eval_env: Any) -> list[float]:
     return returns
 
 
-def build(contender: str, env_id: str, seed: int) -> tuple[Any, Any, dict[str, Any], int]:
-    """The model, its evaluation env, the zoo entry it was built from, and the entry's budget."""
-    entry = zoo_entry(contender, env_id)
+def parse_overrides(pairs: list[str]) -> dict[str, Any]:
+    """``KEY=VALUE`` pairs (``--set``) as a dict, each value read as YAML (``1e-3`` a float, ``true`` a bool,
+    a ``policy_kwargs`` string kept as the zoo's string). Raises ``ValueError`` naming a pair without ``=``."""
+    out: dict[str, Any] = {}
+    for pair in pairs:
+        key, sep, value = pair.partition("=")
+        if not sep or not key:
+            raise ValueError(f"--set takes KEY=VALUE, got {pair!r}")
+        out[key] = value if key == "policy_kwargs" else yaml.safe_load(value)
+        if isinstance(out[key], str) and key != "policy_kwargs":
+            try:
+                out[key] = float(out[key])  # YAML 1.1 reads 1e-3 (no dot) as a string
+            except ValueError:
+                pass
+    return out
+
+
+def build(
+    contender: str, env_id: str, seed: int, overrides: dict[str, Any] | None = None
+) -> tuple[Any, Any, dict[str, Any], int]:
+    """The model, its evaluation env, the zoo entry it was built from (with ``overrides`` applied), and the
+    entry's budget."""
+    entry = {**zoo_entry(contender, env_id), **(overrides or {})}
     kwargs = algo_kwargs(entry)
     n_envs = int(entry.get("n_envs", 1))
     env = make_vec_env(env_id, n_envs=n_envs, seed=seed)
@@ -186,12 +206,14 @@ def warm_up(contender: str, env_id: str) -> None:
         build(contender, env_id, 0)[0].learn(10)
 
 
-def run_one(contender: str, env_id: str, seed: int, budget: int | None, eval_every: int) -> dict[str, Any]:
+def run_one(contender: str, env_id: str, seed: int, budget: int | None, eval_every: int,
+            overrides: dict[str, Any] | None = None) -> dict[str, Any]:  # fmt: skip
     warm_up(contender, env_id)  # before the seed is set: the run itself is as without it
-    model, eval_env, entry, zoo_budget = build(contender, env_id, seed)
+    model, eval_env, entry, zoo_budget = build(contender, env_id, seed, overrides)
     budget = zoo_budget if budget is None else budget
     callback = BenchCallback(eval_env, eval_every)
     result: dict[str, Any] = {"contender": contender, "env": env_id, "seed": seed, "budget": budget,
+                              "overrides": overrides or {},
                               "eval_every": eval_every, "eval_episodes": EVAL_EPISODES, "diverged": False}  # fmt: skip
     try:
         model.learn(budget, callback=callback)
@@ -340,7 +362,21 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--quick", action="store_true", help=f"one seed, {QUICK_STEPS} steps, then the report")
     parser.add_argument("--out", type=Path, default=Path("docs/bench/mujoco"))
     parser.add_argument("--report", action="store_true", help="summarise the runs in --out (after any runs)")
+    parser.add_argument(
+        "--set",
+        nargs="+",
+        default=[],
+        metavar="KEY=VALUE",
+        help="override the zoo entry's hyperparameters (one contender; name the row with --label)",
+    )
+    parser.add_argument("--label", default=None, help="the row's folder name (default: the contender's)")
     args = parser.parse_args(argv)
+    try:
+        overrides = parse_overrides(args.set)
+    except ValueError as err:
+        parser.error(str(err))
+    if (overrides or args.label) and len(args.contenders) != 1:
+        parser.error("--set and --label take one contender")
     if args.quick:
         args.seeds, args.steps, args.report = args.seeds[:1], args.steps or QUICK_STEPS, True
         args.envs = args.envs or ["InvertedPendulum-v5", "Hopper-v5"]
@@ -352,12 +388,12 @@ def main(argv: list[str] | None = None) -> None:
     for seed in args.seeds:
         for env_id in args.envs:
             for name in args.contenders:
-                path = args.out / env_id / name / f"seed_{seed}.json"
+                path = args.out / env_id / (args.label or name) / f"seed_{seed}.json"
                 if path.exists():
                     print(f"[mujoco] {env_id} {name} seed {seed}: done before ({path})", file=sys.stderr, flush=True)
                     continue
                 print(f"[mujoco] {env_id} {name} seed {seed} ...", file=sys.stderr, flush=True)
-                result = run_one(name, env_id, seed, args.steps, args.eval_every)
+                result = run_one(name, env_id, seed, args.steps, args.eval_every, overrides)
                 result["machine"] = machine()
                 result["date"], result["commit"] = time.strftime("%Y-%m-%d"), commit()
                 path.parent.mkdir(parents=True, exist_ok=True)

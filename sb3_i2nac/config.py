@@ -32,6 +32,7 @@ DEFAULTS: dict[str, Any] = {
     "scale_rewards": False,  # divide rewards by the running std of the discounted return (deep tasks)
     "critic_kappa": 2.0,  # kappa of the "obgd" critic step (Stream AC(lambda)'s value kappa)
     "fisher_damping": 1e-2,  # mu of the "kl" policy step (F + mu I): ||theta' - theta|| <= alpha_theta / sqrt(mu)
+    "ent_coef": 0.0,  # c of the entropy bonus r - c log pi(a|s) (maximum entropy; docs/math.md), >= 0
 }
 
 #: the critic's step, by name (its index is the kernels' code): TD(lambda), implicit TD(lambda), normalised

@@ -43,7 +43,7 @@ SelfI2NAC = TypeVar("SelfI2NAC", bound="I2NAC")
 class _StepBuffers:
     """The scratch arrays of the SB3 driver's two kernel calls for ``n_envs`` rows."""
 
-    def __init__(self, policy: I2NACPolicy, n_envs: int, reward_scale: tuple) -> None:
+    def __init__(self, policy: I2NACPolicy, n_envs: int) -> None:
         n_params, n_features, obs_dim = policy.num_params, policy.value_basis.num_features, policy.obs_dim
         n_v = policy.num_critic_params
         per_row = 1 if policy.is_discrete else policy.action_dim
@@ -70,6 +70,7 @@ class _StepBuffers:
         self.stats = np.zeros(6)  # sums of delta, delta^2, eta, critic step size; a diverged norm; policy step
         self.nonterminal = np.ones(n_envs)
         self.delta = np.empty(n_envs)  # the step's TD errors
+        self.neg_logp, self.rewards = np.empty(n_envs), np.empty(n_envs)  # -log pi(a|s); the learner's rewards
         if policy.is_discrete:
             self.bounds = (np.zeros(1),) * 4
         else:
@@ -79,11 +80,10 @@ class _StepBuffers:
         self.theta = policy.theta.detach().numpy()
         self.v = policy.value_weights.detach().numpy()
         self.net = policy.kernel_args()
-        self.basis = (*policy.value_basis._kernel_args(), policy.tracks_observations, policy.critic_kernel_args(),
-                      reward_scale)  # fmt: skip
+        self.basis = (*policy.value_basis._kernel_args(), policy.tracks_observations, policy.critic_kernel_args())
         # the kernels' fixed trailing arguments (built once: a step then passes three prepared tuples)
         self.act_tail = (*self.net, *self.bounds, self.acts, self.grad, self.grad_next, self.noise, self.action,
-                         self.env_action, self.psi)  # fmt: skip
+                         self.env_action, self.psi, self.neg_logp)  # fmt: skip
         self.update_tail = (self.x01, self.cos_table, self.sin_table, self.phi, self.phi_next, self.critic_scratch,
                             self.e_new, self.z_new, self.w_new, self.v_new, self.theta_new, self.delta,
                             self.stats)  # fmt: skip
@@ -129,6 +129,9 @@ class I2NAC(OnPolicyAlgorithm):
     :param fisher_damping: mu >= 0 of the "kl" policy step, ``theta += learning_rate w / sqrt(w^T F w + mu
         ||w||^2)``: where the Fisher matrix is nearly singular along ``w`` (saturated units), the parameter step
         stays below ``learning_rate / sqrt(mu)``
+    :param ent_coef: c >= 0 of the entropy bonus: the learner's reward is ``r - c log pi(a|s)`` (after any
+        scaling), the maximum-entropy objective, whose compatible regression then carries the entropy's own
+        gradient (docs/math.md); 0 (the paper) is off
     :param scale_rewards: divide each reward by the running standard deviation of the discounted return
         (``u = gamma u (1 - terminated) + r``; as gymnasium's ``NormalizeReward``), learned with the model and
         saved; the episode returns SB3 logs stay the env's
@@ -169,6 +172,7 @@ class I2NAC(OnPolicyAlgorithm):
         scale_rewards: bool = DEFAULTS["scale_rewards"],
         critic_kappa: float = DEFAULTS["critic_kappa"],
         fisher_damping: float = DEFAULTS["fisher_damping"],
+        ent_coef: float = DEFAULTS["ent_coef"],
         stats_window_size: int = 100,
         tensorboard_log: str | None = None,
         monitor_wrapper: bool = True,
@@ -216,7 +220,7 @@ class I2NAC(OnPolicyAlgorithm):
             n_steps=int(n_steps),
             gamma=gamma,
             gae_lambda=trace_lambda,
-            ent_coef=0.0,
+            ent_coef=C.nonnegative("ent_coef", ent_coef),
             vf_coef=0.0,
             max_grad_norm=0.0,
             use_sde=False,
@@ -479,8 +483,7 @@ class I2NAC(OnPolicyAlgorithm):
         self._ensure_traces(n_envs)
         buf = self.__dict__.get("_step_buffers")
         if buf is None or buf.n_envs != n_envs or buf.policy is not self.policy:
-            reward_scale = (self.scale_rewards, self.return_trace, self.reward_scale_stats, np.empty(n_envs))
-            buf = _StepBuffers(self.policy, n_envs, reward_scale)
+            buf = _StepBuffers(self.policy, n_envs)
             self.__dict__["_step_buffers"] = buf
         return buf
 
@@ -511,8 +514,10 @@ class I2NAC(OnPolicyAlgorithm):
             critic_kappa=float(self.critic_kappa),
             fisher_damping=float(self.fisher_damping),
         )
+        reward_scale = (self.scale_rewards, self.return_trace, self.reward_scale_stats, buf.rewards,
+                        float(self.ent_coef), buf.neg_logp)  # fmt: skip
         head = (buf.psi, buf.theta, self.npg_estimate, buf.v, self.actor_trace, self.critic_trace, *buf.basis,
-                settings)  # fmt: skip
+                reward_scale, settings)  # fmt: skip
         tail = (self.fisher_estimate, *buf.update_tail)
         return head, tail
 

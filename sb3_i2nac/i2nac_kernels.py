@@ -7,7 +7,7 @@ from __future__ import annotations
 from sb3_i2nac.kernels import hot, kernel
 from sb3_i2nac.kernels.basis import fourier_features, fourier_normalize, scale_rewards, standardize, welford_update
 from sb3_i2nac.kernels.learner import LearnerState, all_finite, dot, learner_step
-from sb3_i2nac.kernels.network import critic_value, policy_sample
+from sb3_i2nac.kernels.network import critic_value, neg_log_prob, policy_sample
 from sb3_i2nac.kernels.rng import draw_action_noise
 
 #: sb3_update's return codes besides the divergence codes 0, 1, 2 and -1 (applied); sb3_act's error value
@@ -16,9 +16,10 @@ NONFINITE_OBS, NONFINITE_REWARD, NONFINITE_ACTION = -2, -3, -4.0
 
 @hot
 def sb3_act(theta, obs, key, counter, sizes, activation, gaussian, sigma0, angle_dims, other_dims, obs_norm,
-            center, half_range, low, high, acts, grad, grad_next, noise, action, env_action, psi):  # fmt: skip
-    """Noise, sample and psi for every env row of ``obs`` (noise counters from ``counter`` on, ``len(noise)``
-    per row); ``env_action`` is the sample rescaled to the Box's bounds and clipped (the index for Discrete).
+            center, half_range, low, high, acts, grad, grad_next, noise, action, env_action, psi, neg_logp):  # fmt: skip
+    """Noise, sample, psi and ``-log pi(a|s)`` (``neg_logp``, for the entropy bonus) for every env row of
+    ``obs`` (noise counters from ``counter`` on, ``len(noise)`` per row); ``env_action`` is the sample rescaled
+    to the Box's bounds and clipped (the index for Discrete).
     Returns the sum of sigma over rows and action dimensions, or :data:`NONFINITE_ACTION` (< 0) if a row's
     action or psi is not finite (a policy with non-finite parameters): nothing is sent to the env then."""
     std_sum = 0.0
@@ -29,6 +30,7 @@ def sb3_act(theta, obs, key, counter, sizes, activation, gaussian, sigma0, angle
             theta, obs[i], noise, sizes, activation, gaussian, sigma0, angle_dims, other_dims, obs_norm,
             acts, grad, grad_next, action[i], psi[i],
         )  # fmt: skip
+        neg_logp[i] = neg_log_prob(acts, sizes, gaussian, sigma0, noise, action[i])
         for j in range(env_action.shape[1]):
             if gaussian:
                 env_action[i, j] = min(max(center[j] + half_range[j] * action[i, j], low[j]), high[j])
@@ -63,7 +65,8 @@ def sb3_update(obs, new_obs, next_obs, reward, nonterminal, starts, psi, theta, 
     :data:`NONFINITE_OBS` / :data:`NONFINITE_REWARD` with nothing changed. Traces of rows that start an
     episode are zeroed; the running statistics take ``obs`` (if the space has unbounded dimensions or
     ``track_obs``: a network standardises its input); rewards are scaled if ``reward_scale = (on, trace,
-    stats, out)`` says so (:func:`~sb3_i2nac.kernels.basis.scale_rewards`); then ``phi(s)``, ``phi(s')``, the
+    stats, out, ent_coef, neg_logp)`` says so (:func:`~sb3_i2nac.kernels.basis.scale_rewards`), then get the
+    entropy bonus ``ent_coef * neg_logp`` (``-log pi(a|s)`` from :func:`sb3_act`); then ``phi(s)``, ``phi(s')``, the
     critic's values and gradient and the step. ``critic_net = (sizes, activation, features, all_dims)``:
     ``sizes`` empty for the paper's linear critic ``V = v^T phi`` (gradient ``phi``), else the critic
     network's layer sizes over its input (:func:`critic_input`), with scratch ``critic_scratch = (x, acts,
@@ -101,12 +104,15 @@ def sb3_update(obs, new_obs, next_obs, reward, nonterminal, starts, psi, theta, 
             value_next[i] = critic_value(v, x, sizes, activation, acts, grad, grad_next, grad_v[i], False)
             critic_input(obs[i], phi[i], features, all_dims, count, mean, m2, x)
             value[i] = critic_value(v, x, sizes, activation, acts, grad, grad_next, grad_v[i], True)
-    scaled, trace, scale_stats, rewards_out = reward_scale
+    scaled, trace, scale_stats, rewards_out, ent_coef, neg_logp = reward_scale
     if scaled:
         scale_rewards(reward, nonterminal, settings.gamma, trace, scale_stats, rewards_out)
     else:
         for i in range(n):
             rewards_out[i] = reward[i]
+    if ent_coef != 0.0:  # the maximum-entropy reward r - c log pi(a|s) (docs/math.md), after any scaling
+        for i in range(n):
+            rewards_out[i] += ent_coef * neg_logp[i]
     if linear:
         for i in range(n):
             for j in range(phi.shape[1]):

@@ -144,9 +144,10 @@ def test_critic_network_value_and_gradient_equal_torch_autograd(features: str) -
 @pytest.mark.parametrize("critic", ["td", "implicit", "normalized", "obgd"])
 def test_one_deep_step_equals_the_equations(critic: str) -> None:
     """act + observe with every deep option: the normaliser takes s, the reward is scaled by the running std of
-    the discounted return, the critic network moves by its bounded TD(lambda) step along dV/dv (torch
-    autograd), the NPG estimate by eq. (9) along psi, theta by alpha_theta w."""
-    model = deep_model(critic=critic, critic_learning_rate=0.05)
+    the discounted return and gets the entropy bonus -c log pi(a|s) (torch's density of the drawn sample), the
+    critic network moves by its bounded TD(lambda) step along dV/dv (torch autograd), the NPG estimate by eq. (9)
+    along psi, theta by alpha_theta w."""
+    model = deep_model(critic=critic, critic_learning_rate=0.05, ent_coef=0.3)
     rng = np.random.default_rng(3)
     for _ in range(3):  # a few steps first: traces and statistics that are not trivial
         model.act(rng.normal(size=11))
@@ -167,6 +168,7 @@ def test_one_deep_step_equals_the_equations(critic: str) -> None:
     s, s2, r = rng.normal(size=11), rng.normal(size=11), 0.7
     model.act(s)
     psi = model._step_buffers.psi[0].copy()
+    sample = model._step_buffers.action[0].copy()  # the unclipped draw, in the normalised action range
     model.observe(r, s2, False, False)
     gamma, lam = model.gamma, model.trace_lambda
     # the observation statistics take s (Welford), then both observations are standardised with them
@@ -183,6 +185,13 @@ def test_one_deep_step_equals_the_equations(critic: str) -> None:
     mean_u += delta_u / n_u
     m2_u += delta_u * (u - mean_u)
     r_scaled = r / np.sqrt(m2_u / n_u + 1e-8)
+    # the entropy bonus: -c log pi(a|s), the policy fed s standardised with the statistics before this step
+    x_act = (s - before["mean"]) / np.sqrt(before["m2"] / before["count"] + 1e-8)
+    out, _ = ref.mlp_forward(policy.layout.sizes, "tanh", before["theta"], x_act)
+    mu, std_pi, _ = ref.gaussian_head(out, policy.sigma0)
+    logp = float(ref.gaussian_log_prob(th.as_tensor(sample), mu, std_pi))
+    np.testing.assert_allclose(model._step_buffers.neg_logp[0], -logp, rtol=1e-12)
+    r_learner = r_scaled - model.ent_coef * logp
     np.testing.assert_allclose(model.reward_scale_stats, [n_u, mean_u, m2_u], rtol=1e-13)
     # the critic network's TD(lambda) step along its gradient
     sizes = policy.critic_layout.sizes
@@ -190,7 +199,7 @@ def test_one_deep_step_equals_the_equations(critic: str) -> None:
     value = ref.mlp_forward(sizes, "tanh", v_t, x)[0][0]
     (g,) = th.autograd.grad(value, v_t)
     value_next = float(ref.mlp_forward(sizes, "tanh", before["v"], x2)[0][0])
-    delta = r_scaled + gamma * value_next - float(value)
+    delta = r_learner + gamma * value_next - float(value)
     z = gamma * lam * before["z"] + g.numpy()
     alpha_v = model.critic_learning_rate
     scale = {
@@ -308,6 +317,8 @@ def test_sb3_idioms_and_bad_values() -> None:
         ({"critic_kappa": 0.0}, "critic_kappa must be > 0"),
         ({"fisher_damping": -1.0}, "fisher_damping must be a finite number >= 0"),
         ({"critic": "adam"}, "critic must be one of"),
+        ({"ent_coef": -0.01}, "ent_coef must be a finite number >= 0"),
+        ({"ent_coef": float("nan")}, "ent_coef must be a finite number >= 0"),
     ]:
         with pytest.raises(ValueError, match=message):
             I2NAC("MlpPolicy", env, **kwargs)
@@ -320,3 +331,21 @@ def test_high_dimensional_observation_constructs() -> None:
     assert model.policy.value_basis.num_features == 1 + 105 * 7
     model.learn(20)
     assert model.num_timesteps == 20
+
+
+def test_entropy_bonus_of_a_softmax_policy_and_off_by_default() -> None:
+    """-log pi(a|s) of a Discrete policy is log-sum-exp of the logits minus the drawn action's logit; with the
+    default ent_coef = 0 the learner's reward is the env's."""
+    import gymnasium as gym
+
+    model = I2NAC("MlpPolicy", gym.make("CartPole-v1"), seed=0, ent_coef=0.1, warmup_episodes=0)
+    assert I2NAC("MlpPolicy", gym.make("CartPole-v1")).ent_coef == 0.0
+    obs = np.array([0.01, -0.2, 0.03, 0.1])
+    action = model.act(obs)
+    policy = model.policy
+    out, _ = ref.mlp_forward(policy.layout.sizes, policy.activation_fn, policy.theta.detach().numpy(),
+                             ref.network_input(obs, ()))  # fmt: skip
+    logp = th.log_softmax(out, dim=-1)[int(action)]
+    np.testing.assert_allclose(model._step_buffers.neg_logp[0], -float(logp), rtol=1e-12)
+    model.observe(1.0, obs, False, False)
+    np.testing.assert_allclose(model._step_buffers.rewards[0], 1.0 - 0.1 * float(logp), rtol=1e-12)

@@ -276,6 +276,34 @@ def policy_sample(theta, obs, noise, sizes, activation, gaussian, sigma0, angle_
     return std_sum
 
 
+#: 0.5 log(2 pi): the constant of a unit Gaussian's -log density
+HALF_LOG_2PI = 0.5 * math.log(2.0 * math.pi)
+
+
+@kernel
+def neg_log_prob(acts, sizes, gaussian, sigma0, noise, action):
+    """``-log pi(a|s)`` of the sample :func:`policy_sample` just drew (its output units still in ``acts``):
+    Gaussian ``sum_j log sigma_j + noise_j^2 / 2 + log(2 pi) / 2`` (``(a_j - mu_j) / sigma_j = noise_j``;
+    the density of the unclipped sample), softmax ``logsumexp(o) - o_a``."""
+    n_out = sizes[sizes.shape[0] - 1]
+    out = acts.shape[0] - n_out
+    total = 0.0
+    if gaussian:
+        dim = n_out // 2
+        for j in range(dim):
+            std = gaussian_head(acts[out + j], acts[out + dim + j], sigma0)[1]
+            total += math.log(std) + 0.5 * noise[j] * noise[j] + HALF_LOG_2PI
+    else:
+        top = acts[out]
+        for j in range(1, n_out):
+            top = max(top, acts[out + j])
+        sum_exp = 0.0
+        for j in range(n_out):
+            sum_exp += math.exp(acts[out + j] - top)
+        total = top + math.log(sum_exp) - acts[out + int(action[0])]
+    return total
+
+
 @kernel
 def init_theta(key, sizes, init_scale, sparsity, out):
     """Initial parameters: hidden weights ``U(-1/sqrt(fan_in), 1/sqrt(fan_in))`` (PyTorch's default), output

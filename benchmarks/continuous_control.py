@@ -21,7 +21,7 @@ the range of the seeds shaded).
     python benchmarks/continuous_control.py --envs Hopper-v5 --contenders i2nac ppo --seeds 0 1 2 \
         --out docs/bench/mujoco
     python benchmarks/continuous_control.py --report --out docs/bench/mujoco
-    python benchmarks/continuous_control.py --quick --envs Hopper-v5 --out /tmp/mujoco_quick   # 1 seed, 200k steps
+    python benchmarks/continuous_control.py --quick --envs Hopper-v5 --out outputs/mujoco_quick   # 1 seed, 200k steps
 """
 
 from __future__ import annotations

@@ -27,11 +27,12 @@ DEFAULTS: dict[str, Any] = {
     "divergence_threshold": 1e8,
     "n_steps": 1000,
     "critic": "td",  # TD(lambda); "implicit" / "normalized": CRITICS
-    "policy_step": "natural",  # theta += alpha_theta w (the paper); "kl": POLICY_STEPS
+    "policy_step": "natural",  # theta += alpha_theta w (the paper); "kl", "obgd": POLICY_STEPS
     "fisher_rate": 1e-3,  # rate of the running w^T F w of the "kl" policy step
     "scale_rewards": False,  # divide rewards by the running std of the discounted return (deep tasks)
     "critic_kappa": 2.0,  # kappa of the "obgd" critic step (Stream AC(lambda)'s value kappa)
     "fisher_damping": 1e-2,  # mu of the "kl" policy step (F + mu I): ||theta' - theta|| <= alpha_theta / sqrt(mu)
+    "policy_kappa": 3.0,  # kappa of the "obgd" policy step (Stream AC(lambda)'s policy kappa)
     "ent_coef": 0.0,  # c of the entropy bonus r - c log pi(a|s) (maximum entropy; docs/math.md), >= 0
 }
 
@@ -39,8 +40,9 @@ DEFAULTS: dict[str, Any] = {
 CRITICS = ("td", "implicit", "normalized", "obgd")
 
 #: the policy step, by name (its index is the kernels' code): the paper's ``theta += alpha_theta w``, or the
-#: step bounded in KL ``theta += alpha_theta w / sqrt(w^T F w)`` (kernels.policy_step_size; docs/math.md)
-POLICY_STEPS = ("natural", "kl")
+#: step bounded in KL ``theta += alpha_theta w / sqrt(w^T F w)`` (kernels.policy_step_size; docs/math.md), or
+#: Stream AC(lambda)'s actor step along the trace, ``theta += s delta e`` with ObGD's bound (not a natural step)
+POLICY_STEPS = ("natural", "kl", "obgd")
 
 
 def nonnegative(name: str, value: Any) -> float:

@@ -121,11 +121,14 @@ class I2NAC(OnPolicyAlgorithm):
     :param fourier_order: order of the critic's Fourier basis (paper: 7)
     :param divergence_threshold: learning stops with :class:`sb3_i2nac.DivergenceError` when ``||w||``,
         ``||theta||`` or ``||v||`` (L2) is non-finite or exceeds this
-    :param policy_step: "natural" (the paper: ``theta += learning_rate w``) or "kl" (the step bounded in KL:
+    :param policy_step: "natural" (the paper: ``theta += learning_rate w``), "kl" (the step bounded in KL:
         ``theta += learning_rate w / sqrt(w^T F w)``, with ``w^T F w = E[(psi^T w)^2]`` a running estimate, so
-        ``learning_rate`` is the RMS change of ``log pi(a|s)`` per step, whatever the scale of ``w``)
+        ``learning_rate`` is the RMS change of ``log pi(a|s)`` per step, whatever the scale of ``w``) or "obgd"
+        (Stream AC(lambda)'s actor, a vanilla, not natural, step along the trace: ``theta += s delta e``, ``s =
+        learning_rate / max(1, learning_rate policy_kappa max(|delta|, 1) ||e||_1)``)
     :param fisher_rate: the rate of the "kl" step's running ``w^T F w``, in (0, 1]
     :param critic_kappa: kappa > 0 of the "obgd" critic step
+    :param policy_kappa: kappa > 0 of the "obgd" policy step
     :param fisher_damping: mu >= 0 of the "kl" policy step, ``theta += learning_rate w / sqrt(w^T F w + mu
         ||w||^2)``: where the Fisher matrix is nearly singular along ``w`` (saturated units), the parameter step
         stays below ``learning_rate / sqrt(mu)``
@@ -172,6 +175,7 @@ class I2NAC(OnPolicyAlgorithm):
         scale_rewards: bool = DEFAULTS["scale_rewards"],
         critic_kappa: float = DEFAULTS["critic_kappa"],
         fisher_damping: float = DEFAULTS["fisher_damping"],
+        policy_kappa: float = DEFAULTS["policy_kappa"],
         ent_coef: float = DEFAULTS["ent_coef"],
         stats_window_size: int = 100,
         tensorboard_log: str | None = None,
@@ -213,27 +217,36 @@ class I2NAC(OnPolicyAlgorithm):
         if policy_kwargs and "fourier_order" in policy_kwargs:
             raise ValueError("pass fourier_order to the algorithm, not in policy_kwargs")
 
-        super().__init__(
-            policy,
-            env,
-            learning_rate=learning_rate,
-            n_steps=int(n_steps),
-            gamma=gamma,
-            gae_lambda=trace_lambda,
-            ent_coef=C.nonnegative("ent_coef", ent_coef),
-            vf_coef=0.0,
-            max_grad_norm=0.0,
-            use_sde=False,
-            sde_sample_freq=-1,
-            stats_window_size=stats_window_size,
-            tensorboard_log=tensorboard_log,
-            monitor_wrapper=monitor_wrapper,
-            policy_kwargs=policy_kwargs,
-            verbose=verbose,
-            seed=seed,
-            device=device,
-            _init_setup_model=False,
-        )
+        try:
+            super().__init__(
+                policy,
+                env,
+                learning_rate=learning_rate,
+                n_steps=int(n_steps),
+                gamma=gamma,
+                gae_lambda=trace_lambda,
+                ent_coef=C.nonnegative("ent_coef", ent_coef),
+                vf_coef=0.0,
+                max_grad_norm=0.0,
+                use_sde=False,
+                sde_sample_freq=-1,
+                stats_window_size=stats_window_size,
+                tensorboard_log=tensorboard_log,
+                monitor_wrapper=monitor_wrapper,
+                policy_kwargs=policy_kwargs,
+                verbose=verbose,
+                seed=seed,
+                device=device,
+                _init_setup_model=False,
+            )
+        except AssertionError as err:  # SB3's check of a Box action space's bounds, as a message naming it
+            if "finite lower and upper bound" not in str(err):
+                raise
+            raise ValueError(
+                f"{type(self).__name__} needs a Box action space with finite bounds (SB3's algorithms require "
+                f"them), got {getattr(self, 'action_space', None)}: give the env's action space the bounds the "
+                "task allows (e.g. gymnasium.wrappers.ClipAction over a bounded space)"
+            ) from None
         if self.device.type != "cpu":
             warnings.warn(
                 f"{type(self).__name__} runs its per-step updates on the CPU; device={device!r} is ignored "
@@ -257,6 +270,9 @@ class I2NAC(OnPolicyAlgorithm):
         self.critic_kappa = C.nonnegative("critic_kappa", critic_kappa)
         if not self.critic_kappa > 0:
             raise ValueError(f"critic_kappa must be > 0, got {critic_kappa!r}")
+        self.policy_kappa = C.nonnegative("policy_kappa", policy_kappa)
+        if not self.policy_kappa > 0:
+            raise ValueError(f"policy_kappa must be > 0, got {policy_kappa!r}")
         self.fisher_damping = C.nonnegative("fisher_damping", fisher_damping)
         self.reward_scale_stats = np.zeros(3)  # running [count, mean, M2] of the discounted return u
         self.return_trace: np.ndarray | None = None  # u, one per env
@@ -338,6 +354,22 @@ class I2NAC(OnPolicyAlgorithm):
         """Whether the policy is being updated (``warmup_episodes`` episodes have completed)."""
         return self.episodes_completed >= self.warmup_episodes
 
+    def _policy_step_size(self) -> float:
+        """alpha_theta now: the ``learning_rate`` schedule at the current progress, checked at every value it
+        gives (a schedule that turns negative or non-finite would silently switch the policy step off)."""
+        progress = self._current_progress_remaining
+        value = self.lr_schedule(progress)
+        try:
+            alpha_theta = float(value)
+        except (TypeError, ValueError):
+            alpha_theta = math.nan
+        if not (math.isfinite(alpha_theta) and alpha_theta >= 0):
+            raise ValueError(
+                f"the learning_rate schedule gave {value!r} at progress_remaining {progress:.6g} (step "
+                f"{self.num_timesteps}): a policy step size must be a finite number >= 0"
+            )
+        return alpha_theta
+
     def _policy_step_on(self, alpha_theta: float) -> bool:
         """Whether a step updates theta (``warm`` of the kernel): after the warm-up, with a positive step size."""
         return self.warmup_done and alpha_theta > 0
@@ -361,7 +393,7 @@ class I2NAC(OnPolicyAlgorithm):
         assert self._last_obs is not None, "No previous observation was provided"
         n_envs = env.num_envs
         buf = self._buffers(n_envs)
-        alpha_theta = float(self.lr_schedule(self._current_progress_remaining))
+        alpha_theta = self._policy_step_size()
         args = self._update_args(buf, alpha_theta)
         obs = np.ascontiguousarray(self._last_obs, dtype=np.float64).reshape(n_envs, self.policy.obs_dim)
         self._check_obs(obs, "reset")
@@ -446,7 +478,7 @@ class I2NAC(OnPolicyAlgorithm):
 
         :return: a Box action (shape of the action space, rescaled to its bounds and clipped) or a Discrete index
         """
-        obs = np.ascontiguousarray(observation, dtype=np.float64).reshape(1, self.policy.obs_dim)
+        obs = self._one_observation(observation, "act(observation)")
         self._check_obs(obs, "act")
         buf = self._buffers(1)
         self._act_rows(obs, buf)
@@ -465,18 +497,33 @@ class I2NAC(OnPolicyAlgorithm):
         obs = self.__dict__.get("_pending_obs")
         if obs is None:
             raise RuntimeError("observe() needs an act(observation) before it (one observe per act)")
-        next_obs = np.ascontiguousarray(next_observation, dtype=np.float64).reshape(1, self.policy.obs_dim)
+        next_obs = self._one_observation(next_observation, "observe(next_observation)")
+        if np.ndim(reward) != 0:
+            raise ValueError(f"observe() takes one reward (a number), got an array of shape {np.shape(reward)}")
         buf = self._buffers(1)
-        alpha_theta = float(self.lr_schedule(self._current_progress_remaining))
+        alpha_theta = self._policy_step_size()
         starts = np.array([self.__dict__.get("_episode_start", True)])
         self.num_timesteps += 1
         buf.nonterminal[0] = 0.0 if terminated else 1.0  # (learn() resets it at each rollout's start)
-        self._update_rows(obs, next_obs, next_obs, np.array([float(reward)]), starts,
-                          self._policy_step_on(alpha_theta), buf, self._update_args(buf, alpha_theta))  # fmt: skip
+        try:
+            self._update_rows(obs, next_obs, next_obs, np.array([float(reward)]), starts,
+                              self._policy_step_on(alpha_theta), buf, self._update_args(buf, alpha_theta))  # fmt: skip
+        except ValueError:  # refused (a non-finite reward or observation): nothing applied, nothing counted
+            self.num_timesteps -= 1
+            raise
         self._pending_obs = None
         done = bool(terminated or truncated)
         self.episodes_completed += int(done)
         self._episode_start = done
+
+    def _one_observation(self, observation: Any, where: str) -> np.ndarray:
+        """One observation as the kernels' ``(1, obs_dim)`` row, or a ``ValueError`` naming the expected shape."""
+        obs = np.asarray(observation, dtype=np.float64)
+        if obs.size != self.policy.obs_dim:
+            raise ValueError(
+                f"{where} takes one observation of shape {self.observation_space.shape}, got shape {obs.shape}"
+            )
+        return np.ascontiguousarray(obs).reshape(1, self.policy.obs_dim)
 
     def _buffers(self, n_envs: int) -> _StepBuffers:
         """The kernels' scratch for ``n_envs`` rows (made once, kept until the sizes change; not saved)."""
@@ -513,6 +560,7 @@ class I2NAC(OnPolicyAlgorithm):
             fisher_rate=float(self.fisher_rate),
             critic_kappa=float(self.critic_kappa),
             fisher_damping=float(self.fisher_damping),
+            policy_kappa=float(getattr(self, "policy_kappa", DEFAULTS["policy_kappa"])),
         )
         reward_scale = (self.scale_rewards, self.return_trace, self.reward_scale_stats, buf.rewards,
                         float(self.ent_coef), buf.neg_logp)  # fmt: skip
@@ -568,7 +616,16 @@ class I2NAC(OnPolicyAlgorithm):
     def load(cls, path: Any, env: GymEnv | None = None, device: Any = "auto", **kwargs: Any) -> Any:
         """SB3's ``load``; a file whose learned arrays are not all finite is refused (``ValueError`` naming them)."""
         kwargs["_loading"] = True  # SB3 sets the kwargs as attributes before it restores the parameters
-        model = super().load(path, env=env, device=device, **kwargs)
+        try:
+            model = super().load(path, env=env, device=device, **kwargs)
+        except (TypeError, KeyError, AttributeError) as err:
+            raise ValueError(
+                f"{path} could not be loaded as an {cls.__name__} model ({type(err).__name__}: {err}): was it saved "
+                "by another algorithm? Load it with the class that saved it (e.g. PPO.load)"
+            ) from err
+        if not isinstance(model.policy, I2NACPolicy):
+            raise ValueError(f"{path} holds a {type(model.policy).__name__}, not an I2NAC policy: load it with the "
+                             "class that saved it")  # fmt: skip
         del model.__dict__["_loading"]
         model._check_finite_parameters(f"loaded from {path}")
         return model
@@ -640,3 +697,14 @@ class INAC(I2NAC):
             raise ValueError("INAC is the explicit update (beta = 0); use I2NAC for beta > 0")
         kwargs["beta"] = 0.0
         super().__init__(policy, env, **kwargs)
+
+    @classmethod
+    def load(cls, path: Any, env: GymEnv | None = None, device: Any = "auto", **kwargs: Any) -> Any:
+        """SB3's ``load``; refuses a file saved by :class:`I2NAC` with ``beta > 0`` (the implicit update), which
+        would otherwise run under INAC's name."""
+        model = super().load(path, env=env, device=device, **kwargs)
+        if model.beta != 0:
+            raise ValueError(
+                f"{path} holds an I2NAC model (beta = {model.beta}), not INAC (beta = 0): load it with I2NAC.load"
+            )
+        return model

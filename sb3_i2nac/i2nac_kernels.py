@@ -16,7 +16,8 @@ NONFINITE_OBS, NONFINITE_REWARD, NONFINITE_ACTION = -2, -3, -4.0
 
 @hot
 def sb3_act(theta, obs, key, counter, sizes, activation, gaussian, sigma0, angle_dims, other_dims, obs_norm,
-            center, half_range, low, high, acts, grad, grad_next, noise, action, env_action, psi, neg_logp):  # fmt: skip
+            center, half_range, low, high, acts, grad, grad_next, noise, action, env_action, psi,
+            neg_logp):  # fmt: skip
     """Noise, sample, psi and ``-log pi(a|s)`` (``neg_logp``, for the entropy bonus) for every env row of
     ``obs`` (noise counters from ``counter`` on, ``len(noise)`` per row); ``env_action`` is the sample rescaled
     to the Box's bounds and clipped (the index for Discrete).

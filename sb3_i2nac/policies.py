@@ -13,7 +13,7 @@ Action distributions:
   paper's network): the output layer has ``2 * action_dim`` units, ``mean = tanh(o_mu)`` in the normalised
   action range ``[-1, 1]``, ``std = sigmoid(o_sigma) + sigma0``. Samples are drawn in the normalised range,
   ``psi`` is that of the unclipped sample, and the env receives the sample rescaled to the space's bounds
-  and clipped (unbounded spaces receive it unscaled).
+  and clipped (SB3's algorithms take only Box action spaces with finite bounds).
 - Discrete actions: softmax over the output units.
 
 Angle embedding: the network input replaces each observation dimension listed in ``angle_dims`` by
@@ -499,6 +499,9 @@ class I2NACPolicy(BasePolicy):
             self.set_training_mode(False)
         vectorized = is_vectorized_observation(observation, self.observation_space)
         rows = observation.reshape((-1, *self.observation_space.shape)).astype(np.float64)
+        if not np.isfinite(rows).all():
+            bad = np.flatnonzero(~np.isfinite(rows.reshape(rows.shape[0], -1)).all(axis=1)).tolist()
+            raise ValueError(f"predict() got a non-finite observation (rows {bad}): the policy's action would be NaN")
         actions = self._actions(rows, deterministic).reshape((-1, *self.action_space.shape))
         if not self.is_discrete:
             actions = np.clip(actions, self.action_space.low, self.action_space.high)

@@ -358,7 +358,7 @@ def test_divergence_of_theta_is_named():
         (dict(divergence_threshold=0.0), "divergence_threshold"),
         (dict(npg_learning_rate="fast"), "npg_learning_rate"),
         (dict(critic="lstd"), "critic"),
-        (dict(policy_step="adam"), "policy_step must be one of 'natural', 'kl'"),
+        (dict(policy_step="adam"), "policy_step must be one of 'natural', 'kl', 'obgd'"),
         (dict(fisher_rate=0.0), r"fisher_rate must be in \(0, 1\]"),
         (dict(fisher_rate=1.5), "fisher_rate"),
         (dict(policy_kwargs=dict(sigma0=0.0)), "sigma0"),

@@ -111,10 +111,14 @@ def reference_step(model, before: dict, obs, next_obs, rewards, nonterminal, noi
         step = alpha_theta / np.sqrt(fisher[0] / fisher[1] + model.fisher_damping * (w_new @ w_new))
     else:
         step = alpha_theta
+    theta_new = theta + step * w_new
+    if model.policy_step == "obgd":  # Stream AC's actor: along each row's trace, ObGD's bound with kappa_pi
+        bound = np.maximum(1.0, alpha_theta * model.policy_kappa * np.maximum(np.abs(delta), 1.0) * np.abs(e).sum(-1))
+        theta_new = np.mean(theta + ((alpha_theta / bound) * delta)[:, None] * e, axis=0)
     return {
         "action": np.array(actions),
         "psi": np.array(psis),
-        "theta": theta + step * w_new,
+        "theta": theta_new,
         "fisher": fisher,
         "w": w_new,
         "v": v_new,
@@ -162,6 +166,8 @@ class Record(BaseCallback):
 CASES = [(critic, env_name, n_envs, "natural") for critic in CRITICS for env_name in ENVS for n_envs in (1, 3)]
 # the policy step bounded in KL, on the paper's pendulum (the step does not depend on the policy's head)
 CASES += [("implicit", next(iter(ENVS)), n_envs, "kl") for n_envs in (1, 3)]
+# Stream AC(lambda)'s actor step (theta along the trace, ObGD's bound), with its critic, on every env
+CASES += [("obgd", env_name, n_envs, "obgd") for env_name in ENVS for n_envs in (1, 3)]
 
 
 @pytest.mark.parametrize(("critic", "env_name", "n_envs", "policy_step"), CASES)
@@ -170,11 +176,14 @@ def test_compiled_step_equals_numpy_reference(critic, env_name, n_envs, policy_s
     model = I2NAC(
         "MlpPolicy", venv, seed=3, warmup_episodes=0, n_steps=8, critic=critic, critic_learning_rate=0.05, beta=0.2,
         policy_step=policy_step, fisher_rate=0.3,
+        # obgd: a step size at which the bound max(1, alpha_theta kappa max(|delta|, 1) ||e||_1) is active
+        **({"learning_rate": 0.5} if policy_step == "obgd" else {}),
     )  # fmt: skip
     model.npg_learning_rate = 0.05  # large steps: the critics and beta make a visible difference
     record = Record()
     model.learn(8, callback=record)
     checked = 0
+    obgd_bound_active = False
     for t in range(3, 8):
         before, after = record.steps[t - 1], record.steps[t]
         if before["dones"].any():
@@ -194,8 +203,12 @@ def test_compiled_step_equals_numpy_reference(critic, env_name, n_envs, policy_s
             np.testing.assert_allclose(after[name], expected[name], rtol=1e-12, atol=1e-12, err_msg=name)
         got_action = after["action"][:, 0] if model.policy.is_discrete else after["action"]
         np.testing.assert_allclose(got_action, np.asarray(expected["action"]).reshape(got_action.shape), atol=1e-12)
+        if policy_step == "obgd":  # the bound was active (the step is below alpha_theta) in a checked step
+            bounded = np.maximum(np.abs(expected["delta"]), 1.0) * np.abs(expected["e"]).sum(-1) * 0.5 * 3.0 > 1.0
+            obgd_bound_active = obgd_bound_active or bool(bounded.any())
         checked += 1
     assert checked >= 3
+    assert policy_step != "obgd" or obgd_bound_active
     # the steps did something: theta, w and v moved in every checked step
     assert not np.allclose(record.steps[7]["theta"], record.steps[3]["theta"], rtol=0, atol=1e-12)
 

@@ -19,11 +19,12 @@ from sb3_i2nac.kernels._compile import kernel
 LearnerState = namedtuple("LearnerState", "theta w v e z fisher")
 #: a learner's settings (paper symbols): gamma, lambda, alpha (the NPG estimate's step), alpha_v (the critic's),
 #: beta (eq. 7; 0 is NTD), alpha_theta (the policy's), the critic step's code (``config.CRITICS``), the
-#: divergence threshold, the policy step's code (``config.POLICY_STEPS``), the Fisher estimate's rate, ObGD's
-#: kappa, the "kl" step's damping mu
+#: divergence threshold, the policy step's code (``config.POLICY_STEPS``), the Fisher estimate's rate, the
+#: critic's ObGD kappa, the "kl" step's damping mu, the "obgd" policy step's kappa
 LearnerSettings = namedtuple(
     "LearnerSettings",
-    "gamma lam alpha alpha_v beta alpha_theta critic threshold policy_step fisher_rate critic_kappa fisher_damping",
+    "gamma lam alpha alpha_v beta alpha_theta critic threshold policy_step fisher_rate critic_kappa fisher_damping "
+    "policy_kappa",
 )
 
 
@@ -76,7 +77,8 @@ def critic_scale(critic, alpha_v, phi_z, z_z):
 @kernel
 def obgd_scale(alpha_v, delta, z_l1, kappa):
     """ObGD's step size (Elsayed, Vasan & Mahmood 2024, "Streaming Deep RL Finally Works", their eq. for
-    the overshooting bound): ``alpha_v / max(1, alpha_v kappa max(|delta|, 1) ||z||_1)``; critic code 3."""
+    the overshooting bound): ``alpha_v / max(1, alpha_v kappa max(|delta|, 1) ||z||_1)``; critic code 3, and
+    with the policy's ``alpha_theta``, ``e`` and ``policy_kappa`` the "obgd" policy step (code 2)."""
     return alpha_v / max(1.0, alpha_v * kappa * max(abs(delta), 1.0) * z_l1)
 
 
@@ -182,7 +184,9 @@ def learner_step(state, settings, warm, grad_v, value, value_next, psi, reward, 
 
     and the new ``v``, ``w`` are the means over rows; then ``theta + step w_new`` if ``warm`` (the policy is
     frozen during warm-up), ``step`` by :func:`policy_step_size`: ``alpha_theta`` (``policy_step`` 0, the paper)
-    or ``alpha_theta / sqrt(w^T F w)`` (1, "kl"), the Fisher estimate ``fisher = [mean, weight]`` updated with
+    or ``alpha_theta / sqrt(w^T F w)`` (1, "kl"); with ``policy_step`` 2 ("obgd", Stream AC(lambda)'s actor, not a
+    natural step) the policy moves along the rows' traces instead, ``theta + mean_i s_i delta_i e_i`` with ObGD's
+    ``s_i = obgd_scale(alpha_theta, delta_i, ||e_i||_1, policy_kappa)`` (``w`` is still estimated). The Fisher estimate ``fisher = [mean, weight]`` updated with
     the rows' mean of ``(psi_i^T w_new)^2`` at every step, warm-up included. Divergence (non-finite, or an L2
     norm above ``threshold``) of ``w``, ``theta``, ``v`` is checked in that order BEFORE anything is written:
     on divergence nothing changes (parameters and traces keep their last finite values) and the quantity's
@@ -206,6 +210,7 @@ def learner_step(state, settings, warm, grad_v, value, value_next, psi, reward, 
         fisher_rate,
         critic_kappa,
         fisher_damping,
+        policy_kappa,
     ) = settings
     e_new, z_new, w_new, v_new, theta_new = scratch
     n = e.shape[0]
@@ -257,8 +262,20 @@ def learner_step(state, settings, warm, grad_v, value, value_next, psi, reward, 
     w_w = dot(w_new, w_new)
     damping_w_w = fisher_damping * w_w if policy_step == 1 else 0.0
     step_theta = policy_step_size(policy_step, alpha_theta, fisher_mean, fisher_weight, damping_w_w) if warm else 0.0
-    stats[5] += step_theta
-    axpy(theta, step_theta, w_new, theta_new)  # the policy step, after warm-up
+    if policy_step == 2:  # along the traces, ObGD's bound per row (the mean over rows)
+        for j in range(num_p):
+            theta_new[j] = theta[j]
+        if warm:
+            for i in range(n):
+                s_i = obgd_scale(alpha_theta, deltas[i], l1_norm(e_new[i]), policy_kappa)
+                stats[5] += s_i / n
+                a_i = s_i * deltas[i] / n
+                ei = e_new[i]
+                for j in range(num_p):
+                    theta_new[j] += a_i * ei[j]
+    else:
+        stats[5] += step_theta
+        axpy(theta, step_theta, w_new, theta_new)  # the policy step, after warm-up
     # check before apply: w, theta, v (the order of the divergence record)
     if is_diverged(w_w, threshold):
         stats[4] = math.sqrt(w_w)

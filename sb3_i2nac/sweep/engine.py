@@ -149,8 +149,9 @@ class Population:
             self.spec.divergence_threshold,
             POLICY_STEPS.index(self.spec.policy_step),
             self.spec.fisher_rate,
-            DEFAULTS["critic_kappa"],  # ObGD's kappa and the kl step's damping: the defaults in a population
+            DEFAULTS["critic_kappa"],  # ObGD's kappas and the kl step's damping: the defaults in a population
             DEFAULTS["fisher_damping"],
+            DEFAULTS["policy_kappa"],
             net[0],
             net[1],
             net[3],
@@ -285,7 +286,7 @@ class Population:
         diverged_episode = np.asarray(diverged_episode, dtype=np.int64).reshape(-1)
         if self.episode != 0 or self.num_learners != k:
             raise ValueError("continue_from needs a fresh population")
-        if self.spec.policy_step != "natural":
+        if self.spec.policy_step == "kl":
             raise ValueError(
                 f"continue_from: the {self.spec.policy_step!r} policy step's running w^T F w is not in a store's "
                 "final state, so its runs cannot be continued bit for bit"

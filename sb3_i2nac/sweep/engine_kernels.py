@@ -21,7 +21,7 @@ def population_run(
     theta, w, v, e, z, q, qdot, phi, fisher,
     alpha, alpha_v, alpha_theta, beta, critic, keys,
     active, diverged_episode, diverged_quantity, reward_sum,
-    gamma, lam, threshold, policy_step, fisher_rate, critic_kappa, fisher_damping,
+    gamma, lam, threshold, policy_step, fisher_rate, critic_kappa, fisher_damping, policy_kappa,
     sizes, activation, sigma0, angle_dims, other_dims,
     coefficients, low, inv_width, env,
 ):  # fmt: skip
@@ -123,7 +123,7 @@ def population_run(
             # fails on namedtuples built inside prange)
             settings = (
                 gamma, lam, alpha[k], alpha_v[k], beta[k], alpha_theta[k], critic[k], threshold, policy_step,
-                fisher_rate, critic_kappa, fisher_damping,
+                fisher_rate, critic_kappa, fisher_damping, policy_kappa,
             )  # fmt: skip
             code = learner_step(
                 (theta_k, w_k, v_k, e_k, z_k, fisher[k]), settings, warm, phi_k, value, value_next,

@@ -187,8 +187,9 @@ def learner_step(state, settings, warm, grad_v, value, value_next, psi, reward, 
     or ``alpha_theta / sqrt(w^T F w)`` (1, "kl"); with ``policy_step`` 2 ("obgd", Stream AC(lambda)'s actor, not a
     natural step) the policy moves along the rows' traces instead, ``theta + mean_i s_i delta_i e_i`` with ObGD's
     ``s_i = obgd_scale(alpha_theta, delta_i, ||e_i||_1, policy_kappa)`` (``w`` is still estimated). The Fisher
-    estimate ``fisher = [mean, weight]`` is updated with the rows' mean of ``(psi_i^T w_new)^2`` at every step, warm-up included. Divergence (non-finite, or an L2
-    norm above ``threshold``) of ``w``, ``theta``, ``v`` is checked in that order BEFORE anything is written:
+    estimate ``fisher = [mean, weight]`` is updated with the rows' mean of ``(psi_i^T w_new)^2`` at every step,
+    warm-up included. Divergence (non-finite, or an L2 norm above ``threshold``) of ``w``, ``theta``, ``v`` is
+    checked in that order BEFORE anything is written:
     on divergence nothing changes (parameters and traces keep their last finite values) and the quantity's
     code (0 w, 1 theta, 2 v) is returned with its norm in ``stats[4]``; otherwise everything is applied in
     place and -1 returned.

@@ -28,7 +28,8 @@ from __future__ import annotations
 
 import os
 
-os.environ.setdefault("NUMBA_NUM_THREADS", "1")  # before numba is imported: one core per run
+if __name__ == "__main__":  # run as a script: one core per run (set before numba is imported; not when a
+    os.environ.setdefault("NUMBA_NUM_THREADS", "1")  # test imports this file after numba has started its threads)
 
 import argparse
 import json
@@ -127,10 +128,10 @@ class BenchCallback(BaseCallback):
 
     def evaluate(self) -> None:
         start = time.process_time()
-        returns = evaluate(self.model, self.eval_env)
+        returns, lengths = evaluate(self.model, self.eval_env)
         self.paused += time.process_time() - start
         point = {"steps": int(self.num_timesteps), "cpu_s": self.cpu(), "mean": float(np.mean(returns)),
-                 "std": float(np.std(returns)), "returns": [float(r) for r in returns]}  # fmt: skip
+                 "std": float(np.std(returns)), "returns": [float(r) for r in returns], "lengths": lengths}  # fmt: skip
         self.evaluations.append(point)
         print(f"[mujoco]   {point['steps']:>8} steps  {point['cpu_s']:7.0f} cpu s  eval {point['mean']:9.1f}",
               file=sys.stderr, flush=True)  # fmt: skip
@@ -146,21 +147,23 @@ class BenchCallback(BaseCallback):
         return True
 
 
-def evaluate(model: Any, eval_env: Any) -> list[float]:
+def evaluate(model: Any, eval_env: Any) -> tuple[list[float], list[int]]:
     """``EVAL_EPISODES`` deterministic episodes of ``model`` on ``eval_env`` (a one-env VecEnv): their returns
-    (the raw rewards: a ``VecNormalize`` evaluation env does not normalise them)."""
+    (the raw rewards: a ``VecNormalize`` evaluation env does not normalise them) and lengths."""
     if isinstance(eval_env, VecNormalize):
         sync_envs_normalization(model.get_env(), eval_env)
-    returns, total = [], 0.0
+    returns, lengths, total, length = [], [], 0.0, 0
     obs = eval_env.reset()
     while len(returns) < EVAL_EPISODES:
         action, _ = model.predict(obs, deterministic=True)
         obs, reward, done, infos = eval_env.step(action)
         total += float(eval_env.get_original_reward()[0] if isinstance(eval_env, VecNormalize) else reward[0])
+        length += 1
         if done[0]:
             returns.append(total)
-            total = 0.0
-    return returns
+            lengths.append(length)
+            total, length = 0.0, 0
+    return returns, lengths
 
 
 def parse_overrides(pairs: list[str]) -> dict[str, Any]:
@@ -266,10 +269,11 @@ def mean_interval(values: list[float]) -> dict[str, Any]:
     return {"n": n, "mean": mean, "ci95": [mean - half, mean + half]}
 
 
-def final_training_return(run: dict[str, Any]) -> float:
-    """The mean return of the training episodes that ended in the last 10 % of the run's steps."""
+def final_training_return(run: dict[str, Any], column: int = 1) -> float:
+    """The mean return (``column`` 2: length) of the training episodes that ended in the last 10 % of the run's
+    steps."""
     cut = 0.9 * run["steps_done"]
-    late = [r for steps, r, _ in run["episodes"] if steps > cut]
+    late = [episode[column] for episode in run["episodes"] if episode[0] > cut]
     return statistics.fmean(late) if late else math.nan
 
 
@@ -280,6 +284,10 @@ def summarise(runs: list[dict[str, Any]]) -> dict[str, Any]:
         "steps": sorted({r["steps_done"] for r in runs}),
         "final_eval": mean_interval(finals),
         "last_10pct_training": mean_interval([x for x in map(final_training_return, runs) if not math.isnan(x)]),
+        # how long the late episodes last: a policy that stands still lasts 1000 steps at about 1 per step
+        "last_10pct_length": mean_interval(
+            [x for x in (final_training_return(r, column=2) for r in runs) if not math.isnan(x)]
+        ),
         "diverged": sum(r["diverged"] for r in runs),
         "errors": sum("error" in r for r in runs),
         "cpu_s_per_1m_steps": statistics.median(r["cpu_s_per_1m_steps"] for r in runs),
@@ -306,12 +314,13 @@ def report(out: Path) -> dict[str, Any]:
                 table.setdefault(env_dir.name, {})[folder.name] = summarise(runs)
     (out / "table.json").write_text(json.dumps(table, indent=2) + "\n")
     lines = ["| env | contender | seeds | steps | final evaluation, mean [95 % CI] | last 10 % of training "
-             "episodes | diverged | CPU s per 1M steps |", "|---|---|---:|---:|---:|---:|---:|---:|"]  # fmt: skip
+             "episodes | their length | diverged | CPU s per 1M steps |",
+             "|---|---|---:|---:|---:|---:|---:|---:|---:|"]  # fmt: skip
     for env_id, contenders in table.items():
         for name, s in contenders.items():
             steps = "/".join(f"{x / 1e6:g}M" for x in s["steps"])
             cells = [env_id, name, str(len(s["seeds"])), steps, _fmt(s["final_eval"]), _fmt(s["last_10pct_training"]),
-                     str(s["diverged"]), f"{s['cpu_s_per_1m_steps']:.0f}"]  # fmt: skip
+                     _fmt(s["last_10pct_length"]), str(s["diverged"]), f"{s['cpu_s_per_1m_steps']:.0f}"]  # fmt: skip
             lines.append("| " + " | ".join(cells) + " |")
     (out / "table.md").write_text("\n".join(lines) + "\n")
     for env_id, contenders in runs_of.items():

@@ -37,7 +37,8 @@ from __future__ import annotations
 
 import os
 
-os.environ.setdefault("NUMBA_NUM_THREADS", "1")  # before numba is imported: one core per run
+if __name__ == "__main__":  # run as a script: one core per run (set before numba is imported; not when a
+    os.environ.setdefault("NUMBA_NUM_THREADS", "1")  # test imports this file after numba has started its threads)
 
 import argparse
 import json

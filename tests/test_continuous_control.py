@@ -78,6 +78,7 @@ def test_final_training_return_is_the_last_tenth(bench):
     run = _run(0, [1.0])
     # episodes ending after 900 of 1000 steps: returns 10 and 20
     assert bench.final_training_return(run) == 15.0
+    assert bench.final_training_return(run, column=2) == 50.0  # their lengths
     assert math.isnan(bench.final_training_return({**run, "episodes": [[10, 3.0, 10]]}))
 
 
@@ -95,7 +96,8 @@ def test_report_on_synthetic_runs(bench, tmp_path):
     assert s["last_10pct_training"]["mean"] == pytest.approx(statistics.fmean([15.0, 16.0, 17.0]))
     assert s["cpu_s_per_1m_steps"] == 200.0
     md = (tmp_path / "table.md").read_text().splitlines()
-    assert md[2].startswith("| Hopper-v5 | i2nac | 3 | 0.001M | 283 [") and md[2].endswith("| 1 | 200 |")
+    assert s["last_10pct_length"]["mean"] == 50.0 and s["last_10pct_length"]["ci95"] == [50.0, 50.0]
+    assert md[2].startswith("| Hopper-v5 | i2nac | 3 | 0.001M | 283 [") and md[2].endswith("| 50 [50, 50] | 1 | 200 |")
     assert json.loads((tmp_path / "table.json").read_text()) == table
     assert (tmp_path / "Hopper-v5.png").stat().st_size > 0
 

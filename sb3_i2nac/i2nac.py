@@ -454,7 +454,7 @@ class I2NAC(OnPolicyAlgorithm):
         rec("train/eta_mean", stats[2] / count)
         rec("train/critic_step_scale", stats[3] / count)
         if not policy.is_discrete:
-            rec("train/policy_std", sum_std / count)
+            rec("train/policy_std", sum_std / (count * policy.action_dim))  # mean over steps and action dims
         rec("train/theorem1_norm", float((norms.implicit if self.beta > 0 else norms.explicit).max()))
         rec("train/theorem1_norm_explicit", float(norms.explicit.max()))
         rec("train/warmup_done", int(self.warmup_done))

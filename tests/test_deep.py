@@ -349,3 +349,23 @@ def test_entropy_bonus_of_a_softmax_policy_and_off_by_default() -> None:
     np.testing.assert_allclose(model._step_buffers.neg_logp[0], -float(logp), rtol=1e-12)
     model.observe(1.0, obs, False, False)
     np.testing.assert_allclose(model._step_buffers.rewards[0], 1.0 - 0.1 * float(logp), rtol=1e-12)
+
+
+def test_policy_std_is_logged_per_action_dimension():
+    """train/policy_std is the mean over steps AND action dimensions: with zero output weights (init_scale 0)
+    and no policy step every dimension's std is sigmoid(0) + sigma0 = 0.51, so the log says 0.51, not 3 x 0.51."""
+    from stable_baselines3.common.logger import configure
+
+    model = I2NAC("MlpPolicy", BoxEnv(act=3), seed=0, n_steps=50, learning_rate=0.0,
+                  policy_kwargs={"init_scale": 0.0, "sigma0": 0.01})  # fmt: skip
+    model.set_logger(configure(None, []))
+    seen = {}
+    record = model.logger.record
+
+    def keep(key, value, exclude=None):
+        seen[key] = value
+        record(key, value, exclude)
+
+    model.logger.record = keep
+    model.learn(50)
+    assert seen["train/policy_std"] == pytest.approx(0.51, abs=1e-12)

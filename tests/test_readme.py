@@ -392,7 +392,7 @@ def test_race_readme_tables_recomputed_from_the_seed_files():
 
     race = race_module()
     rows = [line for line in RACE_README.read_text().splitlines() if line.startswith("| ")]
-    rows = [line for line in rows if not line.startswith("| contender")]
+    rows = [line for line in rows if not line.startswith("| contender") and line not in race_bracket_lines()]
     expected = race_table_lines()  # the full record, from race.json
     for table in RACE_README_TABLES.values():
         for name, (label, where, seeds) in table.items():
@@ -401,6 +401,85 @@ def test_race_readme_tables_recomputed_from_the_seed_files():
     for line in expected:
         assert line in rows, line
     assert len(rows) == len(expected)  # every table row of the race README is one of them
+
+
+def race_brackets(folder: str = HEAD_TO_HEAD) -> dict[str, dict]:
+    """Per contender of a race folder: the median over all its seed files of the last evaluation below 0.8 before
+    the reaching one (0 if it reached at the first) and of the reaching one, in CPU s and env steps (an unreached
+    seed is +inf at both ends), and its evaluation interval."""
+    import json
+    import math
+    import statistics
+
+    out = {}
+    for name in HEAD_TO_HEAD_ROWS:
+        ends = {key: ([], []) for key in ("cpu_s", "steps")}
+        for path in sorted((RACE / folder / name).glob("seed_*.json")):
+            run = json.loads(path.read_text())
+            if not run["reached"]:
+                for low, high in ends.values():
+                    low.append(math.inf)
+                    high.append(math.inf)
+                continue
+            evaluations = run["evaluations"]
+            k = [e["steps"] for e in evaluations].index(run["at"]["steps"])
+            assert evaluations[k]["score"] >= 0.8 > max([e["score"] for e in evaluations[:k]], default=-math.inf)
+            assert evaluations[k]["cpu_s"] == run["at"]["cpu_s"]
+            before = evaluations[k - 1] if k else {"cpu_s": 0.0, "steps": 0}
+            for key, (low, high) in ends.items():
+                low.append(before[key])
+                high.append(evaluations[k][key])
+        assert len(ends["steps"][0]) == 10, name
+        out[name] = {key: (statistics.median(low), statistics.median(high)) for key, (low, high) in ends.items()}
+        out[name]["eval_every"] = run["eval_every"]
+    return out
+
+
+#: the race README's bracket table: contender -> its label there
+BRACKET_ROWS = {
+    **HEAD_TO_HEAD_ROWS,
+    "ppo_zoo": "PPO, rl-zoo3's tuned `Pendulum-v1` values",
+    "sac_zoo_1k": "SAC, rl-zoo3's tuned `Pendulum-v1` values (100k steps, evaluated every 1k)",
+    "i2nac_recommended_vec": "I2NAC, recommended setting, SB3 driver on `PendulumSwingUpVecEnv`",
+    "i2nac_recommended_engine": "I2NAC, recommended setting, population engine (one learner)",
+}
+
+
+def race_bracket_lines() -> list[str]:
+    """The rows of the race README's table of time-to-0.8 brackets (the head-to-head's seed files)."""
+    lines = []
+    for name, b in race_brackets().items():
+        (c0, c1), (s0, s1) = b["cpu_s"], b["steps"]
+        digits = 2 if c1 < 10 else 1
+        cpu = f"{c0:.{digits}f} – {c1:.{digits}f}"
+        lines.append(f"| {BRACKET_ROWS[name]} | {b['eval_every']:,} | {cpu} | {s0:,.0f} – {s1:,.0f} |")
+    return lines
+
+
+def test_race_time_to_reach_bracketed_by_the_evaluations():
+    """The race README's brackets of the head-to-head's times to 0.8 (the evaluation before the reaching one and
+    the reaching one) and the ratios they allow, from the seed files; the upper ends are the medians the tables
+    quote."""
+    import json
+
+    text, flat = RACE_README.read_text(), _flat(RACE_README)
+    for line in race_bracket_lines():
+        assert line in text, line
+    b = race_brackets()
+    race = json.loads((RACE / HEAD_TO_HEAD / "race.json").read_text())["contenders"]
+    for name in b:  # the upper ends are race.json's medians over all seeds
+        assert b[name]["cpu_s"][1] == race[name]["median_of_all"]["cpu_s"], name
+    ramp = b["i2nac_recommended_vec"]["cpu_s"]
+    zoo, ppo = b["ppo_zoo"]["cpu_s"], b["ppo_default"]["cpu_s"]
+    sentence = (
+        f"between {ramp[0] / zoo[1]:.2f}× and {ramp[1] / zoo[0]:.2f}× tuned PPO's and between {ramp[0] / ppo[1]:.2f}× "
+        f"and {ramp[1] / ppo[0]:.2f}× PPO defaults'"
+    )
+    assert sentence in flat, sentence
+    assert (
+        f"(the ratios above, {ramp[1] / zoo[1]:.2f}× and {ramp[1] / ppo[1]:.2f}×, take the brackets' upper ends)"
+        in flat
+    )
 
 
 def test_head_to_head_from_its_race_json():
@@ -677,16 +756,17 @@ def test_ntd_implicit_slice_readme_recomputed_from_its_sets_csv():
 def test_ntd_implicit_critic_pairs_readme_recomputed_from_the_sets_csv_files():
     """docs/results/ntd_implicit_critic_pairs_r10_e8000/README.md: what the TD(lambda) and implicit critics
     each add to NTD's divergent triples, and how NTD + implicit critic's survivors end, from the sets.csv files."""
+    from collections import Counter
 
     folder = ROOT / "docs" / "results"
     implicit, td = (_by_triple(name) for name in ("ntd_implicit_r10_e8000", "ntd_r10_e8000"))
     text = " ".join((folder / "ntd_implicit_critic_pairs_r10_e8000" / "README.md").read_text().split())
     td_only = [t for t in implicit if td[t]["divergent"] and not implicit[t]["divergent"]]
-    by_v = sum("v" in td[t]["diverged_quantities"] for t in td_only)
-    by_theta = sum("theta" in td[t]["diverged_quantities"] for t in td_only)
+    kinds = Counter(tuple(sorted(td[t]["diverged_quantities"])) for t in td_only)  # each triple counted once
+    assert sum(kinds.values()) == len(td_only) and set(kinds) == {("v",), ("theta",), ("theta", "v"), ("w",)}
     assert (
-        f"removes {len(td_only)} divergent triples (in {by_v} of them runs diverged first by `v`, in {by_theta} by θ)"
-        in text
+        f"removes {len(td_only)} divergent triples (in which the runs diverged first by `v` alone in {kinds['v',]}, "
+        f"by θ alone in {kinds['theta',]}, by `v` and θ in {kinds['theta', 'v']}, by `w` in {kinds['w',]})" in text
     )
     implicit_only = [implicit[t] for t in implicit if implicit[t]["divergent"] and not td[t]["divergent"]]
     single = sorted(r["first_diverged_episode"] for r in implicit_only if r["diverged_quantities"] == {"theta": 1})
@@ -695,7 +775,7 @@ def test_ntd_implicit_critic_pairs_readme_recomputed_from_the_sets_csv_files():
         in text
     )
     (both,) = [r for r in implicit_only if r["diverged_quantities"] == {"theta": 1, "w": 1}]
-    assert both["first_diverged_episode"] == 101
+    assert both["first_diverged_episode"] == 101 and "one by a `w` and a θ run (the first at episode 101)" in text
     by_w = sorted(r["first_diverged_episode"] for r in implicit_only if r["diverged_quantities"] == {"w": 1})
     assert len(single) + 1 + len(by_w) == len(implicit_only)
     assert f"{len(by_w)} by one run's `w` (episodes {' and '.join(map(str, by_w))}" in text

@@ -10,6 +10,8 @@ i2nac-sweep report DIR [--tensorboard LOGDIR] (table1.md/.csv, sets.csv, diverge
                 curves_*.png; every set as a TensorBoard run with its hyperparameters and outcome)
 i2nac-sweep report DIR DIR ... --out OUT [--tensorboard LOGDIR]   (stores that are parts of one grid, as one)
 i2nac-sweep compare DIR [DIR ...] --out OUT   (one Table 1, paired comparisons, heat maps over stores' sets.csv)
+                [--paper] [--slice alpha_v=V alpha_theta=T ...]   (also sets.csv of every group, the learning
+                curves of every set, the divergent-set rate per step size; a figure per (alpha_v, alpha_theta) slice)
 i2nac-sweep status DIR
 i2nac-sweep export DIR --set S --run R --out MODEL.zip   (a stored run's final state as an I2NAC/INAC model)
 
@@ -136,6 +138,22 @@ def _parser() -> argparse.ArgumentParser:
     compare.set_defaults(handler=_compare)
     compare.add_argument("folders", nargs="+", help="reported stores (each with manifest.json and sets.csv)")
     compare.add_argument("--out", required=True, help="folder for table1.md/.csv, paired.json, heatmap_*.png")
+    compare.add_argument(
+        "--paper",
+        action="store_true",
+        help="also sets.csv of every group, every group's learning curves from the block means "
+        "(curves_blocks_*.png, the paper's figure form) and the divergent-set rate per step size "
+        "(divergence_by_step_size.csv/.png)",
+    )
+    compare.add_argument(
+        "--slice",
+        nargs=2,
+        action="append",
+        default=None,
+        metavar=("alpha_v=V", "alpha_theta=T"),
+        help="a figure of one (alpha_v, alpha_theta) slice: every group's curves at each alpha on shared axes, and "
+        "the final reward against alpha (repeatable)",
+    )
     status = sub.add_parser("status", help="finished shards and checkpoints of a results folder (computes nothing)")
     status.set_defaults(handler=_status)
     status.add_argument("folder")
@@ -285,10 +303,14 @@ def _report(args: argparse.Namespace) -> int:
 
 
 def _compare(args: argparse.Namespace) -> int:
-    from sb3_i2nac.sweep.compare import write_comparison
+    from sb3_i2nac.sweep.compare import parse_slice, write_comparison
 
     try:
-        result = write_comparison(args.folders, args.out)
+        slices = [parse_slice(items) for items in args.slice or []]
+    except ValueError as err:
+        raise _UsageError(str(err)) from None
+    try:
+        result = write_comparison(args.folders, args.out, paper=args.paper, slices=slices)
     except ValueError as err:
         print(f"i2nac-sweep compare: {err}", file=sys.stderr)
         return 2
@@ -301,7 +323,8 @@ def _compare(args: argparse.Namespace) -> int:
             "sets (partly finished, or reported before it finished)",
             file=sys.stderr,
         )
-    print(json.dumps({"out": args.out, "table1": result["table1"], "figures": result["figures"]}, indent=2))
+    figures = result["figures"] + result["paper_figures"]
+    print(json.dumps({"out": args.out, "table1": result["table1"], "figures": figures}, indent=2))
     return 0
 
 

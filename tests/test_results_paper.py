@@ -545,3 +545,30 @@ def test_every_compare_folder_is_its_stores_recomputed():
         by_group = {t["group"]: t for t in json.loads(json.dumps(table1(rows, 100)))}  # the stores' order aside
         assert {t["group"]: t for t in summary["table1"]} == by_group, path
         assert summary["learning_speed"] == json.loads(json.dumps(learning_speed(groups))), path
+
+
+def test_ntd_vs_i2nac_readmes_give_median_noise_and_best_sets_beside_seed_1():
+    """The two NTD vs I2NAC folders' READMEs: the median and the run-noise counts beside the mean (paired.json,
+    recomputed from the sets.csv files), and at 8000 episodes the best sets as maxima beside their seed-1 values."""
+    for episodes in (2000, 8000):
+        ntd, i2nac = _by_triple(f"ntd_r10_e{episodes}"), _by_triple(f"i2nac_beta_alpha_r10_e{episodes}")
+        median, higher, lower = _recomputed_pair(ntd, i2nac)
+        (p,) = _pairs(f"ntd_vs_i2nac_beta_alpha_r10_e{episodes}").values()
+        assert p["mean_b_minus_a"] > median  # the mean is carried by the triples NTD loses by much
+        text = _flat(RESULTS / f"ntd_vs_i2nac_beta_alpha_r10_e{episodes}" / "README.md")
+        if episodes == 2000:
+            assert f"| median of the per-triple differences | {_signed(median)} |" in text
+            assert f"exceeds 1.96 × its own run noise: I2NAC higher / NTD higher | {higher} / {lower} |" in text
+            continue
+        assert f"(bootstrap over triples), median {_signed(median)}; the difference exceeds 1.96 × its own run" in text
+        assert f"noise in {higher} triples where I2NAC is higher, in {lower} where NTD is" in text
+        slow = {a: _by_triple("seed1_theta_slow_r10_e8000", a) for a in ("NTD", "I2NAC")}
+        cells = []
+        for name, rows in (("NTD", ntd), ("I2NAC", i2nac)):
+            alive = [t for t in rows if not rows[t]["divergent"]]
+            top = max(alive, key=lambda t, rows=rows: rows[t]["final_reward"])
+            cells.append((len(alive), slow[name][top]["final_reward"]))
+        assert (
+            f"maxima over {cells[0][0]} and {cells[1][0]} surviving sets of 10 noisy runs each; under seed 1 the same "
+            f"triples end at {cells[0][1]:.3f} and {cells[1][1]:.3f}" in text
+        )

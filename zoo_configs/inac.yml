@@ -95,6 +95,21 @@ InvertedPendulum-v5:
   n_steps: 1000
   policy_kwargs: "dict(net_arch=dict(pi=[64, 64], vf=[64, 64]), activation_fn=nn.Tanh, normalize_input=True, critic_features='observation')"
 
+InvertedDoublePendulum-v5:
+  n_timesteps: !!float 2e5
+  policy: 'MlpPolicy'
+  learning_rate: 1.0e-3
+  npg_learning_rate: 1.0e-3
+  critic_learning_rate: 1.0e-2
+  critic: 'normalized'
+  gamma: 0.99
+  trace_lambda: 0.9
+  warmup_episodes: 10
+  fourier_order: 3
+  scale_rewards: True
+  n_steps: 1000
+  policy_kwargs: "dict(net_arch=dict(pi=[64, 64], vf=[64, 64]), activation_fn=nn.Tanh, normalize_input=True, critic_features='observation')"
+
 Hopper-v5:
   n_timesteps: !!float 2e6
   policy: 'MlpPolicy'

@@ -110,6 +110,8 @@ InvertedDoublePendulum-v5:
   n_steps: 1000
   policy_kwargs: "dict(net_arch=dict(pi=[64, 64], vf=[64, 64]), activation_fn=nn.Tanh, normalize_input=True, critic_features='observation')"
 
+# Hopper-v5: with ent_coef 0.01 the policy learns to stand still for the whole 1000-step episode (about 975),
+# without it to hop forward and fall after about 140 steps (about 350); neither hops on (docs/benchmarks.md).
 Hopper-v5:
   n_timesteps: !!float 2e6
   policy: 'MlpPolicy'
@@ -122,5 +124,6 @@ Hopper-v5:
   warmup_episodes: 10
   fourier_order: 3
   scale_rewards: True
+  ent_coef: 0.01
   n_steps: 1000
   policy_kwargs: "dict(net_arch=dict(pi=[128, 128], vf=[128, 128]), activation_fn=nn.Tanh, normalize_input=True, critic_features='observation')"

@@ -1,21 +1,33 @@
-# The README's commands. Every target sets up its own virtual environment first.
+# The README's commands. Every target sets up its own virtual environment first: `make demo` the package alone
+# (BASE), the others with every extra (STAMP; `make setup`).
 PYTHON ?= python3
 VENV ?= .venv
 PY := $(VENV)/bin/python
+BASE := $(VENV)/.base
 STAMP := $(VENV)/.installed
+EXTRAS := dev,zoo,sweep,ray,mujoco
+# torch is installed first, its CPU build on any machine, so that resolving the package never pulls a CUDA build
+# (several GB): PyTorch's CPU wheel index as an extra index, where pip prefers its 2.13.0+cpu to PyPI's 2.13.0 (a
+# CUDA build on Linux; macOS wheels are CPU builds either way). An extra index, not --index-url, so that a
+# machine with its own package mirror or wheel folder still resolves; `make setup TORCH_INDEX=` leaves it out.
+TORCH_VERSION ?= 2.13.0
+TORCH_INDEX ?= https://download.pytorch.org/whl/cpu
 
 .PHONY: setup demo test lint format bench bench-mujoco clean
 
-# torch is installed first, pinned to the CPU build, so that resolving the package never pulls a CUDA build.
-$(STAMP): pyproject.toml
+$(BASE): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
-	$(PY) -m pip install "torch==2.13.0"
-	$(PY) -m pip install -e ".[dev,zoo,sweep,ray,mujoco]"
+	$(PY) -m pip install $(if $(TORCH_INDEX),--extra-index-url $(TORCH_INDEX) )"torch==$(TORCH_VERSION)"
+	$(PY) -m pip install -e .
+	touch $(BASE)
+
+$(STAMP): $(BASE)
+	$(PY) -m pip install -e ".[$(EXTRAS)]"
 	touch $(STAMP)
 
 setup: $(STAMP)
 
-demo: $(STAMP)
+demo: $(BASE)
 	$(PY) -m sb3_i2nac.demo
 
 test: $(STAMP)

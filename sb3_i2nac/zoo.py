@@ -3,7 +3,7 @@
 rl-zoo3 has no plugin mechanism for outside algorithms; its documented route is a launcher that adds the
 class to ``rl_zoo3.ALGOS`` (and, for ``-optimize``, a sampler and a converter to
 ``rl_zoo3.hyperparams_opt.HYPERPARAMS_SAMPLER`` / ``HYPERPARAMS_CONVERTER``) and then runs the zoo's own
-script. That is all this module does, so every rl-zoo3 option passes through unchanged::
+script (and the two additions below: ramps, trial 0), so every rl-zoo3 option passes through unchanged::
 
     i2nac-zoo train --algo i2nac --env CartPole-v1 -conf zoo_configs/i2nac.yml  # = python -m rl_zoo3.train ...
     i2nac-zoo enjoy --algo i2nac --env CartPole-v1 -f logs --no-render          # = python -m rl_zoo3.enjoy ...
@@ -18,11 +18,14 @@ module imports :mod:`sb3_i2nac`, which registers ``PendulumSwingUp-v0``; the zoo
 Tuning (``-optimize``) samples the paper's hyperparameters (see :func:`sample_i2nac_params`). A trial whose
 ``learn`` raises :class:`sb3_i2nac.DivergenceError` (a ``ValueError``) is pruned by the zoo's objective, which
 turns ``AssertionError``/``ValueError`` into ``optuna.TrialPruned``. The best trial's hyperparameters can be
-trained with ``train ... --storage FILE --study-name NAME --trial-id N`` (the zoo ignores ``--trial-id 0``).
+trained with ``train ... --storage FILE --study-name NAME --trial-id N``, trial 0 included: rl-zoo3 itself
+loads a trial only when ``trial_id`` is truthy, so ``--trial-id 0`` would train the YAML's entry unchanged
+without a word; the launcher loads trial 0 as the zoo loads any other (:func:`_with_trial_zero`).
 If no trial of the study completed, the zoo's final report fails; ``i2nac-zoo`` then says so and exits 1.
 
 rl-zoo3, optuna, requests and pandas (the last two imported by rl-zoo3 without being declared) are the
-optional ``zoo`` extra: ``pip install "sb3-i2nac[zoo]"``.
+optional ``zoo`` extra; the package is not on PyPI, so from a clone of the repository:
+``pip install -e ".[zoo]"``.
 """
 
 from __future__ import annotations
@@ -35,7 +38,7 @@ from typing import Any
 
 from sb3_i2nac import I2NAC, INAC, Ramp
 
-INSTALL_HINT = 'pip install "sb3-i2nac[zoo]"'
+INSTALL_HINT = 'pip install -e ".[zoo]" (from a clone of the repository)'
 #: Optuna's message when a study is asked for its best trial and none has completed
 NO_COMPLETED_TRIAL = "No trials are completed yet."
 
@@ -142,12 +145,43 @@ def _with_ramps(preprocess: Any) -> Any:
     return preprocess_schedules
 
 
+#: what the launcher prints when it loads ``--trial-id 0`` (rl-zoo3 prints "Loading from Optuna study..." for others)
+TRIAL_ZERO_MESSAGE = "Loading trial 0 from the Optuna study (i2nac-zoo: rl-zoo3 alone skips --trial-id 0)..."
+
+
+def _with_trial_zero(read: Any) -> Any:
+    """rl-zoo3's ``ExperimentManager.read_hyperparameters``, also loading ``--trial-id 0``.
+
+    The zoo merges a stored trial's hyperparameters into the YAML entry only ``if storage and study_name and
+    trial_id``, so trial 0 (falsy) is skipped. For trial 0 this loads the trial as the zoo loads any other
+    (``load_trial``, through the algorithm's converter) and merges it in the zoo's order: the YAML entry, then the
+    trial, then ``-params`` (passed to the zoo as ``custom_hyperparams`` on top of the trial's, restored after).
+    """
+
+    def read_hyperparameters(self: Any) -> Any:
+        if not (self.trial_id == 0 and self.storage and self.study_name):
+            return read(self)
+        print(TRIAL_ZERO_MESSAGE)
+        trial = self.load_trial(self.storage, self.study_name, 0)
+        custom = self.custom_hyperparams
+        self.custom_hyperparams = {**trial, **(custom or {})}
+        try:
+            return read(self)
+        finally:
+            self.custom_hyperparams = custom
+
+    read_hyperparameters.with_trial_zero = True  # type: ignore[attr-defined]  (register() is idempotent)
+    read_hyperparameters.wrapped = read  # type: ignore[attr-defined]  (the zoo's own, for the tests)
+    return read_hyperparameters
+
+
 SAMPLERS = {"i2nac": sample_i2nac_params, "inac": sample_inac_params}
 CONVERTERS = {"i2nac": convert_i2nac_params, "inac": convert_inac_params}
 
 
 def register() -> None:
-    """Add I2NAC/INAC, their samplers and converters to rl-zoo3's tables (idempotent).
+    """Add I2NAC/INAC, their samplers and converters to rl-zoo3's tables, ``ramp_<start>_<end>`` to its schedules
+    and ``--trial-id 0`` to its trial loading (idempotent).
 
     :raises ImportError: if rl-zoo3 (or one of its dependencies, e.g. optuna) is not installed
     """
@@ -160,6 +194,8 @@ def register() -> None:
     hyperparams_opt.HYPERPARAMS_CONVERTER.update(CONVERTERS)
     if not getattr(ExperimentManager._preprocess_schedules, "with_ramps", False):
         ExperimentManager._preprocess_schedules = staticmethod(_with_ramps(ExperimentManager._preprocess_schedules))
+    if not getattr(ExperimentManager.read_hyperparameters, "with_trial_zero", False):
+        ExperimentManager.read_hyperparameters = _with_trial_zero(ExperimentManager.read_hyperparameters)
 
 
 def _usage() -> str:

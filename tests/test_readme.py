@@ -7,6 +7,7 @@ import re
 import sys
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from sb3_i2nac import DEFAULTS
@@ -40,7 +41,7 @@ def test_every_python_block_is_tested():
         "sb3_i2nac import updates",
         "model.observe(",
         "PendulumSwingUpVecEnv(",
-        "learning_rate=Ramp(",
+        "RECOMMENDED as R",
     )
     for block in _python_blocks(README, *DOCS):
         assert sum(marker in block for marker in markers) == 1, block[:200]
@@ -63,13 +64,72 @@ def test_hyperparameter_table_matches_defaults():
             assert float(value) == float(DEFAULTS[name]), name
 
 
-def test_example_runs(tmp_path, monkeypatch):
+def _readme_example() -> str:
+    return next(block for block in _python_blocks() if "I2NAC.load" in block)
+
+
+def test_example_runs(tmp_path, monkeypatch, capsys):
+    """The README's example, its budget cut: the recommended setting, no log tables (no verbose), a printed score."""
+    from sb3_i2nac import Ramp
+    from sb3_i2nac.demo import RECOMMENDED as R
+
     monkeypatch.chdir(tmp_path)
-    example = next(block for block in _python_blocks() if "I2NAC.load" in block)
-    assert "model.learn(200_000" in example
-    exec(compile(example.replace("200_000", "2_000"), "README example", "exec"), {})  # budget cut for the test
+    example = _readme_example()
+    assert "model.learn(3_000_000" in example and "verbose" not in example
+    cut = example.replace("3_000_000", "2_000").replace("n_eval_episodes=10", "n_eval_episodes=1")
+    namespace: dict = {}
+    exec(compile(cut, "README example", "exec"), namespace)
     assert (tmp_path / "i2nac_pendulum.zip").exists()
     assert list((tmp_path / "runs").glob("I2NAC_*"))
+    model = namespace["model"]  # the loaded one: the recommended setting, saved and loaded
+    assert (model.critic, model.npg_learning_rate, model.beta) == (R["critic"], R["alpha"], R["beta"])
+    assert model.critic_learning_rate == R["alpha_v"] and model.num_timesteps == 2_000
+    assert model.learning_rate == Ramp(R["alpha_theta"], R["alpha_theta"] * R["alpha_theta_growth"])
+    printed = float(capsys.readouterr().out.strip().splitlines()[-1])
+    assert printed == namespace["mean_return"] / 1000 and -1.0 <= printed <= 1.0
+
+
+def test_example_is_the_races_seed_0():
+    """The README's example learns what the race's ``i2nac_recommended_vec`` seed 0 learned (the same parameters,
+    bit for bit, over a cut budget), and the numbers the README quotes of that contender are its seed files'."""
+    import json
+
+    sys.path.insert(0, str(ROOT / "benchmarks"))
+    import race
+
+    example = _readme_example()
+    setup = example[: example.index("model.learn(")].replace(', tensorboard_log="runs"', "")
+    namespace: dict = {}
+    exec(compile(setup, "README example", "exec"), namespace)
+    ours, theirs = namespace["model"], race._i2nac(0, race.recommended(), compiled=True)
+    ours.learn(3_000), theirs.learn(3_000)  # in the warm-up: the same theta0, then the same w and v from the same
+    assert ours.warmup_episodes == theirs.warmup_episodes  # episode starts and action noise
+    for name in ("theta", "value_weights"):
+        np.testing.assert_array_equal(getattr(ours.policy, name).numpy(), getattr(theirs.policy, name).numpy())
+    np.testing.assert_array_equal(ours.npg_estimate, theirs.npg_estimate)
+
+    folder = RACE / HEAD_TO_HEAD / "i2nac_recommended_vec"
+    seeds = [json.loads((folder / f"seed_{k}.json").read_text()) for k in range(10)]
+    from sb3_i2nac.demo import RECOMMENDED as R
+
+    ramp = [R["alpha_theta"], R["alpha_theta"] * R["alpha_theta_growth"]]
+    setting = {"npg_learning_rate": R["alpha"], "critic_learning_rate": R["alpha_v"], "learning_rate": {"ramp": ramp}}
+    assert seeds[0]["hyperparameters"] == {**setting, "beta": R["beta"], "critic": R["critic"]}
+    at = seeds[0]["at"]
+    reached = sum(s["reached"] and s["at"]["steps"] <= 3_000_000 for s in seeds)
+    text = _flat(README)
+    assert f"which reached 0.8 at {at['steps'] / 1e6:.1f} M steps ({at['score']:.2f}); {reached} of 10 seeds" in text
+    assert (at["steps"], round(at["score"], 2), reached) == (1_300_000, 0.94, 9)
+    # the time: 3 M steps at the guide's speed of I2NAC on the id (docs/bench/speed_paper_2026-12-16.json)
+    speed = json.loads((ROOT / "docs" / "bench" / "speed_paper_2026-12-16.json").read_text())
+    steps_per_s = speed["algorithms"]["i2nac"]["steps_per_s_median"]
+    assert f"about {3e6 / steps_per_s / 60:.1f} min of one core (the guide's {round(steps_per_s, -2):,.0f} env" in text
+    # the defaults' level: the guide's learning table (docs/bench/learning_defaults_2026-12-16.json)
+    learning = json.loads((ROOT / "docs" / "bench" / "learning_defaults_2026-12-16.json").read_text())
+    runs = learning["algorithms"]["i2nac"]["runs"]
+    train, evaluation = np.mean([[r["train_reward_per_step"], r["eval_reward_per_step"]] for r in runs], axis=0)
+    assert learning["steps"] == 300_000 and (f"{train:.3f}", f"{evaluation:.3f}") == ("-0.076", "-0.067")
+    assert f"spin the pendulum: −{-evaluation:.2f} per step after 300k steps" in text
 
 
 def test_vec_env_example_runs():
@@ -84,7 +144,7 @@ def test_ramp_example_runs():
     """The guide's growing-policy-step example, its budget cut: the ramp is the recommended one, read per rollout."""
     from sb3_i2nac import Ramp
 
-    block = next(block for block in _python_blocks(*DOCS) if "learning_rate=Ramp(" in block)
+    block = next(block for block in _python_blocks(*DOCS) if "RECOMMENDED as R" in block)
     assert "model.learn(3_000_000)" in block
     namespace: dict = {}
     exec(compile(block.replace("3_000_000", "2_000"), "docs/guide.md Ramp", "exec"), namespace)
@@ -1042,3 +1102,122 @@ def test_package_files():
     assert f"\n## {sb3_i2nac.__version__} (" in (ROOT / "CHANGELOG.md").read_text()
     assert (ROOT / "sb3_i2nac" / "py.typed").is_file()
     assert project["tool"]["setuptools"]["package-data"]["sb3_i2nac"] == ["py.typed"]
+
+
+# --- what a new user copies: the setup, the TensorBoard keys, the command blocks in their order -------------------
+
+
+def _make_variable(name: str) -> str:
+    return re.search(rf"^{name} \?= (.*)$", (ROOT / "Makefile").read_text(), flags=re.M).group(1).strip()
+
+
+@pytest.mark.skipif(__import__("shutil").which("make") is None, reason="needs make")
+def test_make_setup_installs_the_cpu_torch_first_and_demo_the_package_alone(tmp_path):
+    """``make -n``: the commands the setup would run in a fresh folder, in order; and the README's and the guide's
+    install line is the Makefile's (its torch version and PyTorch's CPU wheel index)."""
+    import subprocess
+
+    def commands(*args: str) -> list[str]:
+        make = ["make", "-n", "-B", *args, f"VENV={tmp_path}/v"]
+        out = subprocess.run(make, cwd=ROOT, capture_output=True, text=True)
+        assert out.returncode == 0, out.stderr
+        return out.stdout.replace(f"{tmp_path}/v", "VENV").splitlines()
+
+    version, index = _make_variable("TORCH_VERSION"), _make_variable("TORCH_INDEX")
+    assert (version, index) == ("2.13.0", "https://download.pytorch.org/whl/cpu")
+    torch = f'VENV/bin/python -m pip install --extra-index-url {index} "torch=={version}"'
+    base = ["python3 -m venv VENV", torch, "VENV/bin/python -m pip install -e .", "touch VENV/.base"]
+    assert commands("setup") == [*base, 'VENV/bin/python -m pip install -e ".[dev,zoo,sweep,ray,mujoco]"',
+                                 "touch VENV/.installed"]  # fmt: skip
+    assert commands("demo") == [*base, "VENV/bin/python -m sb3_i2nac.demo"]  # no extra for the demo
+    assert commands("setup", "TORCH_INDEX=")[1] == f'VENV/bin/python -m pip install "torch=={version}"'
+    line = f"pip install torch=={version} --extra-index-url {index}"
+    assert line in _flat(README) and line in (ROOT / "docs" / "guide.md").read_text()
+    extras = re.findall(r'^pip install -e "\.\[(\w+)\]"', (ROOT / "docs" / "guide.md").read_text(), flags=re.M)
+    assert extras == ["zoo", "ray", "mujoco", "dev"]  # one line per need, each an extra of pyproject.toml
+    tomllib = __import__("tomllib") if sys.version_info >= (3, 11) else pytest.importorskip("tomli")
+    declared = tomllib.loads((ROOT / "pyproject.toml").read_text())["project"]["optional-dependencies"]
+    assert set(extras) <= set(declared) and set(_make_variable_extras()) == set(declared)
+
+
+def _make_variable_extras() -> list[str]:
+    return re.search(r"^EXTRAS := (.*)$", (ROOT / "Makefile").read_text(), flags=re.M).group(1).split(",")
+
+
+def test_tensorboard_table_lists_every_key_the_model_records():
+    source = (ROOT / "sb3_i2nac" / "i2nac.py").read_text()
+    recorded = set(re.findall(r'(?:\brec|self\.logger\.record)\("([\w/]+)"', source))
+    guide = (ROOT / "docs" / "guide.md").read_text()
+    section = guide[guide.index("## TensorBoard") : guide.index("## The paper's pendulum")]
+    rows = re.findall(r"^\| (`[^|]+)\|", section, flags=re.M)  # each row's first cell: its keys
+    listed = {key for row in rows for key in re.findall(r"`([\w/]+)`", row)}
+    assert "train/policy_step_size" in recorded and len(recorded) >= 17  # (the regex finds them)
+    assert listed == recorded
+
+
+def _commands(doc: Path, program: str) -> list[list[str]]:
+    """The ``program`` commands of a doc's bash blocks, in order, continuation lines joined, comments dropped."""
+    import shlex
+
+    found = []
+    for block in re.findall(r"```bash\n(.*?)```", doc.read_text(), flags=re.S):
+        for line in block.replace("\\\n", " ").splitlines():
+            for part in line.split("&&"):
+                words = shlex.split(part, comments=True)
+                if words and words[0].endswith(program):
+                    found.append(words[1:])
+    return found
+
+
+def _option(words: list[str], name: str) -> str | None:
+    return words[words.index(name) + 1] if name in words else None
+
+
+def test_zoo_commands_work_in_their_order():
+    """docs/zoo.md's block: enjoy, record_video and -i use a run an earlier train made; --trial-id a study an
+    earlier -optimize made; record_video films an env that renders without pygame."""
+    import gymnasium as gym
+
+    import sb3_i2nac  # noqa: F401  (registers PendulumSwingUp-v0)
+
+    trained, studies = [], set()
+    commands = _commands(ROOT / "docs" / "zoo.md", "i2nac-zoo")
+    for words in commands:
+        command, env = words[0], _option(words, "--env")
+        if command in ("enjoy", "record_video"):
+            assert env in trained, words
+        if command == "record_video":
+            filmed = gym.make(env, render_mode="rgb_array")
+            filmed.reset(seed=0)
+            assert filmed.render().shape[-1] == 3  # (CartPole's would need pygame)
+        if _option(words, "-i"):
+            assert _option(words, "-i") == f"logs/i2nac/{env}_{trained.index(env) + 1}/{env}.zip", words
+        if _option(words, "--trial-id") is not None:
+            assert (_option(words, "--storage"), _option(words, "--study-name")) in studies, words
+        if command == "train" and "-optimize" in words:
+            studies.add((_option(words, "--storage"), _option(words, "--study-name")))
+        elif command == "train":
+            trained.append(env)
+    assert [w[0] for w in commands].count("record_video") == 1 and "--trial-id" in commands[-1]
+    assert _option(commands[-1], "--trial-id") == "0"
+
+
+def test_sweep_commands_work_in_their_order():
+    """docs/sweeps.md's blocks: the quick grid first; every store a command reads (report, export, status,
+    --continue-from, compare) made by an earlier run, and compared stores reported first."""
+    commands = _commands(ROOT / "docs" / "sweeps.md", "i2nac-sweep")
+    first = commands[0]
+    assert first[:2] == ["run", "zoo_configs/paper_grid.yml"]
+    assert (_option(first, "--runs"), _option(first, "--episodes")) == ("1", "150")
+    made, reported = set(), set()
+    for words in commands:
+        if words[0] == "run":
+            if _option(words, "--continue-from"):
+                assert _option(words, "--continue-from") in made, words
+            made.add(_option(words, "--out"))
+        elif words[0] in ("report", "export", "status"):
+            assert words[1] in made, words
+            reported |= {words[1]} if words[0] == "report" else set()
+        elif words[0] == "compare":
+            stores = words[1 : words.index("--out")]
+            assert set(stores) <= reported, words

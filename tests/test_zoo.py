@@ -79,7 +79,7 @@ def test_missing_zoo_exits_with_install_hint(monkeypatch, capsys):
         monkeypatch.setitem(sys.modules, name, None)
     assert zoo.main(["train", "--algo", "i2nac", "--env", PAPER_ENV]) == 1
     err = capsys.readouterr().err
-    assert 'pip install "sb3-i2nac[zoo]"' in err and "rl_zoo3" in err
+    assert 'pip install -e ".[zoo]" (from a clone of the repository)' in err and "rl_zoo3" in err
 
 
 def test_usage_and_unknown_command(capsys):
@@ -149,7 +149,7 @@ def test_sampler_ranges_and_converter_round_trip(algo):
 # --- the configs load through the zoo's own preprocessing ------------------------------------------------------
 
 
-def _experiment(tmp_path: Path, algo: str, env_id: str, config: Path, trained_agent: str = ""):
+def _experiment(tmp_path: Path, algo: str, env_id: str, config: Path, trained_agent: str = "", **kwargs):
     from rl_zoo3.exp_manager import ExperimentManager
 
     zoo.register()
@@ -163,6 +163,7 @@ def _experiment(tmp_path: Path, algo: str, env_id: str, config: Path, trained_ag
         trained_agent=trained_agent,
         seed=0,
         verbose=0,
+        **kwargs,
     )
 
 
@@ -389,6 +390,59 @@ def test_optimize_prunes_diverging_trial_and_trial_id_trains_a_trial(tmp_path):
     assert config["learning_rate"] == 1e-3 and "one_minus_gamma" not in config and "beta" not in config
     model = INAC.load(run / f"{PAPER_ENV}.zip")
     assert model.gamma == pytest.approx(0.98) and model.npg_learning_rate == 1e-2 and model.beta == 0.0
+
+
+def _trial(optuna, npg_learning_rate: float, learning_rate: float, beta_rule: str):
+    """A finished I2NAC trial of the sampler's parameters (what -optimize stores), made by hand."""
+    params = {"npg_learning_rate": npg_learning_rate, "learning_rate": learning_rate, "beta_rule": beta_rule}
+    params |= {"critic_learning_rate": 2e-3, "one_minus_gamma": 0.05, "trace_lambda": 0.7, "fourier_order": 5}
+    floats = optuna.distributions.FloatDistribution
+    distributions = {
+        "npg_learning_rate": floats(*zoo.NPG_LEARNING_RATE_RANGE, log=True),
+        "learning_rate": floats(*zoo.LEARNING_RATE_RANGE, log=True),
+        "critic_learning_rate": floats(*zoo.CRITIC_LEARNING_RATE_RANGE, log=True),
+        "one_minus_gamma": floats(*zoo.ONE_MINUS_GAMMA_RANGE, log=True),
+        "trace_lambda": optuna.distributions.CategoricalDistribution(list(zoo.TRACE_LAMBDA_CHOICES)),
+        "fourier_order": optuna.distributions.CategoricalDistribution(list(zoo.FOURIER_ORDER_CHOICES)),
+        "beta_rule": optuna.distributions.CategoricalDistribution(list(zoo.BETA_RULES)),
+    }
+    return optuna.trial.create_trial(params=params, distributions=distributions, value=1.0)
+
+
+@needs_zoo
+def test_trial_id_0_trains_trial_0(tmp_path, capsys):
+    """rl-zoo3 merges a stored trial only if ``trial_id`` is truthy; the launcher loads trial 0 like any other:
+    the YAML entry, then the trial (through the converter), then ``-params`` on top."""
+    import optuna
+    from rl_zoo3.exp_manager import ExperimentManager
+
+    storage_file = str(tmp_path / "study.log")
+    storage = optuna.storages.JournalStorage(optuna.storages.journal.JournalFileBackend(storage_file))
+    study = optuna.create_study(study_name="zero", storage=storage, direction="maximize")
+    study.add_trial(_trial(optuna, 3e-3, 7e-5, "10alpha"))  # trial 0
+    study.add_trial(_trial(optuna, 2e-2, 4e-6, "1"))  # trial 1
+    stored = {"storage": storage_file, "study_name": "zero"}
+    zoo.register()
+    entry = yaml.safe_load(CONFIGS["i2nac"].read_text())[PAPER_ENV]
+
+    model, saved = _experiment(tmp_path, "i2nac", PAPER_ENV, CONFIGS["i2nac"], trial_id=0, **stored).setup_experiment()
+    assert zoo.TRIAL_ZERO_MESSAGE in capsys.readouterr().out
+    assert (model.npg_learning_rate, model.beta, model.lr_schedule(1.0)) == (3e-3, 10 * 3e-3, 7e-5)
+    assert (model.critic_learning_rate, model.trace_lambda, model.fourier_order) == (2e-3, 0.7, 5)
+    assert model.gamma == pytest.approx(0.95, abs=1e-15) and saved["npg_learning_rate"] == 3e-3
+    assert model.critic == entry["critic"]  # the rest of the entry stays
+    # the zoo's own reading of the same arguments: trial 0 skipped, the entry unchanged
+    exp = _experiment(tmp_path, "i2nac", PAPER_ENV, CONFIGS["i2nac"], trial_id=0, **stored)
+    hyperparams, _ = ExperimentManager.read_hyperparameters.wrapped(exp)
+    assert hyperparams["npg_learning_rate"] == entry["npg_learning_rate"] != 3e-3
+    # -params on top of trial 0, and restored afterwards; trial 1 as the zoo loads it
+    exp = _experiment(tmp_path, "i2nac", PAPER_ENV, CONFIGS["i2nac"], trial_id=0, hyperparams={"beta": 0.5}, **stored)
+    model, _ = exp.setup_experiment()
+    assert (model.npg_learning_rate, model.beta) == (3e-3, 0.5) and exp.custom_hyperparams == {"beta": 0.5}
+    capsys.readouterr()
+    model, _ = _experiment(tmp_path, "i2nac", PAPER_ENV, CONFIGS["i2nac"], trial_id=1, **stored).setup_experiment()
+    assert (model.npg_learning_rate, model.beta, model.lr_schedule(1.0)) == (2e-2, 1.0, 4e-6)
+    assert zoo.TRIAL_ZERO_MESSAGE not in capsys.readouterr().out
 
 
 @needs_zoo

@@ -506,6 +506,11 @@ def _store_lines(part: dict[str, Any]) -> list[str]:
     return lines
 
 
+def table1_scope(runs: int, episodes: int) -> str:
+    """``"10 runs per set, 8000 episodes per run"``; ``"1 run per set, 1 episode per run"`` in the singular."""
+    return f"{runs} run{'s' if runs != 1 else ''} per set, {episodes} episode{'s' if episodes != 1 else ''} per run"
+
+
 def write_report(folders: str | Path | list[str | Path], out: str | Path | None = None) -> dict[str, Any]:
     """Write ``table1.csv``, ``table1.md``, ``divergence.json``, ``best_sets.json``, ``sets.csv`` and the
     figures of a store into ``out`` (default: the store's folder).
@@ -539,7 +544,7 @@ def write_report(folders: str | Path | list[str | Path], out: str | Path | None 
         writer = csv.DictWriter(fh, fieldnames=list(TABLE1_COLUMNS))
         writer.writeheader()
         writer.writerows(table)
-    lines = [f"# Table 1: rate of divergent sets ({grid.runs} runs per set, {grid.episodes} episodes per run)", ""]
+    lines = [f"# Table 1: rate of divergent sets ({table1_scope(grid.runs, grid.episodes)})", ""]
     if in_place:
         lines += _store_lines(parts[0])
     else:

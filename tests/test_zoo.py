@@ -34,6 +34,7 @@ ENVS = [
     "CartPole-v1",
     "Acrobot-v1",
     "InvertedPendulum-v5",
+    "InvertedDoublePendulum-v5",
     "Hopper-v5",
 ]
 PAPER_ENV = "PendulumSwingUp-v0"

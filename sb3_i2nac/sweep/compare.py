@@ -49,6 +49,7 @@ from sb3_i2nac.sweep.report import (
     slug,
     table1,
     table1_lines,
+    table1_scope,
     triple,
 )
 from sb3_i2nac.sweep.stats import Z95, bootstrap_mean_interval, sign_test_p, wilson_interval
@@ -644,7 +645,7 @@ def write_comparison(
         paper_figures.append(plot_slice(groups, out, alpha_v, alpha_theta, episodes, runs))
     stores = sorted({r["store"] for r in rows})
     lines = [
-        f"# Table 1 over {len(stores)} stores ({shared['runs']} runs per set, {shared['episodes']} episodes per run)",
+        f"# Table 1 over {len(stores)} stores ({table1_scope(runs, episodes)})",
         "",
         "Stores: " + ", ".join(f"`{s}`" for s in stores) + ".",
         "",

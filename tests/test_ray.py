@@ -206,8 +206,17 @@ def test_cli_without_ray_fails_before_compute(grid_file, tmp_path, monkeypatch, 
     monkeypatch.setitem(sys.modules, "ray", None)  # import ray raises ImportError
     out = tmp_path / "o"
     assert cli_main(["run", str(grid_file), "--out", str(out), "--executor", "ray"]) == 1
-    assert "pip install 'sb3-i2nac[ray]'" in capsys.readouterr().err
+    assert 'needs Ray: pip install -e ".[ray]" (from a clone of the repository)' in capsys.readouterr().err
     assert not out.exists()
+
+
+def test_the_install_hint_is_the_from_a_clone_form(capsys):
+    """The package is installed from a clone (it is not on PyPI): the error and ``run --help`` say so."""
+    assert ray_executor.INSTALL_HINT == 'pip install -e ".[ray]" (from a clone of the repository)'
+    with pytest.raises(SystemExit):
+        cli_main(["run", "--help"])
+    help_text = capsys.readouterr().out
+    assert f"needs Ray: {ray_executor.INSTALL_HINT}" in help_text and "sb3-i2nac[" not in help_text
 
 
 def test_cli_ray_options_are_checked_before_compute(grid_file, tmp_path, capsys):

@@ -28,6 +28,7 @@ import warnings
 
 from sb3_i2nac.sweep.executors import check_options
 from sb3_i2nac.sweep.grid import GridError, load_grid
+from sb3_i2nac.sweep.ray_executor import INSTALL_HINT as RAY_INSTALL_HINT
 from sb3_i2nac.sweep.shard import CHECKPOINT_SECONDS
 
 #: ``run_grid``'s options as ``i2nac-sweep run`` spells them (in the messages of ``check_options``)
@@ -115,7 +116,7 @@ def _parser() -> argparse.ArgumentParser:
         help="seconds between checkpoints of the shards in flight, which a rerun continues "
         f"(local executor; default {CHECKPOINT_SECONDS:g}, 0: after every episode)",
     )
-    ray_opts = run.add_argument_group("Ray executor (--executor ray; pip install 'sb3-i2nac[ray]')")
+    ray_opts = run.add_argument_group("Ray executor (--executor ray)", f"needs Ray: {RAY_INSTALL_HINT}")
     ray_opts.add_argument("--executor", choices=["local", "ray"], default="local", help="where the shards run")
     ray_opts.add_argument("--address", default=None, help="Ray cluster to join (auto, HOST:PORT); default: a local one")
     ray_opts.add_argument("--ray-num-cpus", type=int, default=None, help="CPUs of the local Ray runtime (default all)")

@@ -37,7 +37,7 @@ from sb3_i2nac.sweep.grid import Grid, parse_grid
 from sb3_i2nac.sweep.shard import SHARD_KEYS, code_fingerprint, run_shard
 from sb3_i2nac.sweep.store import check_shard_indices, lock_store, open_store, result_problem, store_shard
 
-INSTALL_HINT = "pip install 'sb3-i2nac[ray]'"
+INSTALL_HINT = 'pip install -e ".[ray]" (from a clone of the repository)'
 
 
 class RayNotInstalledError(ImportError):

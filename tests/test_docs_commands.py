@@ -1,0 +1,68 @@
+"""The ``i2nac-sweep`` commands the docs show run with today's CLI: every ``run``, ``report`` and ``compare`` line
+of a fenced shell block in a tracked Markdown file parses (no retired flag such as ``--compile``), and a ``run``
+line's grid file loads with its overrides."""
+
+from __future__ import annotations
+
+import re
+import shlex
+import subprocess
+from pathlib import Path
+
+import pytest
+
+from sb3_i2nac.sweep.cli import _key_values, _parser
+from sb3_i2nac.sweep.grid import load_grid
+
+ROOT = Path(__file__).resolve().parent.parent
+BLOCK = re.compile(r"```(?:bash|sh)\n(.*?)```", re.DOTALL)
+COMMAND = re.compile(r"i2nac-sweep (?:run|report|compare)\b.*")
+
+
+def docs_commands() -> list[tuple[str, str]]:
+    """``(file, command)`` for every i2nac-sweep run/report/compare command in a tracked Markdown file."""
+    names = subprocess.run(["git", "ls-files", "*.md"], cwd=ROOT, check=True, capture_output=True, text=True)
+    found = []
+    for name in names.stdout.split():
+        for block in BLOCK.findall((ROOT / name).read_text()):
+            for line in block.replace("\\\n", " ").splitlines():
+                line = re.sub(r"\s#.*", "", line)  # a trailing comment
+                for part in line.split("&&"):
+                    match = COMMAND.search(part)
+                    if match:
+                        found.append((name, re.sub(r"\$\{?s\}?", "1", match.group(0)).strip()))  # init_scale's $s
+    return found
+
+
+COMMANDS = docs_commands()
+
+
+def test_the_docs_show_commands():
+    assert len(COMMANDS) > 40 and any(f.startswith("docs/results/") for f, _ in COMMANDS)
+
+
+@pytest.mark.parametrize(("name", "command"), COMMANDS, ids=[f"{f}:{i}" for i, (f, _) in enumerate(COMMANDS)])
+def test_a_docs_command_runs_with_todays_cli(name, command):
+    argv = shlex.split(command)[1:]
+    try:
+        args = _parser().parse_args(argv)
+    except SystemExit:
+        pytest.fail(f"{name}: today's i2nac-sweep refuses `{command}`")
+    if args.command == "run":
+        grid = load_grid(
+            ROOT / args.config,
+            learner=_key_values(args.learner),
+            episodes=args.episodes,
+            runs=args.runs,
+            seed=args.seed,
+            beta_rules=args.beta_rules,
+            shard_size=args.shard_size,
+            algorithms=args.algorithms,
+            step_sizes=_key_values(args.step_sizes, "--step-sizes"),
+        )
+        assert grid.num_runs > 0
+
+
+def test_a_retired_flag_is_caught():
+    with pytest.raises(SystemExit):
+        _parser().parse_args(["run", "zoo_configs/paper_grid.yml", "--out", "o", "--compile"])

@@ -47,6 +47,11 @@ def test_every_python_block_is_tested():
         assert sum(marker in block for marker in markers) == 1, block[:200]
 
 
+def test_readme_is_a_front_door():
+    """The README stays short: at most 150 lines (the rest is in docs/)."""
+    assert len(README.read_text().splitlines()) <= 150
+
+
 def test_links_point_to_files():
     for path in (README, *DOCS, RESULTS_README, RACE_README):
         for target in re.findall(r"\]\(((?!https?:)[^)#]+)\)", path.read_text()):
@@ -170,6 +175,11 @@ def test_own_loop_example_runs(tmp_path, monkeypatch):
     assert (tmp_path / "own_loop.zip").exists()
 
 
+def triple_of(row: dict) -> tuple[float, float, float]:
+    """A sets.csv row's (alpha, alpha_v, alpha_theta), as floats."""
+    return float(row["alpha"]), float(row["alpha_v"]), float(row["alpha_theta"])
+
+
 def _sets(folder: str) -> list[dict]:
     import csv
 
@@ -197,6 +207,8 @@ def results_table_lines(episodes: int = RESULTS_EPISODES) -> list[str]:
 
     ntd, i2nac = _sets(f"ntd_r10_e{episodes}"), _sets(f"i2nac_beta_alpha_r10_e{episodes}")
     assert len(ntd) == len(i2nac) == 343 and {r["beta_rule"] for r in i2nac} == {"alpha"}
+    # the replication with the grid's seed 1 where the best sets lie (alpha_theta 1e-5, 5e-6), by algorithm and triple
+    seed1 = {(r["algorithm"], triple_of(r)): r for r in _sets(f"seed1_theta_slow_r10_e{episodes}")}
     cells: dict[str, list[str]] = {}
     for rows in (ntd, i2nac):
         div = [r for r in rows if r["divergent"] == "True"]
@@ -210,10 +222,15 @@ def results_table_lines(episodes: int = RESULTS_EPISODES) -> list[str]:
                 name, n = item.split(":")
                 counts[name] += int(n)
         cells.setdefault("quantity", []).append(" / ".join(str(counts[q]) for q in ("w", "theta", "v")))
-        best = max((r for r in rows if r["divergent"] == "False"), key=lambda r: float(r["final_reward"]))
-        mean, spread = float(best["final_reward"]), float(best["final_reward_std"])
-        cells.setdefault("best", []).append(f"{mean:.3f} ({spread:.3f})")
-    triple = lambda r: (float(r["alpha"]), float(r["alpha_v"]), float(r["alpha_theta"]))  # noqa: E731
+        surviving = [r for r in rows if r["divergent"] == "False"]
+        cells.setdefault("surviving", []).append(str(len(surviving)))
+        best = max(surviving, key=lambda r: float(r["final_reward"]))  # a maximum over many sets: seed 1 beside it
+        again = seed1[best["algorithm"], triple_of(best)]
+        assert again["divergent"] == "False" and again["beta_rule"] == best["beta_rule"]
+        cells.setdefault("best", []).append(
+            " · ".join(f"{float(r['final_reward']):.3f} ({float(r['final_reward_std']):.3f})" for r in (best, again))
+        )
+    triple = triple_of
     a, b = {triple(r): r for r in ntd}, {triple(r): r for r in i2nac}
     assert set(a) == set(b)
     only_a = sum(a[t]["divergent"] == "True" and b[t]["divergent"] == "False" for t in a)
@@ -232,7 +249,9 @@ def results_table_lines(episodes: int = RESULTS_EPISODES) -> list[str]:
         f"{sign_test_p(wins, losses):.2g}) |",
         f"| mean final reward, I2NAC − NTD, where both survive [95 % bootstrap] | | {diff.mean():+.3f} "
         f"[{low:+.3f}, {high:+.3f}] |",
-        f"| best set: final reward, mean (s.d.) of its 10 runs | {cells['best'][0]} | {cells['best'][1]} |",
+        f"| best set, the maximum over the {' / '.join(cells['surviving'])} surviving sets: final reward, mean (s.d.) "
+        "of its 10 runs · the same triple with the grid's [seed 1](docs/results/seed1_theta_slow_r10_e8000/) | "
+        f"{cells['best'][0]} | {cells['best'][1]} |",
     ]
 
 
@@ -572,11 +591,25 @@ def test_head_to_head_from_its_race_json():
     for name in ("i2nac_recommended_vec", "i2nac_recommended_engine"):
         for seed in range(10):
             assert scores(run(name, seed, True)) == scores(run(name, seed, False)), (name, seed)
-    # the claim's ratios: the recommended setting's median over all seeds against each PPO's
+    # the claim: the medians over all seeds, and their ratios as the brackets the evaluations allow (the last
+    # evaluation below 0.8 to the first at or above, race_brackets), not the ratio of the upper ends alone
     median = {name: race[name]["median_of_all"]["cpu_s"] for name in race}
     ramp, zoo, ppo = (median[n] for n in ("i2nac_recommended_vec", "ppo_zoo", "ppo_default"))
-    sentence = f"{ramp / zoo:.2f}× rl-zoo3's tuned PPO ({zoo:.0f} s) and {ramp / ppo:.2f}× PPO's defaults ({ppo:.0f} s)"
-    assert sentence in " ".join(text.split()), sentence
+    flat = " ".join(text.split())
+    sentence = (
+        f"reaches in a median {ramp:.0f} CPU s, rl-zoo3's tuned PPO in {zoo:.0f} s, PPO's defaults in {ppo:.0f} s. "
+        "Each time lies between two evaluations 50k steps apart"
+    )
+    assert sentence in flat, sentence
+    b = race_brackets()
+    assert {b[n]["eval_every"] for n in ("i2nac_recommended_vec", "ppo_zoo", "ppo_default")} == {50_000}
+    (r0, r1), (z0, z1), (p0, p1) = (b[n]["cpu_s"] for n in ("i2nac_recommended_vec", "ppo_zoo", "ppo_default"))
+    assert (r1, z1, p1) == (ramp, zoo, ppo)  # the brackets' upper ends are the medians quoted
+    sentence = (
+        f"from the last evaluation below 0.8 to the first at or above: {r0 / z1:.2f}–{r1 / z0:.2f}× tuned PPO's time "
+        f"and {r0 / p1:.2f}–{r1 / p0:.2f}× the defaults'"
+    )
+    assert sentence in flat, sentence
     machine = json.loads(run("ppo_zoo", 0, True).read_text())["machine"]
     assert machine["torch_cpu_capability"] and machine["stable_baselines3"]
 

@@ -66,3 +66,19 @@ def test_a_docs_command_runs_with_todays_cli(name, command):
 def test_a_retired_flag_is_caught():
     with pytest.raises(SystemExit):
         _parser().parse_args(["run", "zoo_configs/paper_grid.yml", "--out", "o", "--compile"])
+
+
+def test_sweeps_doc_shows_the_command_that_built_table1():
+    """docs/sweeps.md's ``compare --paper --slice`` command is the one docs/results/table1_r10_e8000 was built with,
+    and every file it says ``--paper`` and ``--slice`` write is in that folder."""
+    folder = "docs/results/table1_r10_e8000"
+
+    def compare_command(name: str) -> list[str]:
+        (command,) = [c for f, c in COMMANDS if f == name and f"--out {folder} " in c]
+        return shlex.split(command)[1:]
+
+    assert compare_command("docs/sweeps.md") == compare_command(f"{folder}/README.md")
+    text = (ROOT / "docs" / "sweeps.md").read_text()
+    for written in ("sets.csv", "divergence_by_step_size.csv", "slice_alpha_v-0.005_alpha_theta-5e-06.png"):
+        assert f"`{written}`" in text and (ROOT / folder / written).exists(), written
+    assert "`curves_blocks_<group>.png`" in text and list((ROOT / folder).glob("curves_blocks_*.png"))

@@ -1237,7 +1237,8 @@ def test_zoo_commands_work_in_their_order():
 
 def test_sweep_commands_work_in_their_order():
     """docs/sweeps.md's blocks: the quick grid first; every store a command reads (report, export, status,
-    --continue-from, compare) made by an earlier run, and compared stores reported first."""
+    --continue-from, compare) made by an earlier run, and compared stores reported first or committed reports
+    (a docs/results folder with its sets.csv and manifest.json, what compare reads)."""
     commands = _commands(ROOT / "docs" / "sweeps.md", "i2nac-sweep")
     first = commands[0]
     assert first[:2] == ["run", "zoo_configs/paper_grid.yml"]
@@ -1253,4 +1254,5 @@ def test_sweep_commands_work_in_their_order():
             reported |= {words[1]} if words[0] == "report" else set()
         elif words[0] == "compare":
             stores = words[1 : words.index("--out")]
-            assert set(stores) <= reported, words
+            committed = {s for s in stores if all((ROOT / s / name).exists() for name in ("sets.csv", "manifest.json"))}
+            assert set(stores) <= reported | committed, words

@@ -86,7 +86,7 @@ MountainCarContinuous-v0:
   n_steps: 999
   policy_kwargs: "dict(sigma0=1.0)"
 
-# gymnasium's MuJoCo tasks (pip install "sb3-i2nac[mujoco]"): deep networks, per step. The policy and a critic
+# gymnasium's MuJoCo tasks (in a clone: pip install -e ".[mujoco]"): deep networks, per step. The policy and a critic
 # network of two tanh layers (net_arch pi/vf), the policy fed the standardised observation and the critic too
 # (critic_features), rewards divided by the running std of the discounted return, the normalised critic step.
 # How these were chosen: docs/benchmarks.md (a small grid on one tuning seed per env, 300k-1M steps).

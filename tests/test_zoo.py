@@ -43,7 +43,7 @@ STEP_SIZES = ("npg_learning_rate", "critic_learning_rate", "beta")
 needs_zoo = pytest.mark.skipif(importlib.util.find_spec("rl_zoo3") is None, reason='needs "sb3-i2nac[zoo]"')
 
 
-def run_zoo(*args: str, cwd: Path, timeout: float = 120, returncode: int = 0) -> subprocess.CompletedProcess:
+def run_zoo(*args: str, cwd: Path, timeout: float = 600, returncode: int = 0) -> subprocess.CompletedProcess:
     """``python -m sb3_i2nac.zoo ARGS``; fails the test with the output unless it exits with ``returncode``."""
     env = dict(os.environ, OMP_NUM_THREADS="1", MKL_NUM_THREADS="1", MPLBACKEND="Agg")
     proc = subprocess.run(

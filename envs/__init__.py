@@ -15,7 +15,8 @@ import importlib
 from typing import TYPE_CHECKING, Any
 
 if TYPE_CHECKING:
-    from envs.pendulum import PendulumParams, PendulumSwingUpEnv, pendulum_reset, pendulum_step
+    from envs.params import PendulumParams
+    from envs.pendulum import PendulumSwingUpEnv, pendulum_reset, pendulum_step
     from envs.vec import PendulumSwingUpVecEnv
 
 __all__ = [
@@ -35,7 +36,7 @@ ENV_ID = "PendulumSwingUp-v0"
 MAX_EPISODE_STEPS = 1000
 
 _LAZY = {
-    "PendulumParams": "envs.pendulum",
+    "PendulumParams": "envs.params",  # the constants alone: no numba
     "PendulumSwingUpEnv": "envs.pendulum",
     "PendulumSwingUpVecEnv": "envs.vec",
     "pendulum_reset": "envs.pendulum",

@@ -1,8 +1,8 @@
 """Hyperparameters, once: the defaults, the rules a value must obey, and the population's shared settings.
 
-A leaf module (numpy and the env's constants only), read by both drivers — the SB3 algorithm
-(:mod:`sb3_i2nac.i2nac`) and the population engine (:mod:`sb3_i2nac.sweep.engine`) — and by the grid files'
-parser, so a value is accepted or refused with the same message wherever it is given.
+A leaf module (numpy and the env's constants only, :mod:`envs.params`: no numba, torch or SB3), read by both
+drivers — the SB3 algorithm (:mod:`sb3_i2nac.i2nac`) and the population engine (:mod:`sb3_i2nac.sweep.engine`)
+— and by the grid files' parser, so a value is accepted or refused with the same message wherever it is given.
 """
 
 from __future__ import annotations
@@ -12,7 +12,7 @@ from dataclasses import dataclass, field, fields
 from typing import Any
 
 from envs import MAX_EPISODE_STEPS
-from envs.pendulum import PendulumParams
+from envs.params import PendulumParams  # the constants, not the compiled dynamics (no numba)
 
 #: default hyperparameters, one source of truth (README table, zoo configs and the tests read them here)
 DEFAULTS: dict[str, Any] = {

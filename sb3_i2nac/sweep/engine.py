@@ -24,22 +24,18 @@ recorded.
 
 from __future__ import annotations
 
-import hashlib
 from typing import Any
 
 import numpy as np
 import torch as th
 
 from envs.pendulum import pendulum_spaces
-from sb3_i2nac import kernels as K
 from sb3_i2nac.config import CRITICS, DEFAULTS, POLICY_STEPS, LearnerSpec, alpha_theta_schedule
 from sb3_i2nac.policies import I2NACPolicy
 from sb3_i2nac.sweep.engine_kernels import population_run
+from sb3_i2nac.sweep.records import QUANTITIES, divergence_record_of, learner_key
 
 __all__ = ["CRITICS", "QUANTITIES", "LearnerSpec", "Population", "critic_codes", "divergence_record_of", "learner_key"]
-
-#: codes of the quantity that diverged first (``diverged_quantity``); -1: did not diverge
-QUANTITIES = K.QUANTITIES
 
 
 def critic_codes(critic: Any, k: int) -> np.ndarray:
@@ -58,13 +54,6 @@ def critic_codes(critic: Any, k: int) -> np.ndarray:
         else:
             raise ValueError(f"critic must hold names {CRITICS} or their codes 0..{len(CRITICS) - 1}, got {item!r}")
     return np.array(codes, dtype=np.int64)
-
-
-def learner_key(*parts: Any) -> int:
-    """A learner's 64-bit stream key from any parts (e.g. grid seed, step sizes, repetition): a hash of
-    their ``repr``, the same on every machine and Python version."""
-    digest = hashlib.sha256(":".join(repr(p) for p in parts).encode()).digest()
-    return int.from_bytes(digest[:8], "little")
 
 
 class Population:
@@ -381,13 +370,3 @@ class Population:
 
 #: the arrays of a population's state that its divergence record is made of
 _RECORD_ARRAYS = ("_final_episode", "_final_quantity", "members", "diverged_episode", "diverged_quantity")
-
-
-def divergence_record_of(state: dict[str, np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
-    """:meth:`Population.divergence_record` from a population's :meth:`~Population.state_dict` (e.g. a shard's
-    checkpoint): learners dropped by :meth:`~Population.compact` keep theirs in ``_final_episode`` and
-    ``_final_quantity``, the computed ones (rows ``members``) in ``diverged_episode`` and ``diverged_quantity``."""
-    episode, quantity = np.array(state["_final_episode"]), np.array(state["_final_quantity"])
-    episode[state["members"]] = state["diverged_episode"]
-    quantity[state["members"]] = state["diverged_quantity"]
-    return episode, quantity

@@ -16,7 +16,6 @@ from __future__ import annotations
 import os
 import signal
 import time
-import warnings
 from collections.abc import Callable, Iterable, Mapping
 from pathlib import Path
 from typing import Any
@@ -24,6 +23,8 @@ from typing import Any
 import numba
 
 from sb3_i2nac.sweep.grid import Grid, parse_grid
+from sb3_i2nac.sweep.progress import progress_bar
+from sb3_i2nac.sweep.ray_executor import check_ray_options, run_grid_ray
 from sb3_i2nac.sweep.shard import CHECKPOINT_SECONDS, run_shard
 from sb3_i2nac.sweep.store import (
     check_shard_indices,
@@ -31,8 +32,7 @@ from sb3_i2nac.sweep.store import (
     lock_store,
     open_store,
     partial_path,
-    plan_shards,
-    shard_path,
+    start_shards,
     store_shard,
 )
 
@@ -84,8 +84,6 @@ def check_options(
     if executor == "ray" and workers is not None:
         raise ValueError(f"{say('workers')} is for the local executor; the Ray runtime's CPUs set the parallelism")
     if executor == "ray":
-        from sb3_i2nac.sweep.ray_executor import check_ray_options
-
         check_ray_options(address, num_cpus, shards_per_task, max_retries, names)
     if threads is not None and (executor == "ray" or (workers or 1) > 1):
         raise ValueError(f"{say('threads')} is for one local worker (more workers, or Ray tasks, run one thread each)")
@@ -140,8 +138,6 @@ def run_grid(
         on_shard=on_shard,
     )
     if executor == "ray":
-        from sb3_i2nac.sweep.ray_executor import run_grid_ray
-
         return run_grid_ray(
             grid,
             out,
@@ -172,16 +168,6 @@ def run_grid(
                 _run_parallel(grid, out, todo, device, workers, checkpoint_seconds, bar, left)
         finally:
             bar.close()
-    return todo
-
-
-def start_shards(grid: Grid, out: Path, shards: list[int] | None) -> list[int]:
-    """The shards of ``shards`` (None: all) that the store lacks a sound file of, warning about each whose file
-    is there but unusable (:func:`~sb3_i2nac.sweep.store.plan_shards`): it is recomputed. The caller holds the
-    store's lock."""
-    todo, unusable = plan_shards(grid, out, shards)
-    for shard, reason in unusable.items():
-        warnings.warn(f"{shard_path(out, shard)}: {reason}; counted as missing, recomputing it", stacklevel=3)
     return todo
 
 
@@ -312,20 +298,3 @@ def _run_parallel(
         for process in list((getattr(pool, "_processes", None) or {}).values()):
             process.terminate()
         pool.shutdown(wait=True, cancel_futures=True)
-
-
-class _Quiet:
-    def update(self, n: int) -> None:
-        pass
-
-    def close(self) -> None:
-        pass
-
-
-def progress_bar(total: int, enabled: bool) -> Any:
-    """A bar of ``total`` learner-steps (``update(n)``, ``close()``; tqdm), or one that shows nothing."""
-    if not enabled:
-        return _Quiet()
-    from tqdm import tqdm
-
-    return tqdm(total=total, unit=" learner-steps", unit_scale=True, smoothing=0.1, mininterval=1.0)

@@ -21,7 +21,7 @@ A grid file (YAML; see ``zoo_configs/paper_grid.yml``) holds::
 ``beta`` entries are numbers or rules ``"<c>alpha"`` (``beta = c * alpha``), held to beta's own range: a
 finite number > 0 (an algorithm with ``beta`` is I2NAC; one without it is explicit, NTD, beta = 0), ``c``
 finite and > 0, no booleans, and no rule twice (``alpha`` and ``1alpha``, ``1`` and ``1.0`` are one rule).
-``critic`` picks the critic's step (:data:`~sb3_i2nac.sweep.engine.CRITICS`); an entry without it is
+``critic`` picks the critic's step (:data:`~sb3_i2nac.config.CRITICS`); an entry without it is
 TD(lambda), and a file that does not mention it keeps its fingerprint.
 The runs are enumerated in a fixed order (algorithm in file order, then beta rule, alpha, alpha_v,
 alpha_theta, run) and cut into consecutive shards of ``shard_size``; each run draws its random numbers
@@ -43,9 +43,9 @@ from typing import Any
 import numpy as np
 import yaml
 
-from envs.pendulum import pendulum_spaces
+from envs.params import pendulum_spaces
 from sb3_i2nac.config import CRITICS, LearnerSpec, nonnegative
-from sb3_i2nac.sweep.engine import learner_key
+from sb3_i2nac.sweep.records import learner_key
 
 TOP_KEYS = {"name", "episodes", "runs", "seed", "shard_size", "learner", "algorithms"}
 ALGO_KEYS = {"alpha", "alpha_v", "alpha_theta", "beta", "critic"}
@@ -451,7 +451,7 @@ def _validate_learner(learner: dict[str, Any]) -> None:
     except ValueError as err:
         raise GridError(f"learner.{err}") from None
     if spec.policy_kwargs:
-        from sb3_i2nac.policies import I2NACPolicy
+        from sb3_i2nac.policies import I2NACPolicy  # torch: loaded only for a grid that sets policy keywords
 
         try:
             I2NACPolicy(*pendulum_spaces(spec.env_params, np.float64), **spec.policy_kwargs)

@@ -32,10 +32,17 @@ from typing import Any
 
 import numpy as np
 
-from sb3_i2nac.sweep.executors import progress_bar, start_shards
 from sb3_i2nac.sweep.grid import Grid, parse_grid
+from sb3_i2nac.sweep.progress import progress_bar
 from sb3_i2nac.sweep.shard import SHARD_KEYS, code_fingerprint, run_shard
-from sb3_i2nac.sweep.store import check_shard_indices, lock_store, open_store, result_problem, store_shard
+from sb3_i2nac.sweep.store import (
+    check_shard_indices,
+    lock_store,
+    open_store,
+    result_problem,
+    start_shards,
+    store_shard,
+)
 
 INSTALL_HINT = 'pip install -e ".[ray]" (from a clone of the repository)'
 

@@ -15,8 +15,8 @@ from typing import Any
 
 import numpy as np
 
-from sb3_i2nac.sweep.engine import QUANTITIES
 from sb3_i2nac.sweep.grid import Grid, parse_grid
+from sb3_i2nac.sweep.records import QUANTITIES
 from sb3_i2nac.sweep.stats import wilson_interval
 from sb3_i2nac.sweep.store import NotAStoreError, load_results, read_manifest, shard_path
 

@@ -3,8 +3,10 @@
 A shard is a slice of the grid's runs (:meth:`~sb3_i2nac.sweep.grid.Grid.shard_runs`) computed by one
 population (:func:`population_for`); :func:`run_shard` is a pure function of (grid, shard): the same arrays
 (:data:`SHARD_KEYS`) wherever, on however many threads, and however often checkpointed and resumed it ran.
-Where those arrays and the checkpoints are written: :mod:`sb3_i2nac.sweep.store`. Who runs the shards:
-:mod:`sb3_i2nac.sweep.executors`.
+Where those arrays are written: :mod:`sb3_i2nac.sweep.store`; the checkpoints' file:
+:mod:`sb3_i2nac.sweep.checkpoint`. Who runs the shards: :mod:`sb3_i2nac.sweep.executors`. The engine (numba, torch)
+is imported by the first population (:func:`population_for`): the store, and the report through it, import this
+module without loading it.
 
 The code fingerprint (:func:`code_fingerprint`) names the code a result depends on: a checkpoint is resumed
 only by the code that wrote it, a stored shard is stamped with it (:func:`computed_by`), and a Ray task
@@ -14,16 +16,20 @@ refuses to run on a node whose code differs from the driver's.
 from __future__ import annotations
 
 import hashlib
+import importlib.metadata
 import time
 import warnings
 from collections.abc import Callable
 from pathlib import Path
+from typing import TYPE_CHECKING
 
-import numba
 import numpy as np
 
-from sb3_i2nac.sweep.engine import Population
+from sb3_i2nac.sweep.checkpoint import Checkpoint
 from sb3_i2nac.sweep.grid import Grid
+
+if TYPE_CHECKING:
+    from sb3_i2nac.sweep.engine import Population
 
 #: what a shard's result says it is: its grid's fingerprint and its index (with ``runs`` and ``run_keys``, the
 #: store's check that a shard file belongs where it lies; shards stored before they existed lack them)
@@ -45,7 +51,8 @@ def _hash_sources() -> str:
     import envs
     import sb3_i2nac
 
-    digest = hashlib.sha256(f"numba {numba.__version__} numpy {np.__version__}".encode())
+    numba_version = importlib.metadata.version("numba")  # numba.__version__, without importing numba
+    digest = hashlib.sha256(f"numba {numba_version} numpy {np.__version__}".encode())
     for package in (sb3_i2nac, envs):
         root = Path(package.__file__).parent
         for path in sorted(root.rglob("*.py")):
@@ -81,7 +88,10 @@ def checkpoint_identity(grid: Grid, shard: int, device: str) -> dict[str, str]:
 
 def population_for(grid: Grid, runs: np.ndarray, device: str = "cpu") -> Population:
     """The population engine for the given global runs of the grid (their step sizes, critics and random-stream
-    keys, the grid's settings)."""
+    keys, the grid's settings). The engine (numba, torch) is imported here, by the first population: the store's
+    readers and the report import this module without loading it."""
+    from sb3_i2nac.sweep.engine import Population
+
     hp = grid.hyperparameters(runs)
     return Population(
         hp["alpha"],
@@ -112,8 +122,6 @@ def run_shard(
     (0: after every episode). The caller removes it once the result is stored. The result does not depend on
     whether, when or how often the shard was checkpointed and resumed.
     """
-    from sb3_i2nac.sweep.store import Checkpoint  # (imported here: the store imports this module)
-
     runs = grid.shard_runs(shard)
     population = population_for(grid, runs, device)
     rewards = np.full((len(runs), grid.episodes), np.nan)
@@ -157,8 +165,6 @@ def run_shard(
 def _resume(path: Path, grid: Grid, shard: int, population: Population, rewards: np.ndarray) -> None:
     """Load ``path`` into ``population`` and ``rewards`` if it is this shard's checkpoint; else warn and leave
     both untouched (the shard starts over): every check runs before anything is loaded."""
-    from sb3_i2nac.sweep.store import Checkpoint
-
     if not path.exists():
         return
     try:

@@ -10,7 +10,7 @@ The store is a folder::
 A shard file says what it is: ``grid_fingerprint`` (its grid's :meth:`~sb3_i2nac.sweep.grid.Grid.fingerprint`),
 ``shard`` (its index), ``runs`` (its global run indices) and ``run_keys`` (their random-stream keys); and holds,
 for its runs, ``rewards`` (runs x episodes, average reward per step, nan after a divergence),
-``diverged_episode`` (-1: never), ``diverged_quantity`` (index into :data:`~sb3_i2nac.sweep.engine.QUANTITIES`,
+``diverged_episode`` (-1: never), ``diverged_quantity`` (index into :data:`~sb3_i2nac.sweep.records.QUANTITIES`,
 -1: never), the final ``theta``, ``w`` and ``v`` of every run that did not diverge (``final_theta`` ..., nan
 rows otherwise; :func:`export_run`), and ``code``, the code and device that computed it
 (:func:`~sb3_i2nac.sweep.shard.computed_by`). A killed run loses at most the shards in flight; rerun with the
@@ -34,7 +34,8 @@ state and its rewards so far are written atomically to ``DIR/partial/shard_00000
 (:func:`~sb3_i2nac.sweep.shard.run_shard`); a rerun continues the shard from there, bit for bit as if it had
 not stopped, and removes the file once the shard is stored. A checkpoint written by other code (see
 :func:`~sb3_i2nac.sweep.shard.code_fingerprint`) or of another grid is not resumed: the shard starts over,
-with a warning that says why. Every reader of a checkpoint reads it through :class:`Checkpoint`.
+with a warning that says why. Every reader of a checkpoint reads it through
+:class:`~sb3_i2nac.sweep.checkpoint.Checkpoint`.
 
 A finished store is not lost when its runs turn out too short: :func:`continue_store` starts a store of the
 same grid at more episodes from it (``i2nac-sweep run ... --episodes 4000 --continue-from OLD``): each of
@@ -49,17 +50,15 @@ Who writes the store: :func:`~sb3_i2nac.sweep.executors.run_grid`; who reads it:
 from __future__ import annotations
 
 import contextlib
-import dataclasses
 import json
 import os
 import socket
-import tempfile
 import time
 import warnings
 import zipfile
 from collections.abc import Iterable, Iterator
 from pathlib import Path
-from typing import Any, ClassVar
+from typing import Any
 
 import numpy as np
 
@@ -68,7 +67,7 @@ try:
 except ImportError:  # pragma: no cover - not POSIX: stores are not locked
     fcntl = None  # type: ignore[assignment]
 
-from sb3_i2nac.sweep.engine import Population, divergence_record_of
+from sb3_i2nac.sweep.checkpoint import FILE_MODE, UNREADABLE, Checkpoint, write_atomic, write_text_atomic
 from sb3_i2nac.sweep.grid import Grid, GridError, parse_grid
 from sb3_i2nac.sweep.shard import (
     FINAL_KEYS,
@@ -106,6 +105,7 @@ __all__ = [
     "result_problem",
     "shard_path",
     "shards_to_run",
+    "start_shards",
     "store_shard",
     "store_status",
     "stored_shards",
@@ -114,8 +114,6 @@ __all__ = [
 
 #: the store's lock file (``DIR/.lock``; :func:`lock_store`)
 LOCK_FILE = ".lock"
-#: what reading a file that is missing, truncated, corrupt or not an ``.npz`` raises
-_UNREADABLE: tuple[type[BaseException], ...] = (OSError, ValueError, KeyError, EOFError, zipfile.BadZipFile)
 #: the small entries of a shard file read to tell what it is (:func:`check_shard_file`)
 _IDENTITY_ENTRIES = ("grid_fingerprint", "shard", "runs", "run_keys")
 
@@ -150,47 +148,6 @@ def partial_path(out: Path, shard: int) -> Path:
     return Path(out) / "partial" / f"shard_{shard:05d}.npz"
 
 
-def _file_mode() -> int:
-    """The mode ``open()`` gives a new file: 0o666 less the umask (``mkstemp``'s files are 0o600)."""
-    mask = os.umask(0o022)
-    os.umask(mask)
-    return 0o666 & ~mask
-
-
-#: the mode of the store's files (read once, at import: the umask is process-wide)
-_FILE_MODE = _file_mode()
-
-
-def write_atomic(path: Path, arrays: dict[str, np.ndarray]) -> None:
-    """Write an ``.npz`` so that the file either does not exist or is complete (mode as ``open()`` gives)."""
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=path.stem, suffix=".tmp")
-    try:
-        os.fchmod(fd, _FILE_MODE)
-        with os.fdopen(fd, "wb") as fh:
-            np.savez(fh, **arrays)
-            fh.flush()
-            os.fsync(fh.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
-
-
-def _write_text_atomic(path: Path, text: str) -> None:
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=path.stem, suffix=".tmp")
-    try:
-        os.fchmod(fd, _FILE_MODE)
-        with os.fdopen(fd, "w") as fh:
-            fh.write(text)
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
-
-
 # --- the lock --------------------------------------------------------------------------------------------------
 
 #: the stores whose lock this process holds: resolved folder -> [lock file descriptor, depth]
@@ -215,7 +172,7 @@ def lock_store(out: str | Path) -> Iterator[None]:
         finally:
             _HELD[key][1] -= 1
         return
-    fd = os.open(out / LOCK_FILE, os.O_RDWR | os.O_CREAT, _FILE_MODE)
+    fd = os.open(out / LOCK_FILE, os.O_RDWR | os.O_CREAT, FILE_MODE)
     try:
         if fcntl is not None:
             try:
@@ -368,7 +325,7 @@ def read_shard(grid: Grid, out: str | Path, shard: int) -> dict[str, np.ndarray]
     try:
         with np.load(path) as data:
             arrays = {key: data[key] for key in data.files}
-    except _UNREADABLE as err:
+    except UNREADABLE as err:
         raise _unreadable(path, err) from None
     problem = result_problem(grid, shard, arrays)
     if problem is not None:
@@ -397,7 +354,7 @@ def check_shard_file(grid: Grid, out: str | Path, shard: int) -> None:
                     shapes[info.filename.removesuffix(".npy")] = header(fh)[0]
         with np.load(path) as data:
             arrays = {key: data[key] for key in _IDENTITY_ENTRIES if key in data.files}
-    except _UNREADABLE as err:
+    except UNREADABLE as err:
         raise _unreadable(path, err) from None
     problem = result_problem(grid, shard, arrays, shapes)
     if problem is not None:
@@ -448,6 +405,16 @@ def plan_shards(grid: Grid, out: Path, shards: Iterable[int] | None = None) -> t
     return todo, {i: unusable[i] for i in todo if i in unusable}
 
 
+def start_shards(grid: Grid, out: Path, shards: list[int] | None) -> list[int]:
+    """The shards of ``shards`` (None: all) that the store lacks a sound file of, warning about each whose file
+    is there but unusable (:func:`plan_shards`): it is recomputed. The caller holds the
+    store's lock."""
+    todo, unusable = plan_shards(grid, out, shards)
+    for shard, reason in unusable.items():
+        warnings.warn(f"{shard_path(out, shard)}: {reason}; counted as missing, recomputing it", stacklevel=3)
+    return todo
+
+
 def shards_to_run(grid: Grid, out: Path, shards: Iterable[int] | None = None) -> list[int]:
     """The shards still missing from the store: all of the grid's, or those of ``shards`` (each once, in order);
     a shard whose file is unusable is missing. Raises ``ValueError`` for an index outside the grid."""
@@ -467,65 +434,6 @@ def store_shard(grid: Grid, out: Path, shard: int, arrays: dict[str, np.ndarray]
 
 
 # --- checkpoints -----------------------------------------------------------------------------------------------
-
-
-@dataclasses.dataclass
-class Checkpoint:
-    """A shard in flight, as its file ``DIR/partial/shard_00000.npz`` holds it: the file's one reader and writer.
-
-    In the file: ``identity/<key>`` (strings: :func:`~sb3_i2nac.sweep.shard.checkpoint_identity`, what the
-    shard must be to resume it), ``population/<key>`` (:meth:`~sb3_i2nac.sweep.engine.Population.state_dict`)
-    and ``rewards`` (runs x the episodes done).
-    """
-
-    identity: dict[str, str]
-    state: dict[str, np.ndarray]
-    rewards: np.ndarray
-
-    #: what reading a checkpoint that is missing, truncated or not ours raises
-    UNREADABLE: ClassVar[tuple[type[BaseException], ...]] = _UNREADABLE
-
-    @classmethod
-    def of(cls, population: Population, rewards: np.ndarray, identity: dict[str, str]) -> Checkpoint:
-        """The checkpoint of ``population`` now (``rewards``: all episodes' array; the episodes done are kept)."""
-        return cls(dict(identity), population.state_dict(), rewards[:, : population.episode])
-
-    @property
-    def episode(self) -> int:
-        """Episodes done."""
-        return int(self.state["episode"])
-
-    def divergence_record(self) -> tuple[np.ndarray, np.ndarray]:
-        """``(diverged_episode, diverged_quantity)`` so far of all the shard's learners (-1: not diverged)."""
-        return divergence_record_of(self.state)
-
-    def write(self, path: Path) -> None:
-        """Write the file atomically (:func:`write_atomic`)."""
-        arrays = {f"population/{key}": value for key, value in self.state.items()}
-        arrays.update({f"identity/{key}": np.array(value) for key, value in self.identity.items()})
-        arrays["rewards"] = self.rewards
-        write_atomic(Path(path), arrays)
-
-    @staticmethod
-    def episodes_in(path: Path) -> int:
-        """Episodes done in the file's checkpoint, reading that one entry only (an npz member loads on access);
-        raises one of :attr:`UNREADABLE` as :meth:`read` does."""
-        with np.load(path) as data:
-            return int(data["population/episode"])
-
-    @staticmethod
-    def grid_of(path: Path) -> str:
-        """The fingerprint of the grid the file's checkpoint belongs to, reading that one entry only."""
-        with np.load(path) as data:
-            return str(data["identity/grid"])
-
-    @classmethod
-    def read(cls, path: Path) -> Checkpoint:
-        """Read the file; raises one of :attr:`UNREADABLE` when it is missing, truncated or not a checkpoint."""
-        with np.load(path) as data:
-            identity = {key.split("/", 1)[1]: str(data[key]) for key in data.files if key.startswith("identity/")}
-            state = {key.split("/", 1)[1]: data[key] for key in data.files if key.startswith("population/")}
-            return cls(identity, state, data["rewards"])
 
 
 def checkpoint_episodes(out: Path, shard: int) -> int:
@@ -572,7 +480,7 @@ def open_store(grid: Grid, out: Path, continued_from: dict[str, Any] | None = No
                     continue  # the stored file is unusable: the checkpoint still counts
                 done.unlink(missing_ok=True)
         if not exists:
-            _write_text_atomic(manifest, json.dumps(record, indent=2) + "\n")  # keep the file order: it orders the runs
+            write_text_atomic(manifest, json.dumps(record, indent=2) + "\n")  # keep the file order: it orders the runs
 
 
 def _check_manifest(grid: Grid, out: Path) -> None:
@@ -599,14 +507,14 @@ def _check_adoptable(grid: Grid, out: Path) -> None:
         try:
             with np.load(path) as data:
                 found = str(data["grid_fingerprint"]) if "grid_fingerprint" in data.files else None
-        except _UNREADABLE:
+        except UNREADABLE:
             continue
         if found != mine:
             foreign.append((path, found))
     for path in sorted((out / "partial").glob("shard_*.npz")):
         try:
             found = Checkpoint.grid_of(path)
-        except _UNREADABLE:
+        except UNREADABLE:
             continue
         if found != mine:
             foreign.append((path, found))

@@ -44,6 +44,10 @@ CRITICS = ("td", "implicit", "normalized", "obgd")
 #: Stream AC(lambda)'s actor step along the trace, ``theta += s delta e`` with ObGD's bound (not a natural step)
 POLICY_STEPS = ("natural", "kl", "obgd")
 
+#: the learned quantities by divergence code (``kernels.learner_step``'s return value; -1: not diverged), as the
+#: SB3 driver's errors and the engine's records name them
+QUANTITIES = ("w", "theta", "v")
+
 
 def nonnegative(name: str, value: Any) -> float:
     """A step size or regulariser as a float >= 0; numeric strings (e.g. YAML's ``1e-3``) are accepted."""

@@ -98,7 +98,7 @@ def test_moved_names_have_one_definition() -> None:
     assert engine.learner_key is records.learner_key
     assert engine.divergence_record_of is records.divergence_record_of
     assert engine.QUANTITIES is records.QUANTITIES
-    assert records.QUANTITIES == K.QUANTITIES  # the kernels' divergence codes, named
+    assert records.QUANTITIES is K.QUANTITIES  # the kernels' divergence codes, named once (config)
     assert store.Checkpoint is checkpoint.Checkpoint and store.write_atomic is checkpoint.write_atomic
     # the code fingerprint reads numba's version from its metadata (no numba import): the same string
     assert importlib.metadata.version("numba") == numba.__version__

@@ -12,6 +12,7 @@ from __future__ import annotations
 import math
 from collections import namedtuple
 
+from sb3_i2nac.config import QUANTITIES  # noqa: F401  (the names of learner_step's return codes)
 from sb3_i2nac.kernels._compile import kernel
 
 #: what a learner learns and keeps between steps: the policy's ``theta``, the NPG estimate ``w``, the critic's
@@ -131,10 +132,6 @@ def policy_step_size(policy_step, alpha_theta, fisher_mean, fisher_weight, dampi
             return alpha_theta / math.sqrt((fisher_mean / fisher_weight if fisher_mean > 0.0 else 0.0) + damping_w_w)
         return 0.0
     return alpha_theta
-
-
-#: the learned quantities by divergence code (:func:`learner_step`'s return value; the engine's record)
-QUANTITIES = ("w", "theta", "v")
 
 
 @kernel

@@ -14,11 +14,9 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["QUANTITIES", "divergence_record_of", "learner_key"]
+from sb3_i2nac.config import QUANTITIES  # the divergence codes' names, defined once
 
-#: codes of the quantity that diverged first (``diverged_quantity``; -1: did not diverge): the kernels' own
-#: codes (``sb3_i2nac.kernels.QUANTITIES``, which the SB3 driver reads; a test holds the two equal)
-QUANTITIES = ("w", "theta", "v")
+__all__ = ["QUANTITIES", "divergence_record_of", "learner_key"]
 
 
 def learner_key(*parts: Any) -> int:

@@ -283,6 +283,8 @@ def summarise(runs: list[dict[str, Any]]) -> dict[str, Any]:
         "seeds": sorted(r["seed"] for r in runs),
         "steps": sorted({r["steps_done"] for r in runs}),
         "final_eval": mean_interval(finals),
+        # each seed's best evaluation (a policy that learned and then lost it shows here, not in final_eval)
+        "best_eval": mean_interval([max(p["mean"] for p in r["evaluations"]) for r in runs if r["evaluations"]]),
         "last_10pct_training": mean_interval([x for x in map(final_training_return, runs) if not math.isnan(x)]),
         # how long the late episodes last: a policy that stands still lasts 1000 steps at about 1 per step
         "last_10pct_length": mean_interval(
@@ -313,13 +315,14 @@ def report(out: Path) -> dict[str, Any]:
                 runs_of.setdefault(env_dir.name, {})[folder.name] = runs
                 table.setdefault(env_dir.name, {})[folder.name] = summarise(runs)
     (out / "table.json").write_text(json.dumps(table, indent=2) + "\n")
-    lines = ["| env | contender | seeds | steps | final evaluation, mean [95 % CI] | last 10 % of training "
-             "episodes | their length | diverged | CPU s per 1M steps |",
-             "|---|---|---:|---:|---:|---:|---:|---:|---:|"]  # fmt: skip
+    lines = ["| env | contender | seeds | steps | final evaluation, mean [95 % CI] | best evaluation | last 10 % of "
+             "training episodes | their length | diverged | CPU s per 1M steps |",
+             "|---|---|---:|---:|---:|---:|---:|---:|---:|---:|"]  # fmt: skip
     for env_id, contenders in table.items():
         for name, s in contenders.items():
             steps = "/".join(f"{x / 1e6:g}M" for x in s["steps"])
-            cells = [env_id, name, str(len(s["seeds"])), steps, _fmt(s["final_eval"]), _fmt(s["last_10pct_training"]),
+            cells = [env_id, name, str(len(s["seeds"])), steps, _fmt(s["final_eval"]), _fmt(s["best_eval"]),
+                     _fmt(s["last_10pct_training"]),
                      _fmt(s["last_10pct_length"]), str(s["diverged"]), f"{s['cpu_s_per_1m_steps']:.0f}"]  # fmt: skip
             lines.append("| " + " | ".join(cells) + " |")
     (out / "table.md").write_text("\n".join(lines) + "\n")

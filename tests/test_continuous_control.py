@@ -93,11 +93,16 @@ def test_report_on_synthetic_runs(bench, tmp_path):
     assert s["seeds"] == [0, 1, 2] and s["diverged"] == 1 and s["errors"] == 0
     # a diverged run counts with what it reached (its last evaluation): 300, 500, 50
     assert s["final_eval"]["n"] == 3 and s["final_eval"]["mean"] == pytest.approx(850 / 3)
+    assert s["best_eval"]["mean"] == pytest.approx(850 / 3)  # each seed's best: 300, 500, 50
     assert s["last_10pct_training"]["mean"] == pytest.approx(statistics.fmean([15.0, 16.0, 17.0]))
     assert s["cpu_s_per_1m_steps"] == 200.0
     md = (tmp_path / "table.md").read_text().splitlines()
     assert s["last_10pct_length"]["mean"] == 50.0 and s["last_10pct_length"]["ci95"] == [50.0, 50.0]
-    assert md[2].startswith("| Hopper-v5 | i2nac | 3 | 0.001M | 283 [") and md[2].endswith("| 50 [50, 50] | 1 | 200 |")
+    assert (
+        md[2].startswith("| Hopper-v5 | i2nac | 3 | 0.001M | 283 [")
+        and "] | 283 [" in md[2]
+        and md[2].endswith("| 50 [50, 50] | 1 | 200 |")
+    )
     assert json.loads((tmp_path / "table.json").read_text()) == table
     assert (tmp_path / "Hopper-v5.png").stat().st_size > 0
 
@@ -109,3 +114,21 @@ def test_cli_refuses_bad_arguments(bench, capsys):
     with pytest.raises(SystemExit):
         bench.main([])
     assert "give --envs to run, or --report" in capsys.readouterr().err
+
+
+MUJOCO = ROOT / "docs" / "bench" / "mujoco"
+
+
+@pytest.mark.parametrize("folder", ["table", "2026-12-21_hopper_tuning", "2026-12-21_hopper_1m", "2026-12-21_streamac"])
+def test_committed_tables_are_their_runs_report_and_on_the_results_page(bench, folder, tmp_path):
+    """Each committed MuJoCo folder's table.md is what --report makes of its JSON files now, and every row of
+    it stands verbatim in docs/benchmarks.md (a number edited by hand in either fails here)."""
+    import shutil
+
+    shutil.copytree(MUJOCO / folder, tmp_path / folder, ignore=shutil.ignore_patterns("*.png", "table.*"))
+    bench.report(tmp_path / folder)
+    rebuilt = (tmp_path / folder / "table.md").read_text()
+    assert rebuilt == (MUJOCO / folder / "table.md").read_text()
+    page = (ROOT / "docs" / "benchmarks.md").read_text()
+    rows = [line for line in rebuilt.splitlines()[2:] if line.startswith("| ")]
+    assert rows and all(row in page for row in rows), [row for row in rows if row not in page]

@@ -106,6 +106,7 @@ InvertedPendulum-v5:
   n_steps: 1000
   policy_kwargs: "dict(net_arch=dict(pi=[64, 64], vf=[64, 64]), activation_fn=nn.Tanh, normalize_input=True, critic_features='observation')"
 
+# InvertedDoublePendulum-v5: not solved (about 370 at 200k on the tuning seed; 9,000 is solved): docs/benchmarks.md.
 InvertedDoublePendulum-v5:
   n_timesteps: !!float 2e5
   policy: 'MlpPolicy'
@@ -119,6 +120,7 @@ InvertedDoublePendulum-v5:
   warmup_episodes: 10
   fourier_order: 3
   scale_rewards: True
+  ent_coef: 0.01
   n_steps: 1000
   policy_kwargs: "dict(net_arch=dict(pi=[64, 64], vf=[64, 64]), activation_fn=nn.Tanh, normalize_input=True, critic_features='observation')"
 

@@ -112,8 +112,9 @@ InvertedDoublePendulum-v5:
   n_steps: 1000
   policy_kwargs: "dict(net_arch=dict(pi=[64, 64], vf=[64, 64]), activation_fn=nn.Tanh, normalize_input=True, critic_features='observation')"
 
-# Hopper-v5: with ent_coef 0.01 the policy learns to stand still for the whole 1000-step episode (about 975),
-# without it to hop forward and fall after about 140 steps (about 350); neither hops on (docs/benchmarks.md).
+# Hopper-v5: I2NAC ends at 988 [752, 1223] after 1M steps (3 seeds; Stream AC(lambda) publishes 2173 at 2M):
+# standing and slow forward motion, most episodes the full 1000 steps; without ent_coef it hops forward and
+# falls after about 140 steps (about 350). INAC with these settings collapses (docs/benchmarks.md).
 Hopper-v5:
   n_timesteps: !!float 2e6
   policy: 'MlpPolicy'

@@ -148,8 +148,8 @@ class I2NAC(OnPolicyAlgorithm):
     :param verbose: 0 none, 1 info, 2 debug
     :param seed: seed of the networks' initialisation, the action noise and the envs
     :param device: accepted for SB3 compatibility; the per-step updates of these small networks run on the
-        CPU (latency-bound), so another device is replaced by "cpu" with a warning. The population engine
-        is the GPU path.
+        CPU (latency-bound), so another device is replaced by "cpu" with a warning (the population engine,
+        for many learners at once, runs on the CPU's cores too).
     """
 
     policy_aliases: ClassVar[dict[str, type[BasePolicy]]] = {"MlpPolicy": I2NACPolicy}

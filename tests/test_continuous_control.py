@@ -119,7 +119,17 @@ def test_cli_refuses_bad_arguments(bench, capsys):
 MUJOCO = ROOT / "docs" / "bench" / "mujoco"
 
 
-@pytest.mark.parametrize("folder", ["table", "2026-12-21_hopper_tuning", "2026-12-21_hopper_1m", "2026-12-21_streamac"])
+@pytest.mark.parametrize(
+    "folder",
+    [
+        "table",
+        "2026-12-21_hopper_tuning",
+        "2026-12-21_hopper_1m",
+        "2026-12-21_streamac",
+        "2026-12-21_hopper_2m",
+        "2026-12-21_idp_tuning",
+    ],
+)
 def test_committed_tables_are_their_runs_report_and_on_the_results_page(bench, folder, tmp_path):
     """Each committed MuJoCo folder's table.md is what --report makes of its JSON files now, and every row of
     it stands verbatim in docs/benchmarks.md (a number edited by hand in either fails here)."""
@@ -132,3 +142,44 @@ def test_committed_tables_are_their_runs_report_and_on_the_results_page(bench, f
     page = (ROOT / "docs" / "benchmarks.md").read_text()
     rows = [line for line in rebuilt.splitlines()[2:] if line.startswith("| ")]
     assert rows and all(row in page for row in rows), [row for row in rows if row not in page]
+
+
+def test_readme_mujoco_line_is_the_tables(bench):
+    """The README's MuJoCo line quotes the committed table: I2NAC's final evaluation with its interval, INAC's
+    mean, the seeds and the budget of each env."""
+    table = json.loads((MUJOCO / "table" / "table.json").read_text())
+    line = next(x for x in (ROOT / "README.md").read_text().splitlines() if x.startswith("**MuJoCo**"))
+    for env_id in ("InvertedPendulum-v5", "Hopper-v5"):
+        i2nac, inac = table[env_id]["i2nac"], table[env_id]["inac"]
+        steps = f"{i2nac['steps'][0] // 1000}k" if i2nac["steps"][0] < 1e6 else f"{i2nac['steps'][0] // 10**6}M"
+        quoted = (f"{env_id} {bench._fmt(i2nac['final_eval'])} at {steps} ({len(i2nac['seeds'])} seeds; "
+                  f"INAC {inac['final_eval']['mean']:.0f}")  # fmt: skip
+        assert quoted in line, quoted
+
+
+def test_the_2m_run_repeats_the_table_seed_then_plateaus():
+    """docs/benchmarks.md: the 2M run's first 1M steps are the table's seed 0 evaluation for evaluation (the
+    budget changes nothing before it is reached), then it stays in [997, 1069] and ends at 1055 in 1000-step
+    episodes."""
+    long = json.loads((MUJOCO / "2026-12-21_hopper_2m" / "Hopper-v5" / "i2nac" / "seed_0.json").read_text())
+    short = json.loads((MUJOCO / "table" / "Hopper-v5" / "i2nac" / "seed_0.json").read_text())
+    assert [p["mean"] for p in long["evaluations"][:20]] == [p["mean"] for p in short["evaluations"]]
+    late = [p["mean"] for p in long["evaluations"] if p["steps"] >= 1_050_000]
+    assert (round(min(late)), round(max(late)), round(late[-1])) == (997, 1069, 1055)
+    assert long["evaluations"][-1]["lengths"] == [1000] * 10
+
+
+def test_the_results_pages_speed_numbers_are_the_files():
+    """docs/benchmarks.md's time section: the learner's microseconds and the end-to-end rate from the committed
+    speed_deep JSON, and I2NAC's CPU seconds per 1M env steps against the public Stream AC(lambda) code's."""
+    page = (ROOT / "docs" / "benchmarks.md").read_text()
+    speed = json.loads((ROOT / "docs" / "bench" / "speed_deep_2026-12-21.json").read_text())
+    w128 = speed["widths"]["128"]
+    assert f"{w128['learner_us_per_step']:.0f} µs per step at 2×128" in page
+    assert f"{w128['i2nac_steps_per_s']:,.0f} env steps per second, {100 * w128['i2nac_over_env_loop']:.0f} %" in page
+    assert f"the {speed['env_loop_steps_per_s']:,.0f} of a do-nothing policy" in page
+    ours = json.loads((MUJOCO / "table" / "table.json").read_text())["Hopper-v5"]["i2nac"]["cpu_s_per_1m_steps"]
+    theirs = json.loads((MUJOCO / "2026-12-21_streamac" / "table.json").read_text())["Hopper-v5"]["stream_ac"]
+    ratio = theirs["cpu_s_per_1m_steps"] / ours
+    assert f"I2NAC {ours:.0f} ({1e6 / ours:,.0f} env steps per CPU second)" in page
+    assert f"I2NAC runs {ratio:.1f}× as many env steps per CPU" in page

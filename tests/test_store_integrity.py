@@ -250,13 +250,25 @@ def test_the_lock_is_held_for_the_block_reentrant_and_released(tmp_path):
         run_grid(parse_grid(TINY, episodes=5), tmp_path / "store", progress=False)
 
 
+def _ctrl_c_as_in_a_terminal() -> None:
+    """In the child before exec: SIGINT at its default and unblocked, as a command started from a terminal has
+    it (a child inherits an ignored or blocked SIGINT, and Python then installs no KeyboardInterrupt handler; in
+    the full suite an earlier test's libraries can leave the pytest process so, and the run ignored the Ctrl-C)."""
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+    signal.pthread_sigmask(signal.SIG_UNBLOCK, {signal.SIGINT})
+
+
 def test_ctrl_c_during_run_says_how_to_resume(tmp_path):
     """Finding 9: Ctrl-C during run printed a traceback. Now one line says to rerun the same command, and
     the rerun resumes from the last checkpoint to the results of an uninterrupted run."""
     learner = {"warmup_episodes": 1, "episode_steps": 30_000}
     straight, store, cmd = straight_run_and_cli(tmp_path, episodes=8, shard_size=20, learner=learner)
     proc = subprocess.Popen(
-        [*cmd, "--checkpoint-seconds", "0"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True
+        [*cmd, "--checkpoint-seconds", "0"],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        preexec_fn=_ctrl_c_as_in_a_terminal,
     )
     try:
         deadline = time.time() + 120

@@ -3,6 +3,7 @@ number they quote is recomputed from the committed files it comes from."""
 
 from __future__ import annotations
 
+import os
 import re
 import sys
 from pathlib import Path
@@ -1151,8 +1152,10 @@ def test_make_setup_installs_the_cpu_torch_first_and_demo_the_package_alone(tmp_
     import subprocess
 
     def commands(*args: str) -> list[str]:
-        make = ["make", "-n", "-B", *args, f"VENV={tmp_path}/v"]
-        out = subprocess.run(make, cwd=ROOT, capture_output=True, text=True)
+        make = ["make", "--no-print-directory", "-n", "-B", *args, f"VENV={tmp_path}/v"]
+        # run as from a shell: under `make test` (CI) the outer make's MAKELEVEL/MAKEFLAGS would pass on
+        env = {k: v for k, v in os.environ.items() if k not in ("MAKELEVEL", "MAKEFLAGS", "MFLAGS", "MAKEOVERRIDES")}
+        out = subprocess.run(make, cwd=ROOT, capture_output=True, text=True, env=env)
         assert out.returncode == 0, out.stderr
         return out.stdout.replace(f"{tmp_path}/v", "VENV").splitlines()
 

@@ -45,6 +45,7 @@ from sb3_i2nac.sweep.report import (
     _group_key,
     block_layout,
     check_parts,
+    draw_set_panels,
     read_sets_csv,
     slug,
     table1,
@@ -418,30 +419,8 @@ def plot_block_curves(groups: dict[str, list[dict[str, Any]]], out: Path, episod
         cols = min(4, len(thetas))
         nrows = -(-len(thetas) // cols)
         fig, axes = plt.subplots(nrows, cols, figsize=(3.4 * cols, 2.6 * nrows + 0.7), squeeze=False, sharey=True)
-        values = [v for r in members for v in r["blocks"]]
-        low, high = (min(values), max(values)) if values else (-1.0, 1.0)
-        pad = 0.08 * max(high - low, 0.1)
-        for ax, theta in zip(axes.flat, thetas, strict=False):
-            mine = [r for r in members if r["alpha_theta"] == theta]
-            for r in mine:
-                y = np.asarray(r["blocks"])
-                (line,) = ax.plot(x_all[: len(y)], y, lw=0.7, alpha=0.7)
-                if r["divergent"] and len(y):
-                    ax.plot([r["first_diverged_episode"] + 1], [y[-1]], marker="x", ms=4, color=line.get_color())
-            firsts = [r["first_diverged_episode"] + 1 for r in mine if r["divergent"]]
-            ax.plot(firsts, [low - 0.6 * pad] * len(firsts), "|", color="k", ms=6, alpha=0.5)
-            early = sum(f <= warmup for f in firsts)
-            ax.axvspan(0, warmup, color="0.92", lw=0)
-            ax.set_title(f"alpha_theta={theta:g}: {len(firsts)}/{len(mine)} divergent ({early} in warm-up)", fontsize=8)
-            ax.set_ylim(low - pad, high + pad)
-            ax.set_xlim(0, episodes)
-            ax.tick_params(labelsize=7)
-        for ax in axes.flat[len(thetas) :]:
-            ax.axis("off")
-        for ax in axes[-1]:
-            ax.set_xlabel("episode", fontsize=8)
-        for ax in axes[:, 0]:
-            ax.set_ylabel("average reward per step", fontsize=8)
+        draw_set_panels(axes, members, thetas, warmup, episodes, lw=0.7, alpha=0.7,
+                        curve=lambda r: (x_all[: len(r["blocks"])], np.asarray(r["blocks"])))  # fmt: skip
         divergent = sum(r["divergent"] for r in members)
         fig.suptitle(
             f"{name}: {len(members)} sets, {divergent} divergent ({100 * divergent / len(members):.1f} %)\nevery set: "

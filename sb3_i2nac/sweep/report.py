@@ -413,6 +413,43 @@ def trailing_mean(curve: np.ndarray, window: int) -> np.ndarray:
     return (sums[ends] - sums[starts]) / (ends - starts)
 
 
+def _trailing_curve(row: dict[str, Any], window: int) -> tuple[np.ndarray, np.ndarray]:
+    smooth = trailing_mean(row["curve"], window)
+    return np.arange(1, len(smooth) + 1), smooth
+
+
+def draw_set_panels(axes: Any, members: list[dict[str, Any]], thetas: list[float], warmup: int, x_max: int,
+                    lw: float, alpha: float, curve: Any) -> None:  # fmt: skip
+    """The panels of a group's learning-curve figure (:func:`plot_curves`, ``compare.plot_block_curves``): per
+    alpha_theta every set's ``curve(row) -> (x, y)`` up to its first divergence, an x there and a rug of first
+    divergences at the bottom (a set that diverged in its first episode has no curve), the warm-up shaded, one
+    y-range for all panels; unused panels off, the outer axes labelled."""
+    curves = [curve(r) for r in members]
+    values = [v for _, y in curves for v in y]
+    low, high = (min(values), max(values)) if values else (-1.0, 1.0)
+    pad = 0.08 * max(high - low, 0.1)
+    for ax, theta in zip(axes.flat, thetas, strict=False):
+        mine = [(r, xy) for r, xy in zip(members, curves, strict=True) if r["alpha_theta"] == theta]
+        for r, (x, y) in mine:
+            (line,) = ax.plot(x, y, lw=lw, alpha=alpha)
+            if r["divergent"] and len(y):
+                ax.plot([r["first_diverged_episode"] + 1], [y[-1]], marker="x", ms=4, color=line.get_color())
+        firsts = [r["first_diverged_episode"] + 1 for r, _ in mine if r["divergent"]]
+        ax.plot(firsts, [low - 0.6 * pad] * len(firsts), "|", color="k", ms=6, alpha=0.5)
+        early = sum(f <= warmup for f in firsts)
+        ax.axvspan(0, warmup, color="0.92", lw=0)
+        ax.set_title(f"alpha_theta={theta:g}: {len(firsts)}/{len(mine)} divergent ({early} in warm-up)", fontsize=8)
+        ax.set_ylim(low - pad, high + pad)
+        ax.set_xlim(0, x_max)
+        ax.tick_params(labelsize=7)
+    for ax in axes.flat[len(thetas) :]:
+        ax.axis("off")
+    for ax in axes[-1]:
+        ax.set_xlabel("episode", fontsize=8)
+    for ax in axes[:, 0]:
+        ax.set_ylabel("average reward per step", fontsize=8)
+
+
 def plot_curves(rows: list[dict[str, Any]], out: Path, warmup_episodes: int = 0) -> list[Path]:
     """One PNG per algorithm and beta rule, one panel per alpha_theta: every set's mean curve (a trailing mean
     over ``episodes / 50`` episodes, which keeps a set's first episodes) up to the first episode any of its
@@ -433,32 +470,8 @@ def plot_curves(rows: list[dict[str, Any]], out: Path, warmup_episodes: int = 0)
         fig, axes = plt.subplots(
             nrows, cols, figsize=(max(7.0, 3.4 * cols), 2.6 * nrows + 0.5), squeeze=False, sharey=True
         )
-        values = [v for r in members for v in trailing_mean(r["curve"], window)]
-        low, high = (min(values), max(values)) if values else (-1.0, 1.0)
-        pad = 0.08 * max(high - low, 0.1)
-        for ax, theta in zip(axes.flat, thetas, strict=False):
-            mine = [r for r in members if r["alpha_theta"] == theta]
-            for r in mine:
-                smooth = trailing_mean(r["curve"], window)
-                x = np.arange(1, len(smooth) + 1)
-                (line,) = ax.plot(x, smooth, lw=0.6, alpha=0.6)
-                if r["divergent"] and len(smooth):
-                    ax.plot([r["first_diverged_episode"] + 1], [smooth[-1]], marker="x", ms=4, color=line.get_color())
-            # every divergence also on a rug at the bottom (a set that diverged in its first episode has no curve)
-            firsts = [r["first_diverged_episode"] + 1 for r in mine if r["divergent"]]
-            ax.plot(firsts, [low - 0.6 * pad] * len(firsts), "|", color="k", ms=6, alpha=0.5)
-            early = sum(f <= warmup_episodes for f in firsts)
-            ax.axvspan(0, warmup_episodes, color="0.92", lw=0)
-            ax.set_title(f"alpha_theta={theta:g}: {len(firsts)}/{len(mine)} divergent ({early} in warm-up)", fontsize=8)
-            ax.set_ylim(low - pad, high + pad)
-            ax.set_xlim(0, longest)
-            ax.tick_params(labelsize=7)
-        for ax in axes.flat[len(thetas) :]:
-            ax.axis("off")
-        for ax in axes[-1]:
-            ax.set_xlabel("episode", fontsize=8)
-        for ax in axes[:, 0]:
-            ax.set_ylabel("average reward per step", fontsize=8)
+        draw_set_panels(axes, members, thetas, warmup_episodes, longest, lw=0.6, alpha=0.6,
+                        curve=lambda r, w=window: _trailing_curve(r, w))  # fmt: skip
         divergent = sum(r["divergent"] for r in members)
         fig.suptitle(
             f"{name}: {len(members)} sets, {divergent} divergent ({100 * divergent / len(members):.1f} %)\nmean over "

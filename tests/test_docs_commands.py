@@ -11,7 +11,7 @@ from pathlib import Path
 
 import pytest
 
-from sb3_i2nac.sweep.cli import _key_values, _parser
+from sb3_i2nac.sweep.cli import _grid_options, _parser
 from sb3_i2nac.sweep.grid import load_grid
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -49,17 +49,7 @@ def test_a_docs_command_runs_with_todays_cli(name, command):
     except SystemExit:
         pytest.fail(f"{name}: today's i2nac-sweep refuses `{command}`")
     if args.command == "run":
-        grid = load_grid(
-            ROOT / args.config,
-            learner=_key_values(args.learner),
-            episodes=args.episodes,
-            runs=args.runs,
-            seed=args.seed,
-            beta_rules=args.beta_rules,
-            shard_size=args.shard_size,
-            algorithms=args.algorithms,
-            step_sizes=_key_values(args.step_sizes, "--step-sizes"),
-        )
+        grid = load_grid(ROOT / args.config, **_grid_options(args))  # the options as `run` passes them
         assert grid.num_runs > 0
 
 

@@ -25,6 +25,7 @@ import argparse
 import json
 import sys
 import warnings
+from typing import Any
 
 from sb3_i2nac.sweep.executors import check_options
 from sb3_i2nac.sweep.grid import GridError, load_grid
@@ -47,6 +48,21 @@ FLAGS = {
 
 class _UsageError(Exception):
     """Arguments that do not go together: ``main`` reports them as argparse does (usage, exit code 2)."""
+
+
+def _grid_options(args: argparse.Namespace) -> dict[str, Any]:
+    """``run``'s options as :func:`load_grid`'s keyword arguments (the grid file's overrides); ``ValueError``
+    naming a malformed ``--learner`` or ``--step-sizes`` pair."""
+    return {
+        "learner": _key_values(args.learner),
+        "episodes": args.episodes,
+        "runs": args.runs,
+        "seed": args.seed,
+        "beta_rules": args.beta_rules,
+        "shard_size": args.shard_size,
+        "algorithms": args.algorithms,
+        "step_sizes": _key_values(args.step_sizes, "--step-sizes"),
+    }
 
 
 def _key_values(items: list[str] | None, flag: str = "--learner") -> dict[str, object] | None:
@@ -206,22 +222,11 @@ def _run(args: argparse.Namespace) -> int:
     }
     try:  # before anything is loaded or written
         check_options(args.executor, **options, continue_from=args.continue_from, names=FLAGS)
-        overrides = _key_values(args.learner)
-        step_sizes = _key_values(args.step_sizes, "--step-sizes")
+        grid_options = _grid_options(args)
     except ValueError as err:
         raise _UsageError(str(err)) from None
     try:
-        grid = load_grid(
-            args.config,
-            learner=overrides,
-            episodes=args.episodes,
-            runs=args.runs,
-            seed=args.seed,
-            beta_rules=args.beta_rules,
-            shard_size=args.shard_size,
-            algorithms=args.algorithms,
-            step_sizes=step_sizes,
-        )
+        grid = load_grid(args.config, **grid_options)
     except (GridError, OSError) as err:
         print(f"i2nac-sweep: {args.config}: {err}", file=sys.stderr)
         return 2

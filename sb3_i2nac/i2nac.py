@@ -560,7 +560,7 @@ class I2NAC(OnPolicyAlgorithm):
             fisher_rate=float(self.fisher_rate),
             critic_kappa=float(self.critic_kappa),
             fisher_damping=float(self.fisher_damping),
-            policy_kappa=float(getattr(self, "policy_kappa", DEFAULTS["policy_kappa"])),
+            policy_kappa=float(self.policy_kappa),
         )
         reward_scale = (self.scale_rewards, self.return_trace, self.reward_scale_stats, buf.rewards,
                         float(self.ent_coef), buf.neg_logp)  # fmt: skip

@@ -49,7 +49,7 @@ class _StepBuffers:
         per_row = 1 if policy.is_discrete else policy.action_dim
         order = int(policy.value_basis.order)
         self.n_envs = n_envs
-        self.acts = np.empty(sum(policy.layout.sizes))
+        self.acts = np.empty(policy.layout.acts_size)
         self.grad, self.grad_next = np.empty(max(policy.layout.sizes)), np.empty(max(policy.layout.sizes))
         self.noise = np.empty(per_row)
         self.action, self.env_action = np.empty((n_envs, per_row)), np.empty((n_envs, per_row))
@@ -63,8 +63,9 @@ class _StepBuffers:
         self.e_new, self.z_new = np.empty((n_envs, n_params)), np.empty((n_envs, n_v))
         self.w_new, self.v_new, self.theta_new = np.empty(n_params), np.empty(n_v), np.empty(n_params)
         critic_sizes = (1,) if policy.critic_layout is None else policy.critic_layout.sizes  # grad_v: phi if linear
+        critic_acts = 1 if policy.critic_layout is None else policy.critic_layout.acts_size
         # the critic network's scratch: input, layer activations, two gradient rows, dV/dv per row, V(s), V(s')
-        self.critic_scratch = (np.empty(critic_sizes[0]), np.empty(sum(critic_sizes)), np.empty(max(critic_sizes)),
+        self.critic_scratch = (np.empty(critic_sizes[0]), np.empty(critic_acts), np.empty(max(critic_sizes)),
                                np.empty(max(critic_sizes)), np.empty((n_envs, n_v)), np.empty(n_envs),
                                np.empty(n_envs))  # fmt: skip
         self.stats = np.zeros(6)  # sums of delta, delta^2, eta, critic step size; a diverged norm; policy step

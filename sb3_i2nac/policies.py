@@ -43,7 +43,7 @@ from sb3_i2nac.fourier import DEFAULT_MAX_FEATURES, FourierBasis
 
 Array = Any
 
-ACTIVATIONS = ("sigmoid", "tanh", "relu")  # kernel codes: their index
+ACTIVATIONS = ("sigmoid", "tanh", "relu", "leaky_relu")  # kernel codes: their index
 #: the paper's hidden layers (``net_arch=None``)
 DEFAULT_NET_ARCH = (10,)
 #: what the critic network takes as input (kernel codes: their index): the Fourier features of the observation,
@@ -53,17 +53,19 @@ CRITIC_FEATURES = ("fourier", "observation")
 
 def activation_name(activation_fn: Any) -> str:
     """An activation as its name in :data:`ACTIVATIONS`: the name itself, or SB3's form, a torch module class
-    (``nn.Sigmoid``, ``nn.Tanh``, ``nn.ReLU``)."""
+    (``nn.Sigmoid``, ``nn.Tanh``, ``nn.ReLU``, ``nn.LeakyReLU`` with its default slope 0.01)."""
     if isinstance(activation_fn, type) and issubclass(activation_fn, nn.Module):
-        name = {nn.Sigmoid: "sigmoid", nn.Tanh: "tanh", nn.ReLU: "relu"}.get(activation_fn)
+        name = {nn.Sigmoid: "sigmoid", nn.Tanh: "tanh", nn.ReLU: "relu", nn.LeakyReLU: "leaky_relu"}.get(activation_fn)
         if name is None:
             raise ValueError(
                 f"activation_fn {activation_fn.__name__} has no compiled kernel; use one of {ACTIVATIONS} "
-                "(or nn.Sigmoid, nn.Tanh, nn.ReLU)"
+                "(or nn.Sigmoid, nn.Tanh, nn.ReLU, nn.LeakyReLU)"
             )
         return name
     if activation_fn not in ACTIVATIONS:
-        raise ValueError(f"activation_fn must be one of {ACTIVATIONS} (or nn.Sigmoid/Tanh/ReLU), got {activation_fn!r}")
+        raise ValueError(
+            f"activation_fn must be one of {ACTIVATIONS} (or nn.Sigmoid/Tanh/ReLU/LeakyReLU), got {activation_fn!r}"
+        )
     return str(activation_fn)
 
 
@@ -97,12 +99,13 @@ class MlpLayout:
     """Where each layer's weights sit in the flat parameter vector ``theta``.
 
     Layer ``i`` maps ``sizes[i]`` inputs to ``sizes[i + 1]`` outputs: ``W_i`` (row-major, shape
-    ``(out, in)``) followed by ``b_i``. Hidden layers use ``activation``; the output layer is linear (the
-    distribution head applies its own squashing).
+    ``(out, in)``) followed by ``b_i``. Hidden layers use ``activation`` (after layer normalisation if
+    ``layer_norm``); the output layer is linear (the distribution head applies its own squashing).
     """
 
     sizes: tuple[int, ...]
     activation: str
+    layer_norm: bool = False
 
     @property
     def num_params(self) -> int:
@@ -114,7 +117,14 @@ class MlpLayout:
 
     @property
     def activation_code(self) -> int:
-        return ACTIVATIONS.index(self.activation)
+        """The kernels' code: the activation's index in :data:`ACTIVATIONS`, plus
+        :data:`sb3_i2nac.kernels.LAYER_NORM` if the hidden layers are normalised."""
+        return ACTIVATIONS.index(self.activation) + (K.LAYER_NORM if self.layer_norm else 0)
+
+    @property
+    def acts_size(self) -> int:
+        """Length of the kernels' per-row scratch ``acts`` (:func:`sb3_i2nac.kernels.acts_size`)."""
+        return int(K.acts_size(self.kernel_sizes, self.activation_code))
 
 
 def _theta_rows(theta: np.ndarray, batch: tuple[int, ...], n: int) -> np.ndarray:
@@ -132,29 +142,33 @@ def mlp_forward(layout: MlpLayout, theta: Array, x: Array) -> tuple[np.ndarray, 
     x = np.asarray(x, dtype=np.float64)
     batch = x.shape[:-1]
     n = int(np.prod(batch, dtype=np.int64))
-    acts = np.empty((n, sum(layout.sizes)))
+    acts = np.empty((n, layout.acts_size))
     acts[:, : layout.sizes[0]] = x.reshape(n, -1)
     K.mlp_forward_rows(_theta_rows(theta, batch, n), layout.kernel_sizes, layout.activation_code, acts)
-    bounds = np.cumsum((0, *layout.sizes))
+    bounds = np.cumsum((0, *layout.sizes))  # the layer inputs and the output (then any normalisation statistics)
     pieces = [acts[:, a:b].reshape(*batch, b - a) for a, b in zip(bounds[:-1], bounds[1:], strict=True)]
     return pieces[-1], pieces[:-1]
 
 
 def mlp_backward(layout: MlpLayout, theta: Array, inputs: list[Array], grad_out: Array) -> np.ndarray:
     """Gradient w.r.t. the flat ``theta`` of a scalar whose gradient w.r.t. the output is ``grad_out``
-    (the kernel :func:`sb3_i2nac.kernels.mlp_backward`); ``inputs``: :func:`mlp_forward`'s layer inputs.
+    (the kernel :func:`sb3_i2nac.kernels.mlp_backward`); ``inputs``: :func:`mlp_forward`'s layer inputs, of
+    which the first, the network's input, is used (the forward pass is rerun: layer normalisation's statistics
+    are not among the inputs).
 
     :return: shape ``(*batch, P)``, laid out like ``theta``
     """
     grad_out = np.asarray(grad_out, dtype=np.float64)
     batch = grad_out.shape[:-1]
     n = int(np.prod(batch, dtype=np.int64))
-    pieces = [np.asarray(h, dtype=np.float64).reshape(n, -1) for h in inputs]
-    acts = np.concatenate([*pieces, np.zeros((n, layout.sizes[-1]))], axis=1)
+    acts = np.empty((n, layout.acts_size))
+    acts[:, : layout.sizes[0]] = np.asarray(inputs[0], dtype=np.float64).reshape(n, -1)
+    theta_rows = _theta_rows(theta, batch, n)
+    K.mlp_forward_rows(theta_rows, layout.kernel_sizes, layout.activation_code, acts)
     grad = np.zeros((n, max(layout.sizes)))
     grad[:, : layout.sizes[-1]] = grad_out.reshape(n, -1)
     psi = np.empty((n, layout.num_params))
-    K.mlp_backward_rows(_theta_rows(theta, batch, n), layout.kernel_sizes, layout.activation_code, acts, grad, psi)
+    K.mlp_backward_rows(theta_rows, layout.kernel_sizes, layout.activation_code, acts, grad, psi)
     return psi.reshape(*batch, layout.num_params)
 
 
@@ -206,8 +220,10 @@ class I2NACPolicy(BasePolicy):
     :param net_arch: hidden layer sizes (``None``: the default ``[10]``, the paper's) of the policy, or SB3's
         ``dict(pi=[...], vf=[...])``: ``vf`` are the hidden layers of a critic network between the critic's
         input and its linear value head (default none: the paper's linear critic over Fourier features)
-    :param activation_fn: hidden activation of both networks: "sigmoid" (paper), "tanh" or "relu" (or SB3's
-        ``nn.Sigmoid``, ``nn.Tanh``, ``nn.ReLU``)
+    :param activation_fn: hidden activation of both networks: "sigmoid" (paper), "tanh", "relu" or
+        "leaky_relu" (or SB3's ``nn.Sigmoid``, ``nn.Tanh``, ``nn.ReLU``, ``nn.LeakyReLU``)
+    :param layer_norm: normalise every hidden layer's pre-activations of both networks (layer normalisation
+        without a learned gain or bias, before the activation; Stream AC(lambda)'s networks)
     :param normalize_input: feed the policy network the observation standardised by its running mean and
         standard deviation (the one normaliser of the critic's basis, saved with the model) instead of raw
     :param critic_features: the critic network's input: "fourier" (the Fourier features) or "observation"
@@ -241,6 +257,7 @@ class I2NACPolicy(BasePolicy):
         normalize_input: bool = False,
         critic_features: str = "fourier",
         init_sparsity: float = 0.0,
+        layer_norm: bool = False,
         use_sde: bool = False,
     ) -> None:
         check_spaces(observation_space, action_space)
@@ -253,6 +270,8 @@ class I2NACPolicy(BasePolicy):
             raise ValueError(f"critic_features must be one of {CRITIC_FEATURES}, got {critic_features!r}")
         if not isinstance(normalize_input, (bool, np.bool_)):
             raise ValueError(f"normalize_input must be True or False, got {normalize_input!r}")
+        if not isinstance(layer_norm, (bool, np.bool_)):
+            raise ValueError(f"layer_norm must be True or False, got {layer_norm!r}")
         if isinstance(init_sparsity, bool) or not (0.0 <= float(init_sparsity) < 1.0):
             raise ValueError(f"init_sparsity must be a number in [0, 1), got {init_sparsity!r}")
         if not sigma0 > 0:
@@ -265,6 +284,7 @@ class I2NACPolicy(BasePolicy):
         self.normalize_input = bool(normalize_input)
         self.critic_features = critic_features
         self.init_sparsity = float(init_sparsity)
+        self.layer_norm = bool(layer_norm)
         self.sigma0 = float(sigma0)
         self.angle_dims_arg = angle_dims
         self.angle_dims = resolve_angle_dims(observation_space, angle_dims)
@@ -294,7 +314,7 @@ class I2NACPolicy(BasePolicy):
             self._action_center = (low0 + high0) / 2.0
             self._action_half_range = np.where(finite, (high0 - low0) / 2.0, 1.0)
             self._action_low, self._action_high = low, high
-        self.layout = MlpLayout((self.input_dim, *pi_arch, out_dim), activation_fn)
+        self.layout = MlpLayout((self.input_dim, *pi_arch, out_dim), activation_fn, self.layer_norm)
         self.theta = nn.Parameter(self.initial_theta(), requires_grad=False)
 
         self.value_basis = FourierBasis(
@@ -309,7 +329,7 @@ class I2NACPolicy(BasePolicy):
         self.critic_layout: MlpLayout | None = None
         if vf_arch:
             n_in = self.value_basis.num_features if critic_features == "fourier" else obs_dim
-            self.critic_layout = MlpLayout((n_in, *vf_arch, 1), activation_fn)
+            self.critic_layout = MlpLayout((n_in, *vf_arch, 1), activation_fn, self.layer_norm)
             key = np.array([int(th.randint(0, 2**62, ()))], dtype=np.uint64)
             v0 = np.empty((1, self.critic_layout.num_params))
             K.init_theta_rows(key, self.critic_layout.kernel_sizes, 1.0, self.init_sparsity, v0)
@@ -340,6 +360,7 @@ class I2NACPolicy(BasePolicy):
             normalize_input=self.normalize_input,
             critic_features=self.critic_features,
             init_sparsity=self.init_sparsity,
+            layer_norm=self.layer_norm,
             sigma0=self.sigma0,
             angle_dims=self.angle_dims_arg,
             fourier_order=self.fourier_order,
@@ -417,7 +438,7 @@ class I2NACPolicy(BasePolicy):
         (softmax) for observations ``(*batch, obs_dim)``; ``theta`` shared or per sample."""
         theta_rows, rows, batch = self._rows(theta, obs)
         n_out = self.layout.sizes[-1]
-        acts = np.empty((rows.shape[0], sum(self.layout.sizes)))
+        acts = np.empty((rows.shape[0], self.layout.acts_size))
         width = n_out if self.is_discrete else 3 * self.action_dim
         params = np.empty((rows.shape[0], width))
         K.distribution_rows(theta_rows, rows, *self.kernel_args(), acts, params)
@@ -446,7 +467,7 @@ class I2NACPolicy(BasePolicy):
         noise_rows = np.ascontiguousarray(np.asarray(noise, dtype=np.float64).reshape(n, -1))
         action = np.empty((n, self.action_dim))
         psi = np.empty((n, self.num_params))
-        acts = np.empty((n, sum(self.layout.sizes)))
+        acts = np.empty((n, self.layout.acts_size))
         K.policy_rows(theta_rows, rows, noise_rows, *self.kernel_args(), action, psi, acts)
         params = self.distribution_params(theta, obs)
         psi = psi.reshape(*batch, self.num_params)
@@ -472,7 +493,7 @@ class I2NACPolicy(BasePolicy):
         n, dim = obs.shape[0], self.action_dim
         theta = np.ascontiguousarray(np.broadcast_to(self.theta.detach().numpy(), (n, self.num_params)))
         params = np.empty((n, self.layout.sizes[-1] if self.is_discrete else 3 * dim))
-        K.distribution_rows(theta, obs, *self.kernel_args(), np.empty((n, sum(self.layout.sizes))), params)
+        K.distribution_rows(theta, obs, *self.kernel_args(), np.empty((n, self.layout.acts_size)), params)
         if self.is_discrete:
             probs = th.as_tensor(params)
             return (probs.argmax(-1) if deterministic else th.multinomial(probs, 1)[..., 0]).numpy()
@@ -526,7 +547,8 @@ class I2NACPolicy(BasePolicy):
         values = np.empty(rows.shape[0])
         grads = np.empty((rows.shape[0], self.critic_layout.num_params))
         sizes = self.critic_layout.kernel_sizes
-        K.critic_rows(v, x, sizes, self.critic_layout.activation_code, np.empty(int(sizes.sum())), values, grads)
+        acts = np.empty(self.critic_layout.acts_size)
+        K.critic_rows(v, x, sizes, self.critic_layout.activation_code, acts, values, grads)
         return values.reshape(obs.shape[:-1])
 
     def predict_values(self, obs: th.Tensor) -> th.Tensor:

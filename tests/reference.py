@@ -38,6 +38,8 @@ def activate(name: str, x: th.Tensor) -> th.Tensor:
         return th.tanh(x)
     if name == "relu":
         return x * (x > 0)
+    if name == "leaky_relu":
+        return th.nn.functional.leaky_relu(x, 0.01)
     raise AssertionError(name)
 
 
@@ -55,14 +57,19 @@ def layers(sizes: tuple[int, ...], theta: th.Tensor) -> list[tuple[th.Tensor, th
     return out
 
 
-def mlp_forward(sizes: tuple[int, ...], activation: str, theta: Any, x: Any) -> tuple[th.Tensor, list[th.Tensor]]:
-    """``(output pre-activations, inputs of every layer)``; hidden layers use ``activation``, the output is linear."""
+def mlp_forward(
+    sizes: tuple[int, ...], activation: str, theta: Any, x: Any, layer_norm: bool = False
+) -> tuple[th.Tensor, list[th.Tensor]]:
+    """``(output pre-activations, inputs of every layer)``; hidden layers use ``activation`` (after torch's
+    ``layer_norm`` without gain or bias, eps 1e-5, if ``layer_norm``), the output is linear."""
     theta, h = as_f64(theta), as_f64(x)
     weights = layers(sizes, theta)
     inputs = []
     for i, (weight, bias) in enumerate(weights):
         inputs.append(h)
         o = (weight @ h[..., None])[..., 0] + bias
+        if i < len(weights) - 1 and layer_norm:
+            o = th.nn.functional.layer_norm(o, (o.shape[-1],))
         h = activate(activation, o) if i < len(weights) - 1 else o
     return h, inputs
 
@@ -103,7 +110,7 @@ def distribution_params(policy: Any, theta: Any, obs: Any) -> tuple[th.Tensor, .
     """``(mean, std, unit)`` (Box) or ``(probs,)`` (Discrete) of an :class:`~sb3_i2nac.policies.I2NACPolicy`,
     from its public description only (layer sizes, activation, angle dimensions, sigma0)."""
     x = network_input(obs, tuple(policy.angle_dims))
-    out, _ = mlp_forward(tuple(policy.layout.sizes), policy.layout.activation, theta, x)
+    out, _ = mlp_forward(tuple(policy.layout.sizes), policy.layout.activation, theta, x, policy.layout.layer_norm)
     if policy.is_discrete:
         return (softmax(out),)
     return gaussian_head(out, policy.sigma0)

@@ -74,14 +74,22 @@ def _statistics(policy: I2NACPolicy, rng: np.random.Generator) -> None:
     policy.value_basis.update_statistics(rng.normal(1.5, 2.0, size=(40, policy.obs_dim)))
 
 
-@pytest.mark.parametrize("activation", ["tanh", "relu"])
-def test_psi_at_2x128_equals_torch_autograd_through_the_normaliser(activation: str) -> None:
-    """psi of a 2x128 policy fed the standardised observation equals torch autograd of log pi, to 1e-10."""
+@pytest.mark.parametrize(
+    ("activation", "layer_norm"), [("tanh", False), ("relu", False), ("leaky_relu", True), ("tanh", True)]
+)
+def test_psi_at_2x128_equals_torch_autograd_through_the_normaliser(activation: str, layer_norm: bool) -> None:
+    """psi of a 2x128 policy fed the standardised observation equals torch autograd of log pi, to 1e-10 (with
+    layer normalisation: autograd through torch's own ``layer_norm``)."""
     rng = np.random.default_rng(1)
     th.manual_seed(0)
     env = BoxEnv()
     policy = I2NACPolicy(
-        env.observation_space, env.action_space, net_arch=[128, 128], activation_fn=activation, normalize_input=True
+        env.observation_space,
+        env.action_space,
+        net_arch=[128, 128],
+        activation_fn=activation,
+        normalize_input=True,
+        layer_norm=layer_norm,
     )
     _statistics(policy, rng)
     theta = policy.theta.detach().numpy() + rng.normal(scale=0.05, size=policy.num_params)
@@ -94,18 +102,31 @@ def test_psi_at_2x128_equals_torch_autograd_through_the_normaliser(activation: s
     np.testing.assert_allclose(x, (obs - mean) / np.sqrt(m2 / count + 1e-8), rtol=1e-14)  # (s - mean) / std
     for b in range(4):
         theta_t = th.tensor(theta, dtype=th.float64, requires_grad=True)
-        out, _ = ref.mlp_forward(policy.layout.sizes, activation, theta_t, x[b])
+        out, _ = ref.mlp_forward(policy.layout.sizes, activation, theta_t, x[b], layer_norm)
         mu, std, _ = ref.gaussian_head(out, policy.sigma0)
         logp = ref.gaussian_log_prob(th.as_tensor(action[b]), mu, std)
         (grad,) = th.autograd.grad(logp, theta_t)
         np.testing.assert_allclose(psi[b], grad.numpy(), rtol=1e-10, atol=1e-10)
     # the raw observation is a different input: psi changes (the normaliser is really in the forward pass)
-    raw = I2NACPolicy(env.observation_space, env.action_space, net_arch=[128, 128], activation_fn=activation)
+    raw = I2NACPolicy(
+        env.observation_space, env.action_space, net_arch=[128, 128], activation_fn=activation, layer_norm=layer_norm
+    )
     assert not np.allclose(raw.sample_and_psi(theta, obs, noise)[1], psi)
+    # and the normalisation is really in the network: without it, another psi
+    plain = I2NACPolicy(
+        env.observation_space,
+        env.action_space,
+        net_arch=[128, 128],
+        activation_fn=activation,
+        normalize_input=True,
+        layer_norm=not layer_norm,
+    )
+    _statistics(plain, np.random.default_rng(1))
+    assert not np.allclose(plain.sample_and_psi(theta, obs, noise)[1], psi)
 
 
-@pytest.mark.parametrize("features", ["observation", "fourier"])
-def test_critic_network_value_and_gradient_equal_torch_autograd(features: str) -> None:
+@pytest.mark.parametrize(("features", "layer_norm"), [("observation", False), ("fourier", False), ("observation", True)])
+def test_critic_network_value_and_gradient_equal_torch_autograd(features: str, layer_norm: bool) -> None:
     rng = np.random.default_rng(2)
     th.manual_seed(0)
     env = BoxEnv()
@@ -116,6 +137,7 @@ def test_critic_network_value_and_gradient_equal_torch_autograd(features: str) -
         activation_fn="tanh",
         critic_features=features,
         fourier_order=3,
+        layer_norm=layer_norm,
     )
     _statistics(policy, rng)
     layout = policy.critic_layout
@@ -128,26 +150,31 @@ def test_critic_network_value_and_gradient_equal_torch_autograd(features: str) -
     values = policy.values(obs)
     for b in range(5):
         v_t = th.tensor(v, dtype=th.float64, requires_grad=True)
-        out, _ = ref.mlp_forward(layout.sizes, "tanh", v_t, x[b])
+        out, _ = ref.mlp_forward(layout.sizes, "tanh", v_t, x[b], layer_norm)
         (grad,) = th.autograd.grad(out[0], v_t)
         assert values[b] == pytest.approx(float(out[0]), rel=1e-12, abs=1e-12)
         from sb3_i2nac import kernels as K
 
         got_v, got_g = np.empty(1), np.empty((1, layout.num_params))
         sizes = layout.kernel_sizes
-        K.critic_rows(v, np.ascontiguousarray(x[b : b + 1]), sizes, layout.activation_code, np.empty(sizes.sum()),
+        K.critic_rows(v, np.ascontiguousarray(x[b : b + 1]), sizes, layout.activation_code, np.empty(layout.acts_size),
                       got_v, got_g)  # fmt: skip
         np.testing.assert_allclose(got_g[0], grad.numpy(), rtol=1e-10, atol=1e-12)
     np.testing.assert_allclose(policy.predict_values(th.as_tensor(obs)).numpy()[:, 0], values, rtol=0, atol=0)
 
 
-@pytest.mark.parametrize("critic", ["td", "implicit", "normalized", "obgd"])
-def test_one_deep_step_equals_the_equations(critic: str) -> None:
+@pytest.mark.parametrize(
+    ("critic", "layer_norm"),
+    [("td", False), ("implicit", False), ("normalized", False), ("obgd", False), ("normalized", True), ("obgd", True)],
+)
+def test_one_deep_step_equals_the_equations(critic: str, layer_norm: bool) -> None:
     """act + observe with every deep option: the normaliser takes s, the reward is scaled by the running std of
     the discounted return and gets the entropy bonus -c log pi(a|s) (torch's density of the drawn sample), the
     critic network moves by its bounded TD(lambda) step along dV/dv (torch autograd), the NPG estimate by eq. (9)
-    along psi, theta by alpha_theta w."""
-    model = deep_model(critic=critic, critic_learning_rate=0.05, ent_coef=0.3)
+    along psi, theta by alpha_theta w; with ``layer_norm``, both networks through torch's ``layer_norm``."""
+    model = deep_model(
+        critic=critic, critic_learning_rate=0.05, ent_coef=0.3, policy_kwargs={**DEEP, "layer_norm": layer_norm}
+    )
     rng = np.random.default_rng(3)
     for _ in range(3):  # a few steps first: traces and statistics that are not trivial
         model.act(rng.normal(size=11))
@@ -187,7 +214,7 @@ def test_one_deep_step_equals_the_equations(critic: str) -> None:
     r_scaled = r / np.sqrt(m2_u / n_u + 1e-8)
     # the entropy bonus: -c log pi(a|s), the policy fed s standardised with the statistics before this step
     x_act = (s - before["mean"]) / np.sqrt(before["m2"] / before["count"] + 1e-8)
-    out, _ = ref.mlp_forward(policy.layout.sizes, "tanh", before["theta"], x_act)
+    out, _ = ref.mlp_forward(policy.layout.sizes, "tanh", before["theta"], x_act, layer_norm)
     mu, std_pi, _ = ref.gaussian_head(out, policy.sigma0)
     logp = float(ref.gaussian_log_prob(th.as_tensor(sample), mu, std_pi))
     np.testing.assert_allclose(model._step_buffers.neg_logp[0], -logp, rtol=1e-12)
@@ -196,9 +223,9 @@ def test_one_deep_step_equals_the_equations(critic: str) -> None:
     # the critic network's TD(lambda) step along its gradient
     sizes = policy.critic_layout.sizes
     v_t = th.tensor(before["v"], dtype=th.float64, requires_grad=True)
-    value = ref.mlp_forward(sizes, "tanh", v_t, x)[0][0]
+    value = ref.mlp_forward(sizes, "tanh", v_t, x, layer_norm)[0][0]
     (g,) = th.autograd.grad(value, v_t)
-    value_next = float(ref.mlp_forward(sizes, "tanh", before["v"], x2)[0][0])
+    value_next = float(ref.mlp_forward(sizes, "tanh", before["v"], x2, layer_norm)[0][0])
     delta = r_learner + gamma * value_next - float(value)
     z = gamma * lam * before["z"] + g.numpy()
     alpha_v = model.critic_learning_rate
@@ -252,12 +279,18 @@ def _state(model: I2NAC) -> dict:
 
 def test_deep_model_saves_loads_and_continues_bit_for_bit(tmp_path) -> None:
     """Every deep option at once; the kl step too. A saved model continues exactly as the one in memory."""
-    options = {"policy_step": "kl", "learning_rate": 1e-2, "policy_kwargs": {**DEEP, "init_sparsity": 0.5}}
+    options = {
+        "policy_step": "kl",
+        "learning_rate": 1e-2,
+        "policy_kwargs": {**DEEP, "init_sparsity": 0.5, "layer_norm": True, "activation_fn": nn.LeakyReLU},
+    }
     model = deep_model(**options)
     model.learn(300)
     model.save(tmp_path / "deep.zip")
     loaded = I2NAC.load(tmp_path / "deep.zip", env=model.get_env())
     assert loaded.policy.critic_layout.sizes == model.policy.critic_layout.sizes
+    assert loaded.policy.layout.layer_norm and loaded.policy.critic_layout.layer_norm
+    assert loaded.policy.activation_fn == "leaky_relu"
     assert loaded.policy.normalize_input and loaded.scale_rewards and loaded.critic == "obgd"
     for key, value in _state(model).items():
         if key == "normaliser":
@@ -308,6 +341,7 @@ def test_sb3_idioms_and_bad_values() -> None:
         ({"critic_features": "pixels"}, "critic_features must be one of"),
         ({"init_sparsity": 1.0}, r"init_sparsity must be a number in \[0, 1\)"),
         ({"normalize_input": "yes"}, "normalize_input must be True or False"),
+        ({"layer_norm": 1}, "layer_norm must be True or False"),
     ]
     for kwargs, message in bad:
         with pytest.raises(ValueError, match=message):

@@ -149,12 +149,14 @@ def test_batched_psi_equals_row_by_row(case: str) -> None:
 # --- the flat-parameter MLP: mlp_forward / mlp_backward -------------------------------------------------------
 
 
+@pytest.mark.parametrize("layer_norm", [False, True])
 @pytest.mark.parametrize("activation", ACTIVATIONS)
-@pytest.mark.parametrize("sizes", [(3, 2), (4, 6, 5, 3), (2, 7, 4)])
-def test_mlp_forward_and_backward_equal_torch_reference(sizes: tuple[int, ...], activation: str) -> None:
-    """mlp_forward against the torch reference's forward pass; mlp_backward(grad_out) against torch autograd of
-    ``grad_out . output`` (a vector-Jacobian product), for shared and per-sample theta and a 2-D batch."""
-    layout = MlpLayout(sizes, activation)
+@pytest.mark.parametrize("sizes", [(3, 2), (4, 6, 5, 3), (2, 7, 4), (3, 10, 2)])
+def test_mlp_forward_and_backward_equal_torch_reference(sizes: tuple[int, ...], activation: str, layer_norm: bool) -> None:
+    """mlp_forward against the torch reference's forward pass (torch's own layer_norm with ``layer_norm``);
+    mlp_backward(grad_out) against torch autograd of ``grad_out . output`` (a vector-Jacobian product), for
+    shared and per-sample theta and a 2-D batch. (3, 10, 2) is the paper's network (its unrolled kernels)."""
+    layout = MlpLayout(sizes, activation, layer_norm)
     rng = np.random.default_rng(sum(sizes) + ACTIVATIONS.index(activation))
     batch = (2, 3)
     theta = rng.normal(size=layout.num_params)
@@ -167,7 +169,7 @@ def test_mlp_forward_and_backward_equal_torch_reference(sizes: tuple[int, ...], 
         assert out.shape == (*batch, sizes[-1])
         assert [h.shape for h in inputs] == [(*batch, n) for n in sizes[:-1]]
         theta_t = th.tensor(np.broadcast_to(th_arg, (*batch, layout.num_params)), requires_grad=True)
-        out_ref, inputs_ref = ref.mlp_forward(sizes, activation, theta_t, x)
+        out_ref, inputs_ref = ref.mlp_forward(sizes, activation, theta_t, x, layer_norm)
         np.testing.assert_allclose(out, out_ref.detach().numpy(), rtol=1e-12, atol=1e-13)
         for h, h_ref in zip(inputs, inputs_ref, strict=True):
             np.testing.assert_allclose(h, h_ref.detach().numpy(), rtol=1e-12, atol=1e-13)

@@ -10,7 +10,15 @@ from sb3_i2nac.kernels.basis import standardize
 from sb3_i2nac.kernels.rng import STREAM_INIT, STREAM_SPARSE, uniform
 
 #: hidden activations, by code (``policies.ACTIVATIONS`` order)
-SIGMOID, TANH, RELU = 0, 1, 2
+SIGMOID, TANH, RELU, LEAKY_RELU = 0, 1, 2, 3
+#: added to an activation's code: every hidden layer normalises its pre-activations (layer normalisation without
+#: a learned gain or bias, as Stream AC(lambda)'s networks do) before the activation (docs/math.md, "Layer
+#: normalisation")
+LAYER_NORM = 16
+#: the slope of leaky ReLU below zero (PyTorch's default)
+LEAKY_SLOPE = 0.01
+#: added to the variance under the square root of layer normalisation (PyTorch's default)
+LAYER_NORM_EPS = 1e-5
 
 
 @kernel
@@ -21,29 +29,99 @@ def sigmoid(x):
 
 @kernel
 def activate(activation, x):
+    """The activation of code ``activation`` (:data:`LAYER_NORM` not included) at ``x``."""
     if activation == SIGMOID:
         return sigmoid(x)
     if activation == TANH:
         return math.tanh(x)
+    if activation == LEAKY_RELU:
+        return x if x > 0.0 else LEAKY_SLOPE * x
     return x if x > 0.0 else 0.0
 
 
 @kernel
 def activation_derivative(activation, y):
-    """The activation's derivative in terms of its output ``y``."""
+    """The activation's derivative in terms of its output ``y`` (code without :data:`LAYER_NORM`)."""
     if activation == SIGMOID:
         return y * (1.0 - y)
     if activation == TANH:
         return 1.0 - y * y
+    if activation == LEAKY_RELU:
+        return 1.0 if y > 0.0 else LEAKY_SLOPE
     return 1.0 if y > 0.0 else 0.0
 
 
 @kernel
-def dense_forward(theta, start, n_in, n_out, activation, hidden, acts, off):
+def acts_size(sizes, activation):
+    """Length of a network's ``acts`` (:func:`mlp_forward`): every layer's input and the output units
+    (``sum(sizes)``), then, with :data:`LAYER_NORM`, each hidden layer's normalised pre-activations and their
+    ``sigma`` (``sizes[l] + 1`` for each hidden layer ``l``)."""
+    total = 0
+    for size in sizes:
+        total += size
+    if activation >= LAYER_NORM:
+        for layer in range(1, sizes.shape[0] - 1):
+            total += sizes[layer] + 1
+    return total
+
+
+@kernel
+def output_offset(sizes):
+    """Where the output units start in ``acts``: after every layer's input (``sum(sizes[:-1])``)."""
+    total = 0
+    for layer in range(sizes.shape[0] - 1):
+        total += sizes[layer]
+    return total
+
+
+@kernel
+def layer_norm_forward(acts, at, n, stats, activation):
+    """Layer normalisation of the pre-activations ``x = acts[at : at + n]`` then the activation, in place:
+    ``y_hat = (x - mean(x)) / sigma`` with ``sigma = sqrt(var(x) + eps)`` (the biased variance), kept with
+    ``sigma`` at ``acts[stats : stats + n + 1]`` for :func:`layer_norm_backward`; ``acts[at + j] =
+    act(y_hat_j)``."""
+    mean = 0.0
+    for j in range(n):
+        mean += acts[at + j]
+    mean /= n
+    var = 0.0
+    for j in range(n):
+        d = acts[at + j] - mean
+        var += d * d
+    sigma = math.sqrt(var / n + LAYER_NORM_EPS)
+    for j in range(n):
+        y_hat = (acts[at + j] - mean) / sigma
+        acts[stats + j] = y_hat
+        acts[at + j] = activate(activation, y_hat)
+    acts[stats + n] = sigma
+
+
+@kernel
+def layer_norm_backward(grad, n, acts, stats):
+    """``grad`` (d/d y_hat of :func:`layer_norm_forward`'s ``n`` units) becomes d/d x, in place:
+    ``(g - mean(g) - y_hat mean(g y_hat)) / sigma`` (docs/math.md, "Layer normalisation")."""
+    g_mean = 0.0
+    gy_mean = 0.0
+    for i in range(n):
+        g_mean += grad[i]
+        gy_mean += grad[i] * acts[stats + i]
+    g_mean /= n
+    gy_mean /= n
+    inv_sigma = 1.0 / acts[stats + n]
+    for i in range(n):
+        grad[i] = (grad[i] - g_mean - acts[stats + i] * gy_mean) * inv_sigma
+
+
+@kernel
+def dense_forward(theta, start, n_in, n_out, activation, hidden, acts, off, stats):
     """One layer: ``acts[off + n_in + j] = act(W_j . acts[off : off + n_in] + b_j)`` (linear unless
-    ``hidden``), with ``W`` (row-major ``(n_out, n_in)``) then ``b`` at ``theta[start:]``."""
+    ``hidden``), with ``W`` (row-major ``(n_out, n_in)``) then ``b`` at ``theta[start:]``. A hidden layer
+    with :data:`LAYER_NORM` normalises first (:func:`layer_norm_forward`, its statistics at ``acts[stats:]``)."""
     nxt = off + n_in
     bias = start + n_in * n_out
+    normed = hidden and activation >= LAYER_NORM
+    if normed:
+        hidden = False  # the linear units first, normalised and activated below
     # four rows at a time: four independent running sums (each still summed in the order i = 0, 1, ..., so
     # every unit's value is the one-row loop's, bit for bit), which a core runs in parallel instead of
     # waiting on one chain of dependent additions
@@ -79,12 +157,15 @@ def dense_forward(theta, start, n_in, n_out, activation, hidden, acts, off):
             s += theta[row + i] * acts[off + i]
         o = s + theta[bias + jj]
         acts[nxt + jj] = activate(activation, o) if hidden else o
+    if normed:
+        layer_norm_forward(acts, nxt, n_out, stats, activation - LAYER_NORM)
 
 
 @kernel
-def dense_backward(theta, start, n_in, n_out, activation, acts, off, grad, grad_next, psi, propagate):
+def dense_backward(theta, start, n_in, n_out, activation, acts, off, grad, grad_next, psi, propagate, stats_in):
     """One layer of the chain rule: ``d/db = grad``, ``d/dW = grad acts_in^T`` into ``psi``; if ``propagate``,
-    ``grad`` becomes the gradient w.r.t. the layer's input pre-activations, ``(W^T grad) * act'(acts_in)``."""
+    ``grad`` becomes the gradient w.r.t. the layer's input pre-activations, ``(W^T grad) * act'(acts_in)``,
+    then, with :data:`LAYER_NORM`, through the input layer's normalisation (statistics at ``acts[stats_in:]``)."""
     bias = start + n_in * n_out
     for j in range(n_out):
         g = grad[j]
@@ -120,8 +201,11 @@ def dense_backward(theta, start, n_in, n_out, activation, acts, off, grad, grad_
             row = start + jj * n_in
             for i in range(n_in):
                 grad_next[i] += theta[row + i] * g
+        base = activation - LAYER_NORM if activation >= LAYER_NORM else activation
         for i in range(n_in):
-            grad[i] = grad_next[i] * activation_derivative(activation, acts[off + i])
+            grad[i] = grad_next[i] * activation_derivative(base, acts[off + i])
+        if activation >= LAYER_NORM:
+            layer_norm_backward(grad, n_in, acts, stats_in)
 
 
 @kernel
@@ -134,47 +218,52 @@ def is_paper_network(sizes):
 @kernel
 def mlp_forward(theta, sizes, activation, acts):
     """Forward pass of the flat-parameter MLP. ``acts`` holds every layer's input then the output
-    pre-activations, concatenated (length ``sum(sizes)``); its first ``sizes[0]`` entries are the input.
+    pre-activations, concatenated (``sum(sizes)`` entries), then, with :data:`LAYER_NORM`, each hidden layer's
+    normalisation statistics (length :func:`acts_size`); its first ``sizes[0]`` entries are the input.
 
     Layer ``l`` maps ``sizes[l]`` to ``sizes[l+1]`` units with ``W_l`` (row-major ``(out, in)``) then ``b_l``
-    in ``theta``; hidden layers use ``activation``, the output is linear.
+    in ``theta``; hidden layers use ``activation`` (after layer normalisation with :data:`LAYER_NORM`), the
+    output is linear.
     """
-    if is_paper_network(sizes):
-        dense_forward(theta, 0, 3, 10, activation, True, acts, 0)
-        dense_forward(theta, 40, 10, 2, activation, False, acts, 3)
+    if activation < LAYER_NORM and is_paper_network(sizes):
+        dense_forward(theta, 0, 3, 10, activation, True, acts, 0, 0)
+        dense_forward(theta, 40, 10, 2, activation, False, acts, 3, 0)
         return
     n_layers = sizes.shape[0] - 1
     p = 0
     off = 0
+    stats = output_offset(sizes) + sizes[n_layers]
     for layer in range(n_layers):
         n_in = sizes[layer]
         n_out = sizes[layer + 1]
-        dense_forward(theta, p, n_in, n_out, activation, layer < n_layers - 1, acts, off)
+        dense_forward(theta, p, n_in, n_out, activation, layer < n_layers - 1, acts, off, stats)
         p += n_in * n_out + n_out
         off += n_in
+        stats += n_out + 1
 
 
 @kernel
 def mlp_backward(theta, sizes, activation, acts, grad, grad_next, psi):
     """``psi = d(scalar)/d theta`` from ``grad`` = d(scalar)/d output (first ``sizes[-1]`` entries; overwritten),
     by the chain rule through :func:`mlp_forward`'s ``acts``. ``grad_next``: scratch of ``max(sizes)``."""
-    if is_paper_network(sizes):
-        dense_backward(theta, 40, 10, 2, activation, acts, 3, grad, grad_next, psi, True)
-        dense_backward(theta, 0, 3, 10, activation, acts, 0, grad, grad_next, psi, False)
+    if activation < LAYER_NORM and is_paper_network(sizes):
+        dense_backward(theta, 40, 10, 2, activation, acts, 3, grad, grad_next, psi, True, 0)
+        dense_backward(theta, 0, 3, 10, activation, acts, 0, grad, grad_next, psi, False, 0)
         return
     n_layers = sizes.shape[0] - 1
     p_end = psi.shape[0]
-    off_end = 0
-    for layer in range(n_layers):
-        off_end += sizes[layer]
+    off_end = output_offset(sizes)
+    stats_end = acts_size(sizes, activation)  # the end of the last hidden layer's statistics (if normalised)
     for layer in range(n_layers - 1, -1, -1):
         n_in = sizes[layer]
         n_out = sizes[layer + 1]
         start = p_end - n_out - n_in * n_out
         off = off_end - n_in
-        dense_backward(theta, start, n_in, n_out, activation, acts, off, grad, grad_next, psi, layer > 0)
+        stats_in = stats_end - n_in - 1  # the input's statistics: hidden layer ``layer`` (``layer`` > 0)
+        dense_backward(theta, start, n_in, n_out, activation, acts, off, grad, grad_next, psi, layer > 0, stats_in)
         p_end = start
         off_end = off
+        stats_end = stats_in
 
 
 @kernel
@@ -187,7 +276,7 @@ def critic_value(v, x, sizes, activation, acts, grad, grad_next, grad_v, with_gr
     for j in range(n_in):
         acts[j] = x[j]
     mlp_forward(v, sizes, activation, acts)
-    value = acts[acts.shape[0] - 1]
+    value = acts[output_offset(sizes)]
     if with_gradient:
         grad[0] = 1.0
         mlp_backward(v, sizes, activation, acts, grad, grad_next, grad_v)
@@ -248,7 +337,7 @@ def policy_sample(theta, obs, noise, sizes, activation, gaussian, sigma0, angle_
     network_input(obs, angle_dims, other_dims, obs_norm, acts)
     mlp_forward(theta, sizes, activation, acts)
     n_out = sizes[sizes.shape[0] - 1]
-    out = acts.shape[0] - n_out
+    out = output_offset(sizes)
     std_sum = 0.0
     if gaussian:
         dim = n_out // 2
@@ -262,7 +351,7 @@ def policy_sample(theta, obs, noise, sizes, activation, gaussian, sigma0, angle_
             grad[dim + j] = (diff * diff - var) / (var * std) * unit * (1.0 - unit)
             std_sum += std
     else:
-        softmax(acts[out:], grad)  # probabilities, then d log pi / d o in place
+        softmax(acts[out : out + n_out], grad)  # probabilities, then d log pi / d o in place
         cdf = 0.0
         index = 0
         for j in range(n_out - 1):
@@ -286,7 +375,7 @@ def neg_log_prob(acts, sizes, gaussian, sigma0, noise, action):
     Gaussian ``sum_j log sigma_j + noise_j^2 / 2 + log(2 pi) / 2`` (``(a_j - mu_j) / sigma_j = noise_j``;
     the density of the unclipped sample), softmax ``logsumexp(o) - o_a``."""
     n_out = sizes[sizes.shape[0] - 1]
-    out = acts.shape[0] - n_out
+    out = output_offset(sizes)
     total = 0.0
     if gaussian:
         dim = n_out // 2

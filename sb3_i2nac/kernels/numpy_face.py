@@ -30,6 +30,7 @@ from sb3_i2nac.kernels.network import (
     mlp_backward,
     mlp_forward,
     network_input,
+    output_offset,
     policy_sample,
     softmax,
 )
@@ -142,7 +143,7 @@ def distribution_rows(theta, obs, sizes, activation, gaussian, sigma0, angle_dim
     for i in range(obs.shape[0]):
         network_input(obs[i], angle_dims, other_dims, obs_norm, acts[i])
         mlp_forward(theta[i], sizes, activation, acts[i])
-        out = acts.shape[1] - n_out
+        out = output_offset(sizes)
         if gaussian:
             dim = n_out // 2
             for j in range(dim):
@@ -150,7 +151,7 @@ def distribution_rows(theta, obs, sizes, activation, gaussian, sigma0, angle_dim
                     acts[i, out + j], acts[i, out + dim + j], sigma0
                 )
         else:
-            softmax(acts[i, out:], params[i])
+            softmax(acts[i, out : out + n_out], params[i])
 
 
 @entry
@@ -178,7 +179,7 @@ def init_theta_rows(keys, sizes, init_scale, sparsity, out):
 @entry
 def critic_rows(v, x, sizes, activation, acts, values, grads):
     """The critic network's value ``V(x_i)`` of every row of inputs ``x`` and its gradient in the flat
-    parameters ``v`` (:func:`critic_value`); ``acts``: scratch of ``sum(sizes)``."""
+    parameters ``v`` (:func:`critic_value`); ``acts``: scratch of :func:`acts_size`."""
     widest = 0
     for size in sizes:
         widest = max(widest, size)

@@ -11,7 +11,7 @@ from envs.pendulum import pendulum_reset, pendulum_transition
 from sb3_i2nac.kernels import parallel
 from sb3_i2nac.kernels.basis import fourier_features, fourier_normalize
 from sb3_i2nac.kernels.learner import dot, learner_step
-from sb3_i2nac.kernels.network import policy_sample
+from sb3_i2nac.kernels.network import acts_size, policy_sample
 from sb3_i2nac.kernels.rng import STREAM_NOISE, STREAM_RESET, standard_normal, uniform
 
 
@@ -44,10 +44,9 @@ def population_run(
     for i in range(coefficients.shape[0]):
         for j in range(d):
             order = max(order, coefficients[i, j])
-    n_acts = 0
+    n_acts = acts_size(sizes, activation)
     widest = 0
     for s in sizes:
-        n_acts += s
         widest = max(widest, s)
     bounded = np.ones(d, dtype=np.bool_)  # the paper's observation space is a box
     for k in prange(k_total):

@@ -118,7 +118,7 @@ class BenchCallback(BaseCallback):
         self.next_eval = eval_every
         self.paused = 0.0
         self.evaluations: list[dict[str, float]] = []
-        self.episodes: list[list[float]] = []  # [env steps at its end, return, length]
+        self.episodes: list[list[float]] = []  # EPISODE_FIELDS: [env steps at its end, return, length]
 
     def _on_training_start(self) -> None:
         self.cpu0 = time.process_time()
@@ -269,9 +269,14 @@ def mean_interval(values: list[float]) -> dict[str, Any]:
     return {"n": n, "mean": mean, "ci95": [mean - half, mean + half]}
 
 
-def final_training_return(run: dict[str, Any], column: int = 1) -> float:
-    """The mean return (``column`` 2: length) of the training episodes that ended in the last 10 % of the run's
-    steps."""
+#: the fields of a run's ``episodes`` rows: ``[env steps when it ended, return, length]``
+EPISODE_FIELDS = ("steps", "return", "length")
+
+
+def late_episode_mean(run: dict[str, Any], field: str) -> float:
+    """The mean ``field`` ("return" or "length") of the training episodes that ended in the last 10 % of the
+    run's steps (nan if none did)."""
+    column = EPISODE_FIELDS.index(field)
     cut = 0.9 * run["steps_done"]
     late = [episode[column] for episode in run["episodes"] if episode[0] > cut]
     return statistics.fmean(late) if late else math.nan
@@ -285,10 +290,12 @@ def summarise(runs: list[dict[str, Any]]) -> dict[str, Any]:
         "final_eval": mean_interval(finals),
         # each seed's best evaluation (a policy that learned and then lost it shows here, not in final_eval)
         "best_eval": mean_interval([max(p["mean"] for p in r["evaluations"]) for r in runs if r["evaluations"]]),
-        "last_10pct_training": mean_interval([x for x in map(final_training_return, runs) if not math.isnan(x)]),
+        "last_10pct_training": mean_interval(
+            [x for x in (late_episode_mean(r, "return") for r in runs) if not math.isnan(x)]
+        ),
         # how long the late episodes last: a policy that stands still lasts 1000 steps at about 1 per step
         "last_10pct_length": mean_interval(
-            [x for x in (final_training_return(r, column=2) for r in runs) if not math.isnan(x)]
+            [x for x in (late_episode_mean(r, "length") for r in runs) if not math.isnan(x)]
         ),
         "diverged": sum(r["diverged"] for r in runs),
         "errors": sum("error" in r for r in runs),

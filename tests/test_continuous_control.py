@@ -74,12 +74,14 @@ def _run(seed, finals, diverged=False, steps=1000):
             "hyperparameters": {"source": "i2nac.yml:Hopper-v5"}}  # fmt: skip
 
 
-def test_final_training_return_is_the_last_tenth(bench):
+def test_late_episode_mean_is_the_last_tenth(bench):
     run = _run(0, [1.0])
     # episodes ending after 900 of 1000 steps: returns 10 and 20
-    assert bench.final_training_return(run) == 15.0
-    assert bench.final_training_return(run, column=2) == 50.0  # their lengths
-    assert math.isnan(bench.final_training_return({**run, "episodes": [[10, 3.0, 10]]}))
+    assert bench.late_episode_mean(run, "return") == 15.0
+    assert bench.late_episode_mean(run, "length") == 50.0
+    assert math.isnan(bench.late_episode_mean({**run, "episodes": [[10, 3.0, 10]]}, "return"))
+    with pytest.raises(ValueError):
+        bench.late_episode_mean(run, "reward")
 
 
 def test_report_on_synthetic_runs(bench, tmp_path):

@@ -14,9 +14,11 @@ from sb3_i2nac.sweep.cli import main as cli_main
 from sb3_i2nac.sweep.compare import comparison_pairs, load_stores, write_comparison
 from sb3_i2nac.sweep.executors import run_grid
 from sb3_i2nac.sweep.grid import parse_grid
-from sb3_i2nac.sweep.report import read_sets_csv, write_report, write_tensorboard
+from sb3_i2nac.sweep.report import write_report
+from sb3_i2nac.sweep.rows import read_sets_csv
 from sb3_i2nac.sweep.stats import sign_test_p
 from sb3_i2nac.sweep.store import load_results
+from sb3_i2nac.sweep.tensorboard_runs import write_tensorboard
 
 # NTD and I2NAC (two beta rules) at three alphas, one of which (1.0) makes NTD diverge at once
 CONFIG = copy.deepcopy(TINY)

@@ -16,7 +16,7 @@ from conftest import TINY, tiny
 from sb3_i2nac.sweep.cli import main as cli_main
 from sb3_i2nac.sweep.engine import CRITICS, learner_key
 from sb3_i2nac.sweep.grid import GridError, load_grid, parse_grid
-from sb3_i2nac.sweep.report import algorithm_labels
+from sb3_i2nac.sweep.rows import algorithm_labels
 from sb3_i2nac.sweep.shard import population_for, run_shard
 from sb3_i2nac.sweep.store import load_results
 

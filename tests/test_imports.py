@@ -23,6 +23,13 @@ LIGHT = (
     "sb3_i2nac.config",
     "sb3_i2nac.sweep.grid",
     "sb3_i2nac.sweep.report",
+    "sb3_i2nac.sweep.rows",
+    "sb3_i2nac.sweep.parts",
+    "sb3_i2nac.sweep.tables",
+    "sb3_i2nac.sweep.plateaus",
+    "sb3_i2nac.sweep.figures",
+    "sb3_i2nac.sweep.report_markdown",
+    "sb3_i2nac.sweep.tensorboard_runs",
     "sb3_i2nac.sweep.compare",
     "sb3_i2nac.sweep.store",
     "sb3_i2nac.sweep.shard",
@@ -50,7 +57,8 @@ def test_reading_a_grid_and_a_sets_csv_is_light() -> None:
     sets_csv = sorted((ROOT / "docs" / "results").glob("*/sets.csv"))[0].relative_to(ROOT)
     code = (
         "from sb3_i2nac.sweep.grid import load_grid\n"
-        "from sb3_i2nac.sweep.report import read_sets_csv, table1, table1_lines\n"
+        "from sb3_i2nac.sweep.rows import read_sets_csv\n"
+        "from sb3_i2nac.sweep.tables import table1, table1_lines\n"
         "grid = load_grid('zoo_configs/swingup_grid.yml')\n"
         "assert grid.num_runs > 0 and len(grid.run_keys(grid.shard_runs(0))) > 0\n"
         f"rows = read_sets_csv({str(sets_csv)!r})\n"

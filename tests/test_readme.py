@@ -190,7 +190,7 @@ def _sets(folder: str) -> list[dict]:
 
 def _by_triple(folder: str) -> dict[tuple[float, float, float], dict]:
     """A committed results folder's sets.csv rows (typed: ``read_sets_csv``) by (alpha, alpha_v, alpha_theta)."""
-    from sb3_i2nac.sweep.report import read_sets_csv, triple
+    from sb3_i2nac.sweep.rows import read_sets_csv, triple
 
     return {triple(r): r for r in read_sets_csv(ROOT / "docs" / "results" / folder / "sets.csv")}
 
@@ -718,7 +718,7 @@ def test_implicit_critic_quoted_in_the_results_index_is_the_committed_one():
     committed paired.json."""
     import json
 
-    from sb3_i2nac.sweep.report import read_sets_csv
+    from sb3_i2nac.sweep.rows import read_sets_csv
 
     text = _flat(RESULTS_README)
     folder = ROOT / "docs" / "results"
@@ -778,7 +778,7 @@ def test_ntd_implicit_critic_quoted_in_the_results_index_is_the_committed_one():
     import csv
     import json
 
-    from sb3_i2nac.sweep.report import read_sets_csv
+    from sb3_i2nac.sweep.rows import read_sets_csv
 
     folder = ROOT / "docs" / "results"
     text = _flat(RESULTS_README)
@@ -925,7 +925,7 @@ def test_seed_replication_readme_recomputed_from_the_sets_csv_files():
 
     import numpy as np
 
-    from sb3_i2nac.sweep.report import read_sets_csv, triple
+    from sb3_i2nac.sweep.rows import read_sets_csv, triple
     from sb3_i2nac.sweep.stats import bootstrap_mean_interval
 
     folder = ROOT / "docs" / "results"
@@ -1014,7 +1014,7 @@ def test_seed_replication_at_8000_recomputed_from_the_sets_csv_files():
 
     import numpy as np
 
-    from sb3_i2nac.sweep.report import read_sets_csv, triple
+    from sb3_i2nac.sweep.rows import read_sets_csv, triple
     from sb3_i2nac.sweep.stats import bootstrap_mean_interval, sign_test_p
 
     folder = ROOT / "docs" / "results"

@@ -13,10 +13,12 @@ from conftest import TINY
 from sb3_i2nac.sweep.cli import main as cli_main
 from sb3_i2nac.sweep.executors import run_grid
 from sb3_i2nac.sweep.grid import parse_grid
-from sb3_i2nac.sweep.report import algorithm_labels, block_layout, read_sets_csv, table1, write_report
+from sb3_i2nac.sweep.report import write_report
+from sb3_i2nac.sweep.rows import algorithm_labels, block_layout, read_sets_csv
 from sb3_i2nac.sweep.shard import run_shard
 from sb3_i2nac.sweep.stats import wilson_interval
 from sb3_i2nac.sweep.store import load_results
+from sb3_i2nac.sweep.tables import table1
 
 
 def test_algorithm_labels_stay_distinct():
@@ -140,7 +142,8 @@ def test_tiny_grid_with_critics_runs_and_reports(tmp_path):
 
 
 def test_block_means_and_plateau():
-    from sb3_i2nac.sweep.report import best_sets, block_means, plateau_block
+    from sb3_i2nac.sweep.plateaus import best_sets, plateau_block
+    from sb3_i2nac.sweep.rows import block_means
 
     curve = np.repeat([-0.4, -0.1, 0.095, 0.1, 0.11], 20)  # 100 episodes, 5 levels of 20
     means = block_means(curve)

@@ -9,7 +9,8 @@ from conftest import tiny
 from sb3_i2nac.sweep.compare import write_comparison
 from sb3_i2nac.sweep.executors import run_grid
 from sb3_i2nac.sweep.grid import parse_grid
-from sb3_i2nac.sweep.report import table1_scope, write_report
+from sb3_i2nac.sweep.report import write_report
+from sb3_i2nac.sweep.tables import table1_scope
 
 
 def test_table1_scope_singular_and_plural():

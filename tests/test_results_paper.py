@@ -7,7 +7,6 @@ import csv
 import json
 import re
 import shutil
-from collections import defaultdict
 from pathlib import Path
 
 import numpy as np
@@ -27,17 +26,11 @@ from sb3_i2nac.sweep.compare import (
     slice_name,
     write_comparison,
 )
-from sb3_i2nac.sweep.report import (
-    TABLE1_COLUMNS,
-    _group_key,
-    block_layout,
-    plateau_block,
-    read_sets_csv,
-    slug,
-    table1,
-    triple,
-)
+from sb3_i2nac.sweep.figures import slug
+from sb3_i2nac.sweep.plateaus import plateau_block
+from sb3_i2nac.sweep.rows import block_layout, by_group, read_sets_csv, triple
 from sb3_i2nac.sweep.stats import Z95
+from sb3_i2nac.sweep.tables import TABLE1_COLUMNS, table1
 
 ROOT = Path(__file__).resolve().parents[1]
 RESULTS = ROOT / "docs" / "results"
@@ -89,13 +82,6 @@ def _rows(folder: str) -> list[dict]:
     return read_sets_csv(RESULTS / folder / "sets.csv")
 
 
-def _groups(rows: list[dict]) -> dict[str, list[dict]]:
-    groups: dict[str, list[dict]] = defaultdict(list)
-    for r in rows:
-        groups[_group_key(r)].append(r)
-    return groups
-
-
 def _by_triple(folder: str, algorithm: str | None = None) -> dict:
     return {triple(r): r for r in _rows(folder) if algorithm is None or r["algorithm"] == algorithm}
 
@@ -124,7 +110,7 @@ def test_table1_folder_is_its_parts_recomputed(folder):
     assert [{k: str(t[k]) for k in TABLE1_COLUMNS} for t in table] == committed
     joined = [{"store": part, **raw} for part in parts for raw in _raw_csv(ROOT / part / "sets.csv")]
     assert _raw_csv(out / "sets.csv") == joined
-    groups = _groups(rows)
+    groups = by_group(rows)
     assert _raw_csv(out / "divergence_by_step_size.csv") == [
         {k: str(t[k]) for k in BY_STEP_SIZE_COLUMNS} for t in divergence_by_step_size(groups)
     ]
@@ -178,7 +164,7 @@ def test_table1_readme_recomputed():
         assert line in text, line
     rows = _rows(folder)
     assert f"`sets.csv`: the {len(rows)} sets of the five groups" in flat
-    groups = _groups(rows)
+    groups = by_group(rows)
     rules = [{triple(r): r for r in groups[f"I2NAC beta={rule}"]} for rule in ("alpha", "2alpha", "10alpha", "1")]
     divergent = [{t for t, r in rule.items() if r["divergent"]} for rule in rules]
     assert all(d == {t for t in rules[0] if t[1] >= 1e-2} for d in divergent) and len(divergent[0]) == 147
@@ -273,7 +259,7 @@ def test_table1_implicit_critic_readme_recomputed():
     for line in table1_readme_lines(folder):
         assert line in text, line
     rows = _rows(folder)
-    groups = _groups(rows)
+    groups = by_group(rows)
     assert f"`sets.csv` (the {len(rows)} sets" in flat
     i2nac = groups["I2NAC+implicit critic beta=alpha"]
     assert not any(r["divergent"] or r["diverged_runs"] for r in i2nac) and "none of its 3430 runs diverges" in flat
@@ -380,7 +366,7 @@ def test_results_index_statistics_recomputed():
         f"under seed 1 end at {s_a:.3f} and {s_b:.3f}" in flat
     )
     # the horizon check: the five best sets at 2000 of each group, run to 8000, and their top three
-    groups = _groups(_rows("horizon_r10_e8000"))
+    groups = by_group(_rows("horizon_r10_e8000"))
     blocks, size = block_layout(8000)
     plateaus: dict[int, list] = {5: [], 3: []}
     for members in groups.values():
@@ -535,15 +521,15 @@ def test_every_compare_folder_is_its_stores_recomputed():
     for path in found:
         summary = json.loads(path.read_text())
         rows, shared = load_stores([ROOT / store for store in summary["stores"]])
-        groups = _groups(rows)
+        groups = by_group(rows)
         runs = int(shared["runs"])
         expected = [
             {"kind": k, "a": a, "b": b, **paired(groups[a], groups[b], runs)} for k, a, b in comparison_pairs(groups)
         ]
         keyed = {(p["a"], p["b"]): p for p in json.loads(json.dumps(expected))}
         assert {(p["a"], p["b"]): p for p in summary["paired"]} == keyed and len(keyed) == len(expected), path
-        by_group = {t["group"]: t for t in json.loads(json.dumps(table1(rows, 100)))}  # the stores' order aside
-        assert {t["group"]: t for t in summary["table1"]} == by_group, path
+        per_group = {t["group"]: t for t in json.loads(json.dumps(table1(rows, 100)))}  # the stores' order aside
+        assert {t["group"]: t for t in summary["table1"]} == per_group, path
         assert summary["learning_speed"] == json.loads(json.dumps(learning_speed(groups))), path
 
 

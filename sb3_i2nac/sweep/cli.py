@@ -280,8 +280,9 @@ def _run(args: argparse.Namespace) -> int:
 
 
 def _report(args: argparse.Namespace) -> int:
-    from sb3_i2nac.sweep.report import write_report, write_tensorboard
+    from sb3_i2nac.sweep.report import write_report
     from sb3_i2nac.sweep.store import shard_path
+    from sb3_i2nac.sweep.tensorboard_runs import write_tensorboard
 
     if len(args.folders) > 1 and args.out is None:
         raise _UsageError(f"a report over {len(args.folders)} stores needs --out")

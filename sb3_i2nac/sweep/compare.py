@@ -4,7 +4,7 @@ The paper's grid is run in slices (one store per algorithm, beta rule or critic)
 lies across them. This reads only each store's ``sets.csv`` and ``manifest.json`` (what ``docs/results/``
 keeps of a store), so it is recomputable from committed files:
 
-- ``table1.md`` / ``table1.csv``: :func:`~sb3_i2nac.sweep.report.table1` over every group of every store;
+- ``table1.md`` / ``table1.csv``: :func:`~sb3_i2nac.sweep.tables.table1` over every group of every store;
 - ``paired.json`` / the paired tables of ``table1.md``: per (alpha, alpha_v, alpha_theta) triple, which of
   two groups diverged, and where both survive, which ends higher (exact sign test) and by how much (mean
   difference with a bootstrap interval over triples). The engine gives every algorithm of one triple and
@@ -38,22 +38,12 @@ from typing import Any
 
 import numpy as np
 
+from sb3_i2nac.sweep.figures import draw_set_panels, slug
 from sb3_i2nac.sweep.grid import GridError, parse_grid
-from sb3_i2nac.sweep.report import (
-    STEP_SIZES,
-    TABLE1_COLUMNS,
-    _group_key,
-    block_layout,
-    check_parts,
-    draw_set_panels,
-    read_sets_csv,
-    slug,
-    table1,
-    table1_lines,
-    table1_scope,
-    triple,
-)
+from sb3_i2nac.sweep.parts import check_parts
+from sb3_i2nac.sweep.rows import STEP_SIZES, block_layout, by_group, read_sets_csv, triple
 from sb3_i2nac.sweep.stats import Z95, bootstrap_mean_interval, sign_test_p, wilson_interval
+from sb3_i2nac.sweep.tables import table1, table1_lines, table1_scope, write_table1_csv
 
 BETA_ORDER = ("alpha", "2alpha", "10alpha", "1")
 
@@ -81,7 +71,7 @@ def load_stores(folders: list[str | Path]) -> tuple[list[dict[str, Any]], dict[s
 
     A group may lie in several stores — parts of one grid run with ``--step-sizes`` (e.g. alpha_theta's first
     four values in one store, the last three in another): their rows are joined. Raises ``ValueError``
-    (:func:`~sb3_i2nac.sweep.report.check_parts`) if the stores differ in seed, runs, episodes or learner
+    (:func:`~sb3_i2nac.sweep.parts.check_parts`) if the stores differ in seed, runs, episodes or learner
     settings (their triples would not be paired), or if two stores hold the same set (group and step-size
     triple)."""
     parts = _read_stores(folders)
@@ -597,13 +587,8 @@ def write_comparison(
     warmup = int((shared["learner"] or {}).get("warmup_episodes", 100))
     runs, episodes = int(shared["runs"]), int(shared["episodes"])
     table = table1(rows, warmup)
-    with open(out / "table1.csv", "w", newline="") as fh:
-        writer = csv.DictWriter(fh, fieldnames=list(TABLE1_COLUMNS))
-        writer.writeheader()
-        writer.writerows(table)
-    groups: dict[str, list[dict[str, Any]]] = defaultdict(list)
-    for r in rows:
-        groups[_group_key(r)].append(r)
+    write_table1_csv(table, out / "table1.csv")
+    groups = by_group(rows)
     pairs = [
         {"kind": kind, "a": a, "b": b, **paired(groups[a], groups[b], runs)} for kind, a, b in comparison_pairs(groups)
     ]

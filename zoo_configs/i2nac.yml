@@ -143,3 +143,57 @@ Hopper-v5:
   ent_coef: 0.01
   n_steps: 1000
   policy_kwargs: "dict(net_arch=dict(pi=[128, 128], vf=[128, 128]), activation_fn=nn.Tanh, normalize_input=True, critic_features='observation')"
+
+# Walker2d-v5, HalfCheetah-v5, Ant-v5: not tuned on these envs; Hopper-v5's settings with the layer-normalised
+# networks (layer_norm, leaky ReLU) and alpha = beta = 1e-5, which did better than the Hopper-v5 entry on its
+# tuning runs (docs/benchmarks.md). Their rows in docs/benchmarks.md say how they did.
+Walker2d-v5:
+  n_timesteps: !!float 2e6
+  policy: 'MlpPolicy'
+  learning_rate: 1.0e-3
+  npg_learning_rate: 1.0e-5
+  critic_learning_rate: 1.0e-2
+  beta: 1.0e-5
+  critic: 'normalized'
+  gamma: 0.99
+  trace_lambda: 0.8
+  warmup_episodes: 10
+  fourier_order: 3
+  scale_rewards: True
+  ent_coef: 0.01
+  n_steps: 1000
+  policy_kwargs: "dict(net_arch=dict(pi=[128, 128], vf=[128, 128]), activation_fn=nn.LeakyReLU, layer_norm=True, normalize_input=True, critic_features='observation')"
+
+HalfCheetah-v5:
+  n_timesteps: !!float 2e6
+  policy: 'MlpPolicy'
+  learning_rate: 1.0e-3
+  npg_learning_rate: 1.0e-5
+  critic_learning_rate: 1.0e-2
+  beta: 1.0e-5
+  critic: 'normalized'
+  gamma: 0.99
+  trace_lambda: 0.8
+  warmup_episodes: 10
+  fourier_order: 3
+  scale_rewards: True
+  ent_coef: 0.01
+  n_steps: 1000
+  policy_kwargs: "dict(net_arch=dict(pi=[128, 128], vf=[128, 128]), activation_fn=nn.LeakyReLU, layer_norm=True, normalize_input=True, critic_features='observation')"
+
+Ant-v5:
+  n_timesteps: !!float 2e6
+  policy: 'MlpPolicy'
+  learning_rate: 1.0e-3
+  npg_learning_rate: 1.0e-5
+  critic_learning_rate: 1.0e-2
+  beta: 1.0e-5
+  critic: 'normalized'
+  gamma: 0.99
+  trace_lambda: 0.8
+  warmup_episodes: 10
+  fourier_order: 3
+  scale_rewards: True
+  ent_coef: 0.01
+  n_steps: 1000
+  policy_kwargs: "dict(net_arch=dict(pi=[128, 128], vf=[128, 128]), activation_fn=nn.LeakyReLU, layer_norm=True, normalize_input=True, critic_features='observation')"

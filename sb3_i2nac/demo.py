@@ -10,7 +10,7 @@ Run as ``python -m sb3_i2nac.demo [--learners 32] [--episodes 3000] [--out DIR] 
 2. ``learning_curves.png``: every learner's curve, their mean and spread (runs are bimodal: some learn to
    swing up and balance, others settle into spinning, and the figure shows both);
 3. the best learner (highest mean reward over the last 10 % of episodes) becomes an ordinary SB3 model
-   (:meth:`~sb3_i2nac.sweep.engine.Population.to_model`), saved as ``i2nac_pendulum.zip``: ``I2NAC.load``,
+   (:func:`sb3_i2nac.convert.to_model`), saved as ``i2nac_pendulum.zip``: ``I2NAC.load``,
    ``predict`` and ``learn(..., reset_num_timesteps=False)`` take it;
 4. the loaded model is evaluated (10 deterministic episodes, ``evaluation.json``) and filmed from the hanging
    position (``swing_up.gif``, from ``render_mode="rgb_array"``), each frame captioned with the setting, the
@@ -173,6 +173,7 @@ def main(argv: list[str] | None = None) -> dict:
     from tqdm import tqdm
 
     from sb3_i2nac import I2NAC
+    from sb3_i2nac.convert import to_model
     from sb3_i2nac.sweep.engine import LearnerSpec, Population
 
     parser = build_parser()
@@ -218,7 +219,7 @@ def main(argv: list[str] | None = None) -> dict:
     plot_curves(rewards, png, spec.warmup_episodes, best)
     np.save(out / "rewards.npy", rewards)
     model_path = out / "i2nac_pendulum.zip"
-    population.to_model(best).save(model_path)
+    to_model(population, best).save(model_path)
 
     episodes = f"{args.eval_episodes} deterministic episode{'s' if args.eval_episodes != 1 else ''}"
     print(f"evaluating the best learner ({episodes}) and filming it ...", flush=True)

@@ -21,6 +21,7 @@ HEAVY = ("torch", "numba", "stable_baselines3")
 LIGHT = (
     "sb3_i2nac",
     "sb3_i2nac.config",
+    "sb3_i2nac.convert",
     "sb3_i2nac.sweep.grid",
     "sb3_i2nac.sweep.report",
     "sb3_i2nac.sweep.rows",

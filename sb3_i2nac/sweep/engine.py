@@ -27,10 +27,9 @@ from __future__ import annotations
 from typing import Any
 
 import numpy as np
-import torch as th
 
 from envs.pendulum import pendulum_spaces
-from sb3_i2nac.config import CRITICS, DEFAULTS, POLICY_STEPS, LearnerSpec, alpha_theta_schedule
+from sb3_i2nac.config import CRITICS, DEFAULTS, POLICY_STEPS, LearnerSpec
 from sb3_i2nac.policies import I2NACPolicy
 from sb3_i2nac.sweep.engine_kernels import population_run
 from sb3_i2nac.sweep.records import QUANTITIES, divergence_record_of, learner_key
@@ -299,69 +298,11 @@ class Population:
         self.steps_in_episode = 0
 
     def to_model(self, learner: int, env: Any = None, **kwargs: Any) -> Any:
-        """Learner ``learner`` (an index of the original population) as an ordinary SB3 model.
+        """Learner ``learner`` (an index of the original population) as an ordinary SB3 model holding its state:
+        :func:`sb3_i2nac.convert.to_model`, which documents ``env`` and ``kwargs``."""
+        from sb3_i2nac.convert import to_model
 
-        An :class:`~sb3_i2nac.I2NAC` (``INAC`` for beta = 0) with this learner's step sizes, critic and the
-        population's settings, holding its ``theta``, ``v``, ``w``, traces, episode count (``num_timesteps`` =
-        episodes x episode steps) and random stream (its key, and the noise counter where the engine stands), so
-        ``model.predict``, ``save``/``load`` and ``learn(..., reset_num_timesteps=False)`` continue from where
-        the engine stopped (the next episode starts from the env's own reset). ``env``: what the model learns
-        on (default: ``PendulumSwingUp-v0`` with the population's pendulum constants); ``kwargs`` go to the
-        model (``tensorboard_log``, ``verbose``, ...). A frozen (diverged) learner cannot be exported. With
-        ``spec.alpha_theta_growth``, the model's ``learning_rate`` is the same ramp as a :class:`~sb3_i2nac.config.
-        Ramp`, which SB3 reads over the next ``learn``'s ``total_timesteps``.
-        """
-        import dataclasses
-
-        import gymnasium as gym
-
-        from envs import ENV_ID
-        from sb3_i2nac.i2nac import I2NAC, INAC
-
-        rows = np.flatnonzero(self.members == learner)
-        if not 0 <= learner < self.stream_size:
-            raise ValueError(f"learner must be in 0..{self.stream_size - 1}, got {learner}")
-        if rows.size == 0 or not self.active[rows[0]]:
-            raise ValueError(f"learner {learner} diverged (frozen at episode {self.divergence_record()[0][learner]})")
-        row = int(rows[0])
-        spec = self.spec
-        if env is None:
-            env = gym.make(ENV_ID, max_episode_steps=spec.episode_steps, **dataclasses.asdict(spec.env_params))
-        beta = float(self.beta[row])
-        cls = INAC if beta == 0 else I2NAC
-        hyper = {} if beta == 0 else {"beta": beta}
-        model = cls(
-            "MlpPolicy",
-            env,
-            # a ramp, if any, is the same for SB3 over learn(growth_episodes * episode_steps)
-            learning_rate=alpha_theta_schedule(float(self.alpha_theta[row]), spec.alpha_theta_growth),
-            npg_learning_rate=float(self.alpha[row]),
-            critic_learning_rate=float(self.alpha_v[row]),
-            critic=CRITICS[int(self.critic[row])],
-            gamma=spec.gamma,
-            trace_lambda=spec.trace_lambda,
-            warmup_episodes=spec.warmup_episodes,
-            fourier_order=spec.fourier_order,
-            divergence_threshold=spec.divergence_threshold,
-            policy_step=spec.policy_step,
-            fisher_rate=spec.fisher_rate,
-            policy_kwargs=dict(spec.policy_kwargs) or None,
-            **hyper,
-            **kwargs,
-        )
-        if model.policy.num_params != self.theta.shape[1]:
-            raise ValueError("the env's spaces give another network than the population's (not the paper's pendulum?)")
-        model.policy.theta.data[:] = th.as_tensor(self.theta[row])
-        model.policy.value_weights.data[:] = th.as_tensor(self.v[row])
-        model.npg_estimate = self.w[row].copy()
-        model.fisher_estimate = self.fisher[row].copy()
-        model.actor_trace = np.repeat(self.e[row][None], model.n_envs, axis=0)
-        model.critic_trace = np.repeat(self.z[row][None], model.n_envs, axis=0)
-        model.episodes_completed = self.episode
-        model.num_timesteps = self.episode * spec.episode_steps + self.steps_in_episode
-        model.noise_key = int(self.keys[row])
-        model.noise_counter = model.num_timesteps  # one normal per step: the engine's noise counter
-        return model
+        return to_model(self, learner, env, **kwargs)
 
     def divergence_record(self) -> tuple[np.ndarray, np.ndarray]:
         """``(diverged_episode, diverged_quantity)`` of all K original learners (-1: did not diverge)."""

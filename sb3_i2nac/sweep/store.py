@@ -67,6 +67,7 @@ try:
 except ImportError:  # pragma: no cover - not POSIX: stores are not locked
     fcntl = None  # type: ignore[assignment]
 
+from sb3_i2nac.convert import to_model
 from sb3_i2nac.sweep.checkpoint import FILE_MODE, UNREADABLE, Checkpoint, write_atomic, write_text_atomic
 from sb3_i2nac.sweep.grid import Grid, GridError, parse_grid
 from sb3_i2nac.sweep.shard import (
@@ -710,7 +711,7 @@ def model_file(path: str | Path) -> Path:
 def export_run(out: str | Path, set_index: int, run: int, path: str | Path | None = None, **kwargs: Any) -> Any:
     """Run ``run`` (0..runs-1) of set ``set_index`` (``sets.csv``'s ``set``) of a store as an SB3 model.
 
-    The model (:meth:`~sb3_i2nac.sweep.engine.Population.to_model`) holds the run's final ``theta``, ``w`` and
+    The model (:func:`sb3_i2nac.convert.to_model`) holds the run's final ``theta``, ``w`` and
     ``v``, its step sizes, critic and random stream, and an episode count of the grid's episodes; it is saved
     to :func:`model_file` ``(path)`` if given. A diverged run, a shard not finished or unusable, or a store
     whose shards predate stored final states, raises ``ValueError``; ``kwargs`` go to the model.
@@ -739,7 +740,7 @@ def export_run(out: str | Path, set_index: int, run: int, path: str | Path | Non
     population = population_for(grid, np.array([index]))
     population.theta[0], population.w[0], population.v[0] = final["final_theta"], final["final_w"], final["final_v"]
     population.episode = grid.episodes
-    model = population.to_model(0, **kwargs)
+    model = to_model(population, 0, **kwargs)
     if target is not None:
         model.save(target)
     return model

@@ -194,9 +194,7 @@ def test_bad_critic_codes_raise(critic):
         Population([1e-2], [1e-3], [1e-3], [1e-2], critic=critic)
 
 
-def test_population_is_cpu_only_and_checks_its_arguments():
-    with pytest.raises(ValueError, match="device must be 'cpu'"):
-        Population([1e-2], [1e-3], [1e-3], [1e-2], device="cuda")
+def test_population_checks_its_arguments():
     with pytest.raises(ValueError, match="keys has 1 entries, alpha has 2"):
         Population([1e-2] * 2, [1e-3] * 2, [1e-3] * 2, [1e-2] * 2, keys=[5])
     with pytest.raises(ValueError, match="beta has 1 entries, alpha has 2"):

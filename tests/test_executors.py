@@ -90,7 +90,7 @@ def test_progress_of_worker_processes_adds_up_and_moves_every_episode(tmp_path, 
     # inside a worker: one message (shard, learner-steps) per episode
     messages = queue.Queue()
     monkeypatch.setattr(executors, "_PROGRESS", messages)
-    executors._worker((grid.config, tmp_path / "one", 1, "cpu", 120.0))
+    executors._worker((grid.config, tmp_path / "one", 1, 120.0))
     got = [messages.get_nowait() for _ in range(messages.qsize())]
     assert got == [(1, len(grid.shard_runs(1)) * steps)] * grid.episodes
 

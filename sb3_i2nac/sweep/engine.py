@@ -65,7 +65,6 @@ class Population:
     :param beta: implicit regulariser per learner, shape (K,); 0 is NTD (eq. 6)
     :param spec: the shared settings
     :param seed: without ``keys``: learner ``i``'s key is :func:`learner_key` ``(seed, i)``
-    :param device: "cpu" (the kernels are CPU code)
     :param critic: the critic step per learner: a name of :data:`CRITICS` for all, or K names or codes
     :param keys: the learners' random-stream keys (uint64, shape (K,)); the grid's are
         :meth:`~sb3_i2nac.sweep.grid.Grid.run_keys`
@@ -79,14 +78,10 @@ class Population:
         beta: Any,
         spec: LearnerSpec | None = None,
         seed: int = 0,
-        device: str = "cpu",
         critic: Any = "td",
         keys: Any = None,
     ) -> None:
-        if str(device) != "cpu":
-            raise ValueError(f"device must be 'cpu' (the engine's kernels are compiled CPU code), got {device!r}")
         self.spec = spec or LearnerSpec()
-        self.device = "cpu"
         self.alpha = np.array(alpha, dtype=np.float64).reshape(-1)
         k = self.alpha.shape[0]
         self.alpha_v = np.array(alpha_v, dtype=np.float64).reshape(-1)

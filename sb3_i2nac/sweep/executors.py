@@ -95,7 +95,6 @@ def check_options(
 def run_grid(
     grid: Grid,
     out: str | Path,
-    device: str = "cpu",
     progress: bool = True,
     shards: Iterable[int] | None = None,
     workers: int | None = None,
@@ -163,9 +162,9 @@ def run_grid(
         bar = progress_bar(sum(left.values()), progress)
         try:
             if (workers or 1) <= 1:
-                _run_serial(grid, out, todo, device, threads, checkpoint_seconds, bar)
+                _run_serial(grid, out, todo, threads, checkpoint_seconds, bar)
             else:
-                _run_parallel(grid, out, todo, device, workers, checkpoint_seconds, bar, left)
+                _run_parallel(grid, out, todo, workers, checkpoint_seconds, bar, left)
         finally:
             bar.close()
     return todo
@@ -175,7 +174,6 @@ def _run_serial(
     grid: Grid,
     out: Path,
     todo: list[int],
-    device: str,
     threads: int | None,
     checkpoint_seconds: float,
     bar: Any,
@@ -189,12 +187,11 @@ def _run_serial(
             result = run_shard(
                 grid,
                 shard,
-                device,
                 lambda k: bar.update(k * steps_per_episode),
                 checkpoint=partial_path(out, shard),
                 checkpoint_seconds=checkpoint_seconds,
             )
-            store_shard(grid, out, shard, result, device)
+            store_shard(grid, out, shard, result)
     finally:
         numba.set_num_threads(before)
 
@@ -227,19 +224,18 @@ def _exit_with_parent(driver: int, poll_seconds: float = 1.0) -> None:
 
 
 def _worker(args: tuple) -> int:
-    config, out, shard, device, checkpoint_seconds = args  # one numba thread: set by _init_worker
+    config, out, shard, checkpoint_seconds = args  # one numba thread: set by _init_worker
     grid = parse_grid(config)
     steps = grid.learner_spec().episode_steps
     progress = _PROGRESS
     result = run_shard(
         grid,
         shard,
-        device,
         None if progress is None else lambda k: progress.put((shard, k * steps)),  # after every episode
         checkpoint=partial_path(out, shard),
         checkpoint_seconds=checkpoint_seconds,
     )
-    store_shard(grid, out, shard, result, device)
+    store_shard(grid, out, shard, result)
     return shard
 
 
@@ -247,7 +243,6 @@ def _run_parallel(
     grid: Grid,
     out: Path,
     todo: list[int],
-    device: str,
     workers: int,
     checkpoint_seconds: float,
     bar: Any,
@@ -269,7 +264,7 @@ def _run_parallel(
     shown = dict.fromkeys(todo, 0)  # learner-steps shown per shard
     pool = ProcessPoolExecutor(workers, mp_context=ctx, initializer=_init_worker, initargs=(progress, os.getpid()))
     try:
-        pending = {shard: pool.submit(_worker, (grid.config, out, shard, device, checkpoint_seconds)) for shard in todo}
+        pending = {shard: pool.submit(_worker, (grid.config, out, shard, checkpoint_seconds)) for shard in todo}
         while pending:
             try:
                 shard, steps = progress.get(timeout=0.5)

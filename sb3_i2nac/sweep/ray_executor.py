@@ -223,7 +223,7 @@ def _submit_and_store(
             for shard, arrays, info in results:
                 if shard in stored:
                     raise RuntimeError(f"shard {shard} arrived twice")  # cannot happen: one task per shard
-                store_shard(grid, out, shard, arrays, "cpu")
+                store_shard(grid, out, shard, arrays)
                 stored.add(shard)
                 bar.update(len(arrays["runs"]) * steps)
                 if on_shard is not None:

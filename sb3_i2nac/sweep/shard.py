@@ -74,19 +74,19 @@ def code_fingerprint() -> str:
     return _CODE_FINGERPRINT
 
 
-def computed_by(device: str) -> str:
-    """Provenance of a result: the code fingerprint and the device type (stores of the torch engine recorded
-    "cpu" or "cuda"; the kernels run on the CPU)."""
-    return f"{code_fingerprint()} on {device}"
+def computed_by() -> str:
+    """Provenance of a result: ``"<code fingerprint> on cpu"``. The compiled kernels run on the CPU; the
+    stamp keeps the device after the fingerprint as stored shards and checkpoints hold it (those of the torch
+    engine say "on cpu" or "on cuda"), so a store's older stamps read as before."""
+    return f"{code_fingerprint()} on cpu"
 
 
-def checkpoint_identity(grid: Grid, shard: int, device: str) -> dict[str, str]:
+def checkpoint_identity(grid: Grid, shard: int) -> dict[str, str]:
     """What a shard's checkpoint must say it is to be resumed: its grid, code, shard and episode count."""
-    code = computed_by(device)
-    return {"grid": grid.fingerprint(), "code": code, "shard": str(shard), "episodes": str(grid.episodes)}
+    return {"grid": grid.fingerprint(), "code": computed_by(), "shard": str(shard), "episodes": str(grid.episodes)}
 
 
-def population_for(grid: Grid, runs: np.ndarray, device: str = "cpu") -> Population:
+def population_for(grid: Grid, runs: np.ndarray) -> Population:
     """The population engine for the given global runs of the grid (their step sizes, critics and random-stream
     keys, the grid's settings). The engine (numba, torch) is imported here, by the first population: the store's
     readers and the report import this module without loading it."""
@@ -99,7 +99,6 @@ def population_for(grid: Grid, runs: np.ndarray, device: str = "cpu") -> Populat
         hp["alpha_theta"],
         hp["beta"],
         grid.learner_spec(),
-        device=device,
         critic=hp["critic"],
         keys=grid.run_keys(runs),
     )
@@ -108,7 +107,6 @@ def population_for(grid: Grid, runs: np.ndarray, device: str = "cpu") -> Populat
 def run_shard(
     grid: Grid,
     shard: int,
-    device: str = "cpu",
     on_episode: Callable[[int], None] | None = None,
     compact: bool = True,
     checkpoint: Path | None = None,
@@ -123,7 +121,7 @@ def run_shard(
     whether, when or how often the shard was checkpointed and resumed.
     """
     runs = grid.shard_runs(shard)
-    population = population_for(grid, runs, device)
+    population = population_for(grid, runs)
     rewards = np.full((len(runs), grid.episodes), np.nan)
     if checkpoint is not None:
         checkpoint = Path(checkpoint)
@@ -137,7 +135,7 @@ def run_shard(
             population.compact()  # frozen learners cost nothing from here on (results unchanged)
         if checkpoint is not None and episode + 1 < grid.episodes:
             if time.monotonic() - last_write >= checkpoint_seconds:
-                identity = checkpoint_identity(grid, shard, population.device)
+                identity = checkpoint_identity(grid, shard)
                 Checkpoint.of(population, rewards, identity).write(checkpoint)
                 last_write = time.monotonic()
         if on_episode is not None:
@@ -169,7 +167,7 @@ def _resume(path: Path, grid: Grid, shard: int, population: Population, rewards:
         return
     try:
         found = Checkpoint.read(path)
-        expected = checkpoint_identity(grid, shard, population.device)
+        expected = checkpoint_identity(grid, shard)
         if found.identity != expected:
             differ = sorted(key for key in expected if found.identity.get(key) != expected[key])
             raise ValueError(f"it was written for another {', '.join(differ)} ({found.identity} vs {expected})")

@@ -422,7 +422,7 @@ def shards_to_run(grid: Grid, out: Path, shards: Iterable[int] | None = None) ->
     return plan_shards(grid, out, shards)[0]
 
 
-def store_shard(grid: Grid, out: Path, shard: int, arrays: dict[str, np.ndarray], device: str) -> None:
+def store_shard(grid: Grid, out: Path, shard: int, arrays: dict[str, np.ndarray]) -> None:
     """Write a finished shard into the store, stamped (key ``code``) with :func:`computed_by` (so a store
     resumed by other code or on another device says so in its report), then drop its checkpoint. A result
     that is not this grid's shard (:func:`result_problem`) is refused (``ValueError``)."""
@@ -430,7 +430,7 @@ def store_shard(grid: Grid, out: Path, shard: int, arrays: dict[str, np.ndarray]
     problem = f"it lacks {missing}" if missing else result_problem(grid, shard, arrays)
     if problem is not None:
         raise ValueError(f"shard {shard}: not stored: {problem}")
-    write_atomic(shard_path(out, shard), {**arrays, "code": np.array(computed_by(device))})
+    write_atomic(shard_path(out, shard), {**arrays, "code": np.array(computed_by())})
     partial_path(out, shard).unlink(missing_ok=True)
 
 
@@ -575,7 +575,7 @@ def continue_store(grid: Grid, out: str | Path, source: str | Path) -> list[int]
             )  # fmt: skip
             rewards = np.full((len(runs), grid.episodes), np.nan)
             rewards[:, :done] = arrays["rewards"]
-            identity = checkpoint_identity(grid, shard, population.device)
+            identity = checkpoint_identity(grid, shard)
             Checkpoint.of(population, rewards, identity).write(partial_path(out, shard))
             seeded.append(shard)
     return seeded
@@ -606,7 +606,7 @@ def store_status(out: str | Path) -> dict[str, Any]:
     grid = _store_grid(out)
     finished, unusable = stored_shards(grid, out)
     done = set(finished)
-    this_code = {computed_by("cpu")}  # a checkpoint's "code" identity
+    this_code = {computed_by()}  # a checkpoint's "code" identity
     in_flight = []
     for shard in (i for i in range(grid.num_shards) if i not in done):
         path = partial_path(out, shard)
@@ -692,7 +692,7 @@ def load_results(out: str | Path, grid: Grid | None = None) -> dict[str, Any]:
     arrays["num_shards"] = grid.num_shards
     arrays["finished_shards"] = len(parts["runs"])
     arrays["unusable_shards"] = unusable
-    arrays["computed_by"] = computed  # computed_by(device) -> number of shards
+    arrays["computed_by"] = computed  # the shards' code stamps (computed_by) -> number of shards
     arrays["continued_from"] = manifest.get("continued_from")  # the shorter store it continues, or None
     return arrays
 

@@ -125,7 +125,9 @@ def test_psi_at_2x128_equals_torch_autograd_through_the_normaliser(activation: s
     assert not np.allclose(plain.sample_and_psi(theta, obs, noise)[1], psi)
 
 
-@pytest.mark.parametrize(("features", "layer_norm"), [("observation", False), ("fourier", False), ("observation", True)])
+@pytest.mark.parametrize(
+    ("features", "layer_norm"), [("observation", False), ("fourier", False), ("observation", True)]
+)
 def test_critic_network_value_and_gradient_equal_torch_autograd(features: str, layer_norm: bool) -> None:
     rng = np.random.default_rng(2)
     th.manual_seed(0)

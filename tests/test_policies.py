@@ -152,7 +152,9 @@ def test_batched_psi_equals_row_by_row(case: str) -> None:
 @pytest.mark.parametrize("layer_norm", [False, True])
 @pytest.mark.parametrize("activation", ACTIVATIONS)
 @pytest.mark.parametrize("sizes", [(3, 2), (4, 6, 5, 3), (2, 7, 4), (3, 10, 2)])
-def test_mlp_forward_and_backward_equal_torch_reference(sizes: tuple[int, ...], activation: str, layer_norm: bool) -> None:
+def test_mlp_forward_and_backward_equal_torch_reference(
+    sizes: tuple[int, ...], activation: str, layer_norm: bool
+) -> None:
     """mlp_forward against the torch reference's forward pass (torch's own layer_norm with ``layer_norm``);
     mlp_backward(grad_out) against torch autograd of ``grad_out . output`` (a vector-Jacobian product), for
     shared and per-sample theta and a 2-D batch. (3, 10, 2) is the paper's network (its unrolled kernels)."""

@@ -36,6 +36,9 @@ ENVS = [
     "InvertedPendulum-v5",
     "InvertedDoublePendulum-v5",
     "Hopper-v5",
+    "Walker2d-v5",
+    "HalfCheetah-v5",
+    "Ant-v5",
 ]
 PAPER_ENV = "PendulumSwingUp-v0"
 STEP_SIZES = ("npg_learning_rate", "critic_learning_rate", "beta")
@@ -194,6 +197,7 @@ def test_configs_cover_every_env_and_build(tmp_path, algo):
             if isinstance(arch, dict) and arch.get("vf"):  # the deep entries: a critic network of those layers
                 assert list(model.policy.critic_layout.sizes[1:-1]) == arch["vf"]
                 assert model.policy.normalize_input == kwargs.get("normalize_input", False)
+                assert model.policy.layer_norm == kwargs.get("layer_norm", False)
         for key in ("scale_rewards", "critic"):
             if key in entry:
                 assert getattr(model, key) == entry[key], key

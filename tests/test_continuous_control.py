@@ -132,6 +132,7 @@ MUJOCO = ROOT / "docs" / "bench" / "mujoco"
         "2026-12-21_idp_tuning",
         "2026-12-21_ip_alpha_grid",
         "2026-12-21_hopper_alpha",
+        "2026-12-21_hopper_alpha_2m",
     ],
 )
 def test_committed_tables_are_their_runs_report_and_on_the_results_page(bench, folder, tmp_path):

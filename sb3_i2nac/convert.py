@@ -1,7 +1,7 @@
 """A learner of the population engine (driver 2, :class:`~sb3_i2nac.sweep.engine.Population`) as an ordinary SB3
 model (driver 1, :class:`~sb3_i2nac.I2NAC` / :class:`~sb3_i2nac.INAC`).
 
-:func:`model_kwargs` is the one mapping from a population's settings (:class:`~sb3_i2nac.config.LearnerSpec`)
+:func:`model_kwargs` is the one mapping from a population's settings (:class:`~sb3_i2nac.sweep.spec.LearnerSpec`)
 and a learner's own hyperparameters to the algorithm's keyword arguments; :func:`to_model` builds the model with
 them and gives it the learner's state.
 """
@@ -13,13 +13,14 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from sb3_i2nac.config import CRITICS, LearnerSpec, alpha_theta_schedule
+from sb3_i2nac.config import CRITICS, alpha_theta_schedule
+from sb3_i2nac.sweep.spec import LearnerSpec
 
 if TYPE_CHECKING:
     from sb3_i2nac.i2nac import I2NAC
     from sb3_i2nac.sweep.engine import Population
 
-#: the settings of a population (:class:`~sb3_i2nac.config.LearnerSpec`'s fields) that are the algorithm's keyword
+#: the settings of a population (:class:`~sb3_i2nac.sweep.spec.LearnerSpec`'s fields) that are the algorithm's keyword
 #: arguments of the same name and value
 SHARED_KWARGS = (
     "gamma", "trace_lambda", "warmup_episodes", "fourier_order", "divergence_threshold", "policy_step", "fisher_rate",

@@ -174,7 +174,8 @@ def main(argv: list[str] | None = None) -> dict:
 
     from sb3_i2nac import I2NAC
     from sb3_i2nac.convert import to_model
-    from sb3_i2nac.sweep.engine import LearnerSpec, Population
+    from sb3_i2nac.sweep.engine import Population
+    from sb3_i2nac.sweep.spec import LearnerSpec
 
     parser = build_parser()
     args = parser.parse_args(argv)

@@ -6,8 +6,9 @@ from __future__ import annotations
 import dataclasses
 import inspect
 
-from sb3_i2nac.config import LearnerSpec, Ramp
+from sb3_i2nac.config import Ramp
 from sb3_i2nac.convert import OTHER_SETTINGS, SHARED_KWARGS, model_kwargs
+from sb3_i2nac.sweep.spec import LearnerSpec
 
 
 def test_every_learner_setting_is_mapped_once():

@@ -22,6 +22,7 @@ LIGHT = (
     "sb3_i2nac",
     "sb3_i2nac.config",
     "sb3_i2nac.convert",
+    "sb3_i2nac.sweep.spec",
     "sb3_i2nac.sweep.grid",
     "sb3_i2nac.sweep.report",
     "sb3_i2nac.sweep.rows",
@@ -100,10 +101,11 @@ def test_moved_names_have_one_definition() -> None:
     import envs.params
     import envs.pendulum
     from sb3_i2nac import kernels as K
-    from sb3_i2nac.sweep import checkpoint, engine, records, store
+    from sb3_i2nac.sweep import checkpoint, engine, grid, records, spec, store
 
     assert envs.PendulumParams is envs.pendulum.PendulumParams is envs.params.PendulumParams
     assert envs.pendulum.pendulum_spaces is envs.params.pendulum_spaces
+    assert engine.LearnerSpec is spec.LearnerSpec and grid.LearnerSpec is spec.LearnerSpec
     assert engine.learner_key is records.learner_key
     assert engine.divergence_record_of is records.divergence_record_of
     assert engine.QUANTITIES is records.QUANTITIES

@@ -29,10 +29,11 @@ from typing import Any
 import numpy as np
 
 from envs.pendulum import pendulum_spaces
-from sb3_i2nac.config import CRITICS, DEFAULTS, POLICY_STEPS, LearnerSpec
+from sb3_i2nac.config import CRITICS, DEFAULTS, POLICY_STEPS
 from sb3_i2nac.policies import I2NACPolicy
 from sb3_i2nac.sweep.engine_kernels import population_run
 from sb3_i2nac.sweep.records import QUANTITIES, divergence_record_of, learner_key
+from sb3_i2nac.sweep.spec import LearnerSpec
 
 __all__ = ["CRITICS", "QUANTITIES", "LearnerSpec", "Population", "critic_codes", "divergence_record_of", "learner_key"]
 
@@ -61,7 +62,7 @@ class Population:
     :param alpha: NPG step size per learner, shape (K,)
     :param alpha_v: critic step size per learner, shape (K,)
     :param alpha_theta: policy step size per learner, shape (K,) (with ``spec.alpha_theta_growth``: at episode 0,
-        ramped from there by :meth:`~sb3_i2nac.config.LearnerSpec.alpha_theta_at`)
+        ramped from there by :meth:`~sb3_i2nac.sweep.spec.LearnerSpec.alpha_theta_at`)
     :param beta: implicit regulariser per learner, shape (K,); 0 is NTD (eq. 6)
     :param spec: the shared settings
     :param seed: without ``keys``: learner ``i``'s key is :func:`learner_key` ``(seed, i)``

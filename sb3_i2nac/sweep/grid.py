@@ -44,8 +44,9 @@ import numpy as np
 import yaml
 
 from envs.params import pendulum_spaces
-from sb3_i2nac.config import CRITICS, LearnerSpec, nonnegative
+from sb3_i2nac.config import CRITICS, nonnegative
 from sb3_i2nac.sweep.records import learner_key
+from sb3_i2nac.sweep.spec import LearnerSpec
 
 TOP_KEYS = {"name", "episodes", "runs", "seed", "shard_size", "learner", "algorithms"}
 ALGO_KEYS = {"alpha", "alpha_v", "alpha_theta", "beta", "critic"}
@@ -444,7 +445,7 @@ def _override_learner(settings: dict[str, Any], overrides: dict[str, Any]) -> di
 
 
 def _validate_learner(learner: dict[str, Any]) -> None:
-    """The settings as :class:`~sb3_i2nac.config.LearnerSpec` validates them (the rules of I2NAC's own
+    """The settings as :class:`~sb3_i2nac.sweep.spec.LearnerSpec` validates them (the rules of I2NAC's own
     arguments), and the policy keywords as the policy does, on the paper's spaces."""
     try:
         spec = LearnerSpec(**learner)

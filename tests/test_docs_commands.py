@@ -55,7 +55,7 @@ def test_a_docs_command_runs_with_todays_cli(name, command):
 
 def test_a_retired_flag_is_caught():
     with pytest.raises(SystemExit):
-        _parser().parse_args(["run", "zoo_configs/paper_grid.yml", "--out", "o", "--compile"])
+        _parser().parse_args(["run", "grids/paper_grid.yml", "--out", "o", "--compile"])
 
 
 def test_sweeps_doc_shows_the_command_that_built_table1():

@@ -22,7 +22,7 @@ from sb3_i2nac.sweep.store import load_results
 
 
 def test_paper_grid_file():
-    grid = load_grid(Path(__file__).resolve().parents[1] / "zoo_configs" / "paper_grid.yml")
+    grid = load_grid(Path(__file__).resolve().parents[1] / "grids" / "paper_grid.yml")
     assert grid.runs == 10 and grid.num_runs == 17_150
     ntd = [s for s in grid.sets if s.algorithm == "NTD"]
     i2nac = [s for s in grid.sets if s.algorithm == "I2NAC"]
@@ -40,8 +40,8 @@ def test_paper_grid_file():
 
 def test_paper_grid_implicit_critic_file():
     root = Path(__file__).resolve().parents[1]
-    grid = load_grid(root / "zoo_configs" / "paper_grid_implicit_critic.yml")
-    paper = load_grid(root / "zoo_configs" / "paper_grid.yml")
+    grid = load_grid(root / "grids" / "paper_grid_implicit_critic.yml")
+    paper = load_grid(root / "grids" / "paper_grid.yml")
     assert grid.runs == 10 and grid.num_runs == 34_300 and grid.learner_spec() == paper.learner_spec()
     per_algorithm: dict[str, list] = {}
     for s in grid.sets:
@@ -72,7 +72,7 @@ def test_paper_grid_implicit_critic_file():
 def test_grid_fingerprints_do_not_change_without_critic():
     """Stored results are keyed by fingerprint: files that do not mention critic keep theirs."""
     root = Path(__file__).resolve().parents[1]
-    paper = root / "zoo_configs" / "paper_grid.yml"
+    paper = root / "grids" / "paper_grid.yml"
     # the stored runs of the paper grid, remade from today's file with the overrides they were run with
     overrides = {"quick_r1_e150": dict(episodes=150, runs=1), "slice_beta_alpha_r10_e150": dict(episodes=150)}
     overrides["slice_beta_alpha_r10_e150"]["beta_rules"] = ["alpha"]
@@ -304,7 +304,7 @@ def test_algorithms_of_one_step_size_triple_share_theta0_and_noise():
 
 
 def test_beta_rule_slice():
-    grid = load_grid(Path(__file__).resolve().parents[1] / "zoo_configs" / "paper_grid.yml", beta_rules=["alpha"])
+    grid = load_grid(Path(__file__).resolve().parents[1] / "grids" / "paper_grid.yml", beta_rules=["alpha"])
     assert len(grid.sets) == 343 + 343 and {s.beta_rule for s in grid.sets if s.algorithm == "I2NAC"} == {"alpha"}
     with pytest.raises(GridError, match="3alpha"):
         parse_grid(TINY, beta_rules=["3alpha"])
@@ -314,7 +314,7 @@ def test_step_size_parts_of_the_paper_grid():
     """--step-sizes cuts every entry's list to the kept values, in the file's order: the parts of a grid too long
     for one session are disjoint and together its whole grid; unknown keys, values no list holds, an algorithm
     left with no set and unreadable values are refused, naming them."""
-    path = Path(__file__).resolve().parents[1] / "zoo_configs" / "paper_grid_implicit_critic.yml"
+    path = Path(__file__).resolve().parents[1] / "grids" / "paper_grid_implicit_critic.yml"
     whole = load_grid(path, algorithms=["I2NAC_implicit"], beta_rules=["alpha"])
     thetas = sorted({s.alpha_theta for s in whole.sets}, reverse=True)
     first = load_grid(path, algorithms=["I2NAC_implicit"], beta_rules=["alpha"], step_sizes={"alpha_theta": thetas[:4]})
@@ -346,7 +346,7 @@ def test_step_size_parts_of_the_paper_grid():
 
 
 def test_algorithm_selection():
-    path = Path(__file__).resolve().parents[1] / "zoo_configs" / "paper_grid_implicit_critic.yml"
+    path = Path(__file__).resolve().parents[1] / "grids" / "paper_grid_implicit_critic.yml"
     grid = load_grid(path, algorithms=["I2NAC_implicit", "NTD_implicit"], beta_rules=["alpha"])
     assert [s.algorithm for s in grid.sets] == ["NTD_implicit"] * 343 + ["I2NAC_implicit"] * 343  # file order
     assert {s.critic for s in grid.sets} == {"implicit"} and {s.beta_rule for s in grid.sets[343:]} == {"alpha"}

@@ -61,7 +61,7 @@ def test_reading_a_grid_and_a_sets_csv_is_light() -> None:
         "from sb3_i2nac.sweep.grid import load_grid\n"
         "from sb3_i2nac.sweep.rows import read_sets_csv\n"
         "from sb3_i2nac.sweep.tables import table1, table1_lines\n"
-        "grid = load_grid('zoo_configs/swingup_grid.yml')\n"
+        "grid = load_grid('grids/swingup_grid.yml')\n"
         "assert grid.num_runs > 0 and len(grid.run_keys(grid.shard_runs(0))) > 0\n"
         f"rows = read_sets_csv({str(sets_csv)!r})\n"
         "assert table1_lines(table1(rows, grid.learner_spec().warmup_episodes), 100)\n"

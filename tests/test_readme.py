@@ -1244,7 +1244,7 @@ def test_sweep_commands_work_in_their_order():
     (a docs/results folder with its sets.csv and manifest.json, what compare reads)."""
     commands = _commands(ROOT / "docs" / "sweeps.md", "i2nac-sweep")
     first = commands[0]
-    assert first[:2] == ["run", "zoo_configs/paper_grid.yml"]
+    assert first[:2] == ["run", "grids/paper_grid.yml"]
     assert (_option(first, "--runs"), _option(first, "--episodes")) == ("1", "150")
     made, reported = set(), set()
     for words in commands:

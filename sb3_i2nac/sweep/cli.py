@@ -88,7 +88,7 @@ def _parser() -> argparse.ArgumentParser:
     sub = parser.add_subparsers(dest="command", required=True)
     run = sub.add_parser("run", help="run (or resume) a grid into a results folder")
     run.set_defaults(handler=_run)
-    run.add_argument("config", help="grid file, e.g. zoo_configs/paper_grid.yml")
+    run.add_argument("config", help="grid file, e.g. grids/paper_grid.yml")
     run.add_argument("--out", required=True, help="results folder (resumable)")
     run.add_argument("--episodes", type=int, default=None, help="override the file's episodes per run")
     run.add_argument("--runs", type=int, default=None, help="override the file's runs per set")

@@ -1,6 +1,6 @@
 """Step-size grids as files: validation, expansion into runs, and deterministic shards.
 
-A grid file (YAML; see ``zoo_configs/paper_grid.yml``) holds::
+A grid file (YAML; see ``grids/paper_grid.yml``) holds::
 
     name: paper                 # free text
     episodes: 1000              # episodes per run

@@ -1,6 +1,6 @@
 """Theorem 1 and Remark 1 made visible: the spectral norms of eqs. (10) and (11) along NTD's and I2NAC's runs.
 
-For one (alpha, alpha_v, alpha_theta) triple and repetition of the paper grid (``zoo_configs/paper_grid.yml``:
+For one (alpha, alpha_v, alpha_theta) triple and repetition of the paper grid (``grids/paper_grid.yml``:
 its seed, settings and random-stream keys, so NTD and I2NAC, beta = alpha, share theta0, episode starts and
 noise, and each is the very run of the grid's stores), both learners are stepped one env step at a time by
 the engine. After each step: ``e_t`` (the engine's trace) and ``psi_t = e_t - gamma lambda e_{t-1}``, and from
@@ -43,7 +43,7 @@ STEP_KEYS = ("explicit", "implicit", "eta", "w_norm", "sigma")
 
 def record(alpha: float, alpha_v: float, alpha_theta: float, repetition: int, episodes: int, steps: int = 0) -> dict:
     """The per-episode summary of both learners' runs, and of their first ``steps`` steps each value."""
-    config = yaml.safe_load((ROOT / "zoo_configs" / "paper_grid.yml").read_text())
+    config = yaml.safe_load((ROOT / "grids" / "paper_grid.yml").read_text())
     triple = {"alpha": [alpha], "alpha_v": [alpha_v], "alpha_theta": [alpha_theta]}
     config["algorithms"] = {"NTD": copy.deepcopy(triple), "I2NAC": {**triple, "beta": ["alpha"]}}
     grid = parse_grid(config, episodes=episodes, runs=repetition + 1)

@@ -4,7 +4,7 @@
 # else as there (implicit critic, beta = alpha, 3000 episodes, 10 runs per set, 100 warm-up episodes, seed 0):
 # the same theta0 and noise as the ramp grids' runs of the same (alpha, alpha_v, alpha_theta) — a paired
 # ramp-vs-constant comparison on 18 sets (benchmarks/reach.py --pairs).
-# Run:    i2nac-sweep run zoo_configs/swingup_grid_3.yml --out results/swingup_3
+# Run:    i2nac-sweep run grids/swingup_grid_3.yml --out results/swingup_3
 # Report: i2nac-sweep report results/swingup_3
 name: swingup_3
 episodes: 3000

@@ -1,10 +1,10 @@
-# The paper's grid (zoo_configs/paper_grid.yml, same settings) plus the same two algorithms with an implicit
+# The paper's grid (grids/paper_grid.yml, same settings) plus the same two algorithms with an implicit
 # critic: NTD_implicit = NTD + implicit TD(lambda) critic, I2NAC_implicit = I2NAC + implicit
 # TD(lambda) critic (sb3_i2nac.updates.implicit_td_lambda_update); the report shows them as
 # "NTD+implicit critic" and "I2NAC+implicit critic". (343 + 1372) x 2 sets, 10 runs per set: 34,300 runs.
 # NTD and I2NAC come first with the paper grid's settings and seed, so shards 0-15 (runs 0-16,383) hold the
 # same runs, seeds and results as paper_grid.yml's (the store's fingerprint differs: they are rerun).
-# Run:    i2nac-sweep run zoo_configs/paper_grid_implicit_critic.yml --out results/implicit_critic
+# Run:    i2nac-sweep run grids/paper_grid_implicit_critic.yml --out results/implicit_critic
 # Report: i2nac-sweep report results/implicit_critic
 name: paper_implicit_critic
 episodes: 8000                  # as paper_grid.yml: see docs/results/horizon_r10_e8000/

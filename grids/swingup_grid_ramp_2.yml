@@ -1,7 +1,7 @@
 # The ramp grid past its corner: swingup_grid_ramp.yml's best neighbourhoods sat at its smallest alpha (1e-3),
 # so this one runs alpha = beta = 5e-4 with everything else as there (same seed: the same runs as if that grid
 # had an alpha = 5e-4 column; benchmarks/reach.py --union pools the two).
-# Run:    i2nac-sweep run zoo_configs/swingup_grid_ramp_2.yml --out results/swingup_ramp_2
+# Run:    i2nac-sweep run grids/swingup_grid_ramp_2.yml --out results/swingup_ramp_2
 # Report: i2nac-sweep report results/swingup_ramp_2
 name: swingup_ramp_2
 episodes: 3000

@@ -6,7 +6,7 @@
 # swingup_grid_2.yml: implicit critic, beta = alpha, 3000 episodes (the race's 3M-step budget), 10 runs per set,
 # 100 warm-up episodes, seed 0 — so the 12 sets shared with it (alpha 5e-3, 2e-3; alpha_theta 2e-5, 1e-5 as
 # start values) start from the same theta0 and see the same noise: a paired ramp-vs-constant comparison.
-# Run:    i2nac-sweep run zoo_configs/swingup_grid_ramp.yml --out results/swingup_ramp
+# Run:    i2nac-sweep run grids/swingup_grid_ramp.yml --out results/swingup_ramp
 # Report: i2nac-sweep report results/swingup_ramp
 name: swingup_ramp
 episodes: 3000

@@ -3,7 +3,7 @@
 # 7 of 32 runs balance after 3000 episodes, at 2e-5 28 of 32 (docs/bench/spinning/). This grid looks around the
 # small policy steps with the implicit critic (the demo's setting then was alpha = beta = 1e-3,
 # alpha_v = 1e-2, alpha_theta = 1e-4), beta = alpha, for 3000 episodes (the race's 3M-step budget), 10 runs.
-# Run:    i2nac-sweep run zoo_configs/swingup_grid.yml --out results/swingup
+# Run:    i2nac-sweep run grids/swingup_grid.yml --out results/swingup
 # Report: i2nac-sweep report results/swingup
 name: swingup
 episodes: 3000

@@ -5,7 +5,7 @@
 # brackets alpha_theta, with everything else as there: implicit critic, beta = alpha, 3000 episodes (the
 # race's 3M-step budget), 10 runs per set, 100 warm-up episodes. The sets it shares with swingup_grid.yml are
 # the same runs (the same seed and the same (alpha, alpha_v, alpha_theta) give the same random numbers).
-# Run:    i2nac-sweep run zoo_configs/swingup_grid_2.yml --out results/swingup_2
+# Run:    i2nac-sweep run grids/swingup_grid_2.yml --out results/swingup_2
 # Report: i2nac-sweep report results/swingup_2
 name: swingup_2
 episodes: 3000

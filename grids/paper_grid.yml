@@ -1,6 +1,6 @@
 # The paper's experiment (section 5, Table 1, Figs 1-5): NTD on every (alpha, alpha_v, alpha_theta),
 # I2NAC on every (alpha, alpha_v, alpha_theta, beta); 10 runs per set; 343 + 1372 sets, 17,150 runs.
-# Run:    i2nac-sweep run zoo_configs/paper_grid.yml --out results/paper [--episodes E] [--runs N]
+# Run:    i2nac-sweep run grids/paper_grid.yml --out results/paper [--episodes E] [--runs N]
 # Report: i2nac-sweep report results/paper
 name: paper
 # Episodes per run: the paper does not say. 8000 (8M steps per run): run for 8000 episodes, the five best sets

@@ -77,7 +77,7 @@ def test_grid_fingerprints_do_not_change_without_critic():
     overrides = {"quick_r1_e150": dict(episodes=150, runs=1), "slice_beta_alpha_r10_e150": dict(episodes=150)}
     overrides["slice_beta_alpha_r10_e150"]["beta_rules"] = ["alpha"]
     for folder, kwargs in overrides.items():
-        manifest = json.loads((root / "docs" / "results" / folder / "manifest.json").read_text())
+        manifest = json.loads((root / "docs" / "results" / "torch_engine" / folder / "manifest.json").read_text())
         assert parse_grid(manifest["config"]).fingerprint() == manifest["fingerprint"], folder
         assert load_grid(paper, **kwargs).fingerprint() == manifest["fingerprint"], folder
     # the critic's default spelled out is another file, hence another fingerprint

@@ -401,7 +401,7 @@ def test_no_per_run_episode_the_committed_files_do_not_hold():
     holds a set's first diverged episode only); what those READMEs say instead is recomputed: the sets in which
     runs diverged after episode 2000 for beta = alpha (its 8000- against its 2000-episode sets.csv), and which
     rules have a run diverged by theta, and where."""
-    for path in [INDEX, *RESULTS.glob("*/README.md")]:
+    for path in [INDEX, *RESULTS.glob("*/README.md"), *RESULTS.glob("torch_engine/*/README.md")]:
         for number in UNCHECKABLE:
             assert not re.search(rf"(?<![\d.]){number}(?![\d.])", path.read_text()), (path.name, number)
     short, long = _by_triple("i2nac_beta_alpha_r10_e2000"), _by_triple("i2nac_beta_alpha_r10_e8000")

@@ -1,6 +1,6 @@
 # How many episodes until the best sets stop improving? The five best sets of each group at 2000 episodes
 # (NTD: ../ntd_r10_e2000/, I2NAC beta = alpha: ../i2nac_beta_alpha_r10_e2000/, I2NAC + implicit critic
-# beta = alpha: ../implicit_critic_beta_alpha_r10_e2000/), run for 8000 episodes, 10 runs per set. The other
+# beta = alpha: ../torch_engine/implicit_critic_beta_alpha_r10_e2000/), run for 8000 episodes, 10 runs per set. The other
 # beta rules run on the five best beta = alpha triples, NTD + implicit critic on the implicit critic's five.
 # Every run has the key of the same (alpha, alpha_v, alpha_theta, repetition) in the paper grid, so its first
 # 2000 episodes are the 2000-episode stores' runs.

@@ -1,5 +1,5 @@
 # Does the implicit critic let larger critic steps learn faster? The horizon run's best I2NAC set (alpha =
-# beta = 1e-3, alpha_theta = 1e-4; docs/results/horizon_2000ep/) with an implicit TD(lambda) critic at
+# beta = 1e-3, alpha_theta = 1e-4; docs/results/torch_engine/horizon_2000ep/) with an implicit TD(lambda) critic at
 # alpha_v = 1e-3 (the TD set's), 1e-2 and 1e-1 (both divergent with the TD(lambda) critic), 10 runs, 2000 episodes.
 name: implicit_critic_horizon
 episodes: 2000

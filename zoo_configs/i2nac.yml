@@ -106,14 +106,15 @@ InvertedPendulum-v5:
   n_steps: 1000
   policy_kwargs: "dict(net_arch=dict(pi=[64, 64], vf=[64, 64]), activation_fn=nn.Tanh, normalize_input=True, critic_features='observation')"
 
-# InvertedDoublePendulum-v5: not solved (about 370 at 200k on the tuning seed; 9,000 is solved): docs/benchmarks.md.
+# InvertedDoublePendulum-v5: the layer-normalised networks (layer_norm, leaky ReLU) with alpha = 1e-4 solve it on the
+# tuning seed (9,333 at 100k); without layer normalisation about 370 at 200k (docs/benchmarks.md).
 InvertedDoublePendulum-v5:
   n_timesteps: !!float 2e5
   policy: 'MlpPolicy'
   learning_rate: 1.0e-3
-  npg_learning_rate: 1.0e-3
+  npg_learning_rate: 1.0e-4
   critic_learning_rate: 1.0e-2
-  beta: 1.0e-3
+  beta: 1.0e-4
   critic: 'normalized'
   gamma: 0.99
   trace_lambda: 0.9
@@ -122,7 +123,7 @@ InvertedDoublePendulum-v5:
   scale_rewards: True
   ent_coef: 0.01
   n_steps: 1000
-  policy_kwargs: "dict(net_arch=dict(pi=[64, 64], vf=[64, 64]), activation_fn=nn.Tanh, normalize_input=True, critic_features='observation')"
+  policy_kwargs: "dict(net_arch=dict(pi=[64, 64], vf=[64, 64]), activation_fn=nn.LeakyReLU, layer_norm=True, normalize_input=True, critic_features='observation')"
 
 # Hopper-v5: I2NAC ends at 988 [752, 1223] after 1M steps (3 seeds; Stream AC(lambda) publishes 2173 at 2M):
 # standing and slow forward motion, most episodes the full 1000 steps; without ent_coef it hops forward and

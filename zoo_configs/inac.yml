@@ -77,14 +77,16 @@ MountainCarContinuous-v0:
 
 # gymnasium's MuJoCo tasks: I2NAC's settings (zoo_configs/i2nac.yml) with the explicit update (beta = 0), the
 # paper's comparison at scale. The policy and a critic
-# network of two tanh layers (net_arch pi/vf), the policy fed the standardised observation and the critic too
+# network of two hidden layers (net_arch pi/vf), the policy fed the standardised observation and the critic too
 # (critic_features), rewards divided by the running std of the discounted return, the normalised critic step.
 # How these were chosen: docs/benchmarks.md (a small grid on one tuning seed per env, 300k-1M steps).
+# InvertedPendulum-v5: the layer-normalised networks (layer_norm, leaky ReLU) with alpha = 1e-4, as the double pendulum
+# (1000 at 50k and 100k on the tuning seed 100).
 InvertedPendulum-v5:
   n_timesteps: !!float 1e5
   policy: 'MlpPolicy'
   learning_rate: 1.0e-3
-  npg_learning_rate: 1.0e-3
+  npg_learning_rate: 1.0e-4
   critic_learning_rate: 1.0e-2
   critic: 'normalized'
   gamma: 0.99
@@ -93,7 +95,7 @@ InvertedPendulum-v5:
   fourier_order: 3
   scale_rewards: True
   n_steps: 1000
-  policy_kwargs: "dict(net_arch=dict(pi=[64, 64], vf=[64, 64]), activation_fn=nn.Tanh, normalize_input=True, critic_features='observation')"
+  policy_kwargs: "dict(net_arch=dict(pi=[64, 64], vf=[64, 64]), activation_fn=nn.LeakyReLU, layer_norm=True, normalize_input=True, critic_features='observation')"
 
 # InvertedDoublePendulum-v5: the layer-normalised networks (layer_norm, leaky ReLU) with alpha = 1e-4 solve it on the
 # tuning seed (9,333 at 100k); without layer normalisation about 370 at 200k (docs/benchmarks.md).

@@ -203,6 +203,15 @@ def test_the_sweep_package_has_no_import_circle() -> None:
     assert _cycles(graph) == []
 
 
+def test_config_is_a_leaf() -> None:
+    """sb3_i2nac.config (defaults and rules) imports nothing of envs or the rest of the package, anywhere in it
+    (functions and ``TYPE_CHECKING`` blocks included): the population's settings that need the pendulum's
+    constants are sb3_i2nac.sweep.spec's."""
+    known = _modules("sb3_i2nac", "envs")
+    assert "envs.params" in _imported("sb3_i2nac.sweep.spec", known["sb3_i2nac.sweep.spec"], known, True)  # it sees
+    assert _imported("sb3_i2nac.config", known["sb3_i2nac.config"], known, type_checking=True) == set()
+
+
 def test_the_packages_have_no_import_circle() -> None:
     """sb3_i2nac and envs together, imports that run (``TYPE_CHECKING`` blocks left out: ``envs/__init__.py``
     names its lazy attributes' modules there for type checkers)."""

@@ -57,7 +57,7 @@ def main() -> None:
 
     from sb3_i2nac.sweep.grid import load_grid
 
-    grid_file = ROOT / "zoo_configs" / "paper_grid.yml"
+    grid_file = ROOT / "grids" / "paper_grid.yml"
     new_grid, old_grid = load_grid(grid_file), load_grid_old(grid_file)
     th.set_num_threads(1)
     rates: dict[str, list[float]] = {"torch_compiled_1thread": [], "numba_1thread": [], "numba_2threads": []}

@@ -14,7 +14,7 @@ Contenders (:data:`CONTENDERS`): SB3 PPO with its defaults and with rl-zoo3's tu
 hyperparameters, SB3 SAC with rl-zoo3's tuned ``Pendulum-v1`` hyperparameters (read from the installed
 rl_zoo3's ``hyperparams/*.yml``: one source of truth), I2NAC with the library's defaults, with the best set
 of the 2000-episode I2NAC beta = alpha grid and with the best set of the small-policy-step grid
-(``zoo_configs/swingup_grid.yml``), both read from their committed ``best_sets.json``, and that last set
+(``grids/swingup_grid.yml``), both read from their committed ``best_sets.json``, and that last set
 trained by the population engine (one learner: the compiled pendulum inside the kernel's loop, no gym env and
 no SB3 loop), exported to an SB3 model for each evaluation; the constant-step swing-up setting recommended
 until 2026-12-18 (:data:`CONSTANT_STEP`, ``i2nac_constant*``), and the library's recommended swing-up setting
@@ -109,7 +109,7 @@ def grid_best() -> dict[str, Any]:
 
 
 def swingup_best() -> dict[str, Any]:
-    """The best set of the small-policy-step grid (zoo_configs/swingup_grid.yml, implicit critic)."""
+    """The best set of the small-policy-step grid (grids/swingup_grid.yml, implicit critic)."""
     return best_set(SWINGUP_BEST, "I2NAC+implicit critic beta=alpha", critic="implicit")
 
 
@@ -151,8 +151,8 @@ class Contender:
 def _engine(seed: int, kwargs: dict[str, Any], budget: int = BUDGET) -> Any:
     """One I2NAC learner of the population engine (the compiled driver with the pendulum inside its loop); a
     :class:`~sb3_i2nac.Ramp` policy step ramps over ``budget`` steps, as SB3's ``learn(budget)`` reads it."""
-    from sb3_i2nac.config import LearnerSpec
     from sb3_i2nac.sweep.engine import Population
+    from sb3_i2nac.sweep.spec import LearnerSpec
 
     alpha_theta, spec = kwargs["learning_rate"], LearnerSpec()
     if isinstance(alpha_theta, Ramp):

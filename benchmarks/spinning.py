@@ -35,9 +35,9 @@ from typing import Any
 import numpy as np
 
 from envs.pendulum import pendulum_step
-from sb3_i2nac.config import LearnerSpec
 from sb3_i2nac.demo import BALANCING
 from sb3_i2nac.sweep.engine import Population
+from sb3_i2nac.sweep.spec import LearnerSpec
 
 EVAL_STEPS = 1000
 #: the base setting of these measurements: the demo's setting when they were made (2026-12-17; the demo has since

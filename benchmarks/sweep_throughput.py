@@ -69,7 +69,7 @@ def main() -> None:
     parser.add_argument("--steps", type=int, default=3000)
     parser.add_argument("--threads", type=int, nargs="+", default=[1, 2])
     parser.add_argument("--episodes", type=int, default=None, help="episodes per run for the projection")
-    parser.add_argument("--grid", default=str(ROOT / "zoo_configs" / "paper_grid.yml"))
+    parser.add_argument("--grid", default=str(ROOT / "grids" / "paper_grid.yml"))
     args = parser.parse_args()
 
     grid = load_grid(args.grid, episodes=args.episodes)

@@ -36,6 +36,7 @@ from sb3_i2nac import kernels as K
 from sb3_i2nac import updates as U
 from sb3_i2nac.config import DEFAULTS
 from sb3_i2nac.policies import I2NACPolicy, check_spaces
+from sb3_i2nac.sweep.spec import LearnerSpec
 
 SelfI2NAC = TypeVar("SelfI2NAC", bound="I2NAC")
 
@@ -195,7 +196,7 @@ class I2NAC(OnPolicyAlgorithm):
         npg_learning_rate = C.nonnegative("npg_learning_rate", npg_learning_rate)
         critic_learning_rate = C.nonnegative("critic_learning_rate", critic_learning_rate)
         beta = C.nonnegative("beta", beta)
-        shared = C.LearnerSpec(  # the settings a population shares, by the same dataclass the engine takes
+        shared = LearnerSpec(  # the settings a population shares, by the same dataclass the engine takes
             gamma=gamma,
             trace_lambda=trace_lambda,
             warmup_episodes=warmup_episodes,

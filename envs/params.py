@@ -1,7 +1,7 @@
 """The pendulum's constants (:class:`PendulumParams`) and its spaces (:func:`pendulum_spaces`), without its kernels.
 
 One definition, read by :mod:`envs.pendulum` (which re-exports both), the vectorised env, the population
-engine, and by what only needs the constants: :mod:`sb3_i2nac.config`'s :class:`~sb3_i2nac.config.LearnerSpec`
+engine, and by what only needs the constants: :mod:`sb3_i2nac.sweep.spec`'s :class:`~sb3_i2nac.sweep.spec.LearnerSpec`
 and the grid files' parser import this module, not the compiled dynamics, so they load no numba.
 This module is a leaf: numpy and gymnasium's spaces only.
 """

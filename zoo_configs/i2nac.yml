@@ -127,9 +127,8 @@ InvertedDoublePendulum-v5:
   n_steps: 1000
   policy_kwargs: "dict(net_arch=dict(pi=[64, 64], vf=[64, 64]), activation_fn=nn.LeakyReLU, layer_norm=True, normalize_input=True, critic_features='observation')"
 
-# Hopper-v5: I2NAC ends at 988 [752, 1223] after 1M steps (3 seeds; Stream AC(lambda) publishes 2173 at 2M):
-# standing and slow forward motion, most episodes the full 1000 steps; without ent_coef it hops forward and
-# falls after about 140 steps (about 350). INAC with these settings collapses (docs/benchmarks.md).
+# Hopper-v5: the layer-normalised networks (layer_norm, leaky ReLU) with alpha = 1e-4, as the pendulums; without
+# layer normalisation the policy stands (about 1000) where with it it hops (docs/benchmarks.md).
 Hopper-v5:
   n_timesteps: !!float 2e6
   policy: 'MlpPolicy'
@@ -145,18 +144,16 @@ Hopper-v5:
   scale_rewards: True
   ent_coef: 0.01
   n_steps: 1000
-  policy_kwargs: "dict(net_arch=dict(pi=[128, 128], vf=[128, 128]), activation_fn=nn.Tanh, normalize_input=True, critic_features='observation')"
+  policy_kwargs: "dict(net_arch=dict(pi=[128, 128], vf=[128, 128]), activation_fn=nn.LeakyReLU, layer_norm=True, normalize_input=True, critic_features='observation')"
 
-# Walker2d-v5, HalfCheetah-v5, Ant-v5: not tuned on these envs; Hopper-v5's settings with the layer-normalised
-# networks (layer_norm, leaky ReLU) and alpha = beta = 1e-5, which did better than the Hopper-v5 entry on its
-# tuning runs (docs/benchmarks.md). Their rows in docs/benchmarks.md say how they did.
+# Walker2d-v5, HalfCheetah-v5, Ant-v5: not tuned on these envs: Hopper-v5's entry (docs/benchmarks.md says how they did).
 Walker2d-v5:
   n_timesteps: !!float 2e6
   policy: 'MlpPolicy'
   learning_rate: 1.0e-3
-  npg_learning_rate: 1.0e-5
+  npg_learning_rate: 1.0e-4
   critic_learning_rate: 1.0e-2
-  beta: 1.0e-5
+  beta: 1.0e-4
   critic: 'normalized'
   gamma: 0.99
   trace_lambda: 0.8
@@ -171,9 +168,9 @@ HalfCheetah-v5:
   n_timesteps: !!float 2e6
   policy: 'MlpPolicy'
   learning_rate: 1.0e-3
-  npg_learning_rate: 1.0e-5
+  npg_learning_rate: 1.0e-4
   critic_learning_rate: 1.0e-2
-  beta: 1.0e-5
+  beta: 1.0e-4
   critic: 'normalized'
   gamma: 0.99
   trace_lambda: 0.8
@@ -188,9 +185,9 @@ Ant-v5:
   n_timesteps: !!float 2e6
   policy: 'MlpPolicy'
   learning_rate: 1.0e-3
-  npg_learning_rate: 1.0e-5
+  npg_learning_rate: 1.0e-4
   critic_learning_rate: 1.0e-2
-  beta: 1.0e-5
+  beta: 1.0e-4
   critic: 'normalized'
   gamma: 0.99
   trace_lambda: 0.8

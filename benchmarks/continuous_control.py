@@ -312,6 +312,32 @@ def _fmt(stat: dict[str, Any]) -> str:
     return f"{stat['mean']:.0f} [{stat['ci95'][0]:.0f}, {stat['ci95'][1]:.0f}]"
 
 
+#: Stream AC(lambda)'s returns, quoted beside ours, not run: Hopper and Walker2d from its paper's figure (Elsayed,
+#: Vasan & Mahmood 2024, the -v4 tasks, 2M steps); Ant and HalfCheetah from independent runs of the official code
+STREAM_AC_PUBLISHED = {"Hopper-v5": "2173 (2M)", "Walker2d-v5": "4335 (2M)", "HalfCheetah-v5": "≈ 2750 (1M)",
+                       "Ant-v5": "≈ 4200 (2M)"}  # fmt: skip
+
+
+def headline_rows(table: dict[str, dict[str, Any]]) -> list[str]:
+    """The README's MuJoCo table from a report's ``table``: per env (in :data:`ENVS` order) its budget, I2NAC's
+    seeds and final evaluation with the interval, INAC's (same settings), and Stream AC(lambda)'s published
+    number."""
+    lines = ["| env | steps | seeds | I2NAC | INAC (β = 0), same settings | Stream AC(λ), quoted |",
+             "|---|---:|---:|---:|---:|---:|"]  # fmt: skip
+    for env_id in ENVS:
+        rows = table.get(env_id, {})
+        if "i2nac" not in rows:
+            continue
+        ours, inac = rows["i2nac"], rows.get("inac")
+        steps = "/".join(f"{x // 1000}k" if x < 1e6 else f"{x / 1e6:g}M" for x in ours["steps"])
+        n_inac = len(inac["seeds"]) if inac else 0
+        theirs = f"{_fmt(inac['final_eval'])} ({n_inac} seed{'s' if n_inac != 1 else ''})" if inac else "—"
+        cells = [env_id, steps, str(len(ours["seeds"])), _fmt(ours["final_eval"]), theirs,
+                 STREAM_AC_PUBLISHED.get(env_id, "—")]  # fmt: skip
+        lines.append("| " + " | ".join(cells) + " |")
+    return lines
+
+
 def report(out: Path) -> dict[str, Any]:
     table: dict[str, dict[str, Any]] = {}
     runs_of: dict[str, dict[str, list[dict[str, Any]]]] = {}

@@ -119,6 +119,8 @@ def test_cli_refuses_bad_arguments(bench, capsys):
 
 
 MUJOCO = ROOT / "docs" / "bench" / "mujoco"
+#: the table of the entries before layer normalisation (tanh networks), which the speed section measures
+OLD_TABLE = MUJOCO / "2026-12-21_table_without_layer_norm"
 
 
 @pytest.mark.parametrize(
@@ -133,6 +135,10 @@ MUJOCO = ROOT / "docs" / "bench" / "mujoco"
         "2026-12-21_ip_alpha_grid",
         "2026-12-21_hopper_alpha",
         "2026-12-21_hopper_alpha_2m",
+        "2026-12-21_table_without_layer_norm",
+        "2026-12-21_hopper_layer_norm",
+        "2026-12-21_ip_tuning",
+        "2026-12-21_hopper_2m_layer_norm",
     ],
 )
 def test_committed_tables_are_their_runs_report_and_on_the_results_page(bench, folder, tmp_path):
@@ -149,17 +155,25 @@ def test_committed_tables_are_their_runs_report_and_on_the_results_page(bench, f
     assert rows and all(row in page for row in rows), [row for row in rows if row not in page]
 
 
-def test_readme_mujoco_line_is_the_tables(bench):
-    """The README's MuJoCo line quotes the committed table: I2NAC's final evaluation with its interval, INAC's
-    mean, the seeds and the budget of each env."""
+def test_readme_mujoco_table_is_the_tables(bench):
+    """The README's MuJoCo table is headline_rows of the committed table, row for row, and quotes every env the
+    table has."""
     table = json.loads((MUJOCO / "table" / "table.json").read_text())
-    line = next(x for x in (ROOT / "README.md").read_text().splitlines() if x.startswith("**MuJoCo**"))
-    for env_id in ("InvertedPendulum-v5", "Hopper-v5"):
-        i2nac, inac = table[env_id]["i2nac"], table[env_id]["inac"]
-        steps = f"{i2nac['steps'][0] // 1000}k" if i2nac["steps"][0] < 1e6 else f"{i2nac['steps'][0] // 10**6}M"
-        quoted = (f"{env_id} {bench._fmt(i2nac['final_eval'])} at {steps} ({len(i2nac['seeds'])} seeds; "
-                  f"INAC {inac['final_eval']['mean']:.0f}")  # fmt: skip
-        assert quoted in line, quoted
+    rows = bench.headline_rows(table)
+    readme = (ROOT / "README.md").read_text().splitlines()
+    at = readme.index(rows[0])
+    assert readme[at : at + len(rows)] == rows
+    assert len(rows) == 2 + len(table)
+
+
+def test_headline_rows_format(bench):
+    s = {"seeds": [0, 1], "steps": [1_000_000], "final_eval": {"n": 2, "mean": 10.0, "ci95": [5.0, 15.0]}}
+    one = {"seeds": [0], "steps": [200_000], "final_eval": {"n": 1, "mean": 3.0, "ci95": None}}
+    rows = bench.headline_rows({"Hopper-v5": {"i2nac": s, "inac": one}, "Ant-v5": {"i2nac": one}})
+    assert rows[2:] == [
+        "| Hopper-v5 | 1M | 2 | 10 [5, 15] | 3 (1 seed) | 2173 (2M) |",
+        "| Ant-v5 | 200k | 1 | 3 | — | ≈ 4200 (2M) |",
+    ]
 
 
 def test_the_2m_run_repeats_the_table_seed_then_plateaus():
@@ -167,11 +181,22 @@ def test_the_2m_run_repeats_the_table_seed_then_plateaus():
     budget changes nothing before it is reached), then it stays in [997, 1069] and ends at 1055 in 1000-step
     episodes."""
     long = json.loads((MUJOCO / "2026-12-21_hopper_2m" / "Hopper-v5" / "i2nac" / "seed_0.json").read_text())
-    short = json.loads((MUJOCO / "table" / "Hopper-v5" / "i2nac" / "seed_0.json").read_text())
+    short = json.loads((OLD_TABLE / "Hopper-v5" / "i2nac" / "seed_0.json").read_text())
     assert [p["mean"] for p in long["evaluations"][:20]] == [p["mean"] for p in short["evaluations"]]
     late = [p["mean"] for p in long["evaluations"] if p["steps"] >= 1_050_000]
     assert (round(min(late)), round(max(late)), round(late[-1])) == (997, 1069, 1055)
     assert long["evaluations"][-1]["lengths"] == [1000] * 10
+
+
+def test_the_layer_normalised_2m_run_repeats_the_table_seed_then_slides():
+    """docs/benchmarks.md: the layer-normalised 2M run's first 1M steps are the table's seed 0 evaluation for
+    evaluation, it peaks at 2316 (1.45M) and ends at 705 with 8 of 10 evaluation episodes ending before 150 steps."""
+    long = json.loads((MUJOCO / "2026-12-21_hopper_2m_layer_norm" / "Hopper-v5" / "i2nac" / "seed_0.json").read_text())
+    short = json.loads((MUJOCO / "table" / "Hopper-v5" / "i2nac" / "seed_0.json").read_text())
+    assert [p["mean"] for p in long["evaluations"][:20]] == [p["mean"] for p in short["evaluations"]]
+    best = max(long["evaluations"], key=lambda p: p["mean"])
+    assert (round(best["mean"]), best["steps"], round(long["evaluations"][-1]["mean"])) == (2316, 1_450_000, 705)
+    assert sum(n < 150 for n in long["evaluations"][-1]["lengths"]) == 8
 
 
 def test_the_results_pages_speed_numbers_are_the_files():
@@ -183,7 +208,7 @@ def test_the_results_pages_speed_numbers_are_the_files():
     assert f"{w128['learner_us_per_step']:.0f} µs per step at 2×128" in page
     assert f"{w128['i2nac_steps_per_s']:,.0f} env steps per second, {100 * w128['i2nac_over_env_loop']:.0f} %" in page
     assert f"the {speed['env_loop_steps_per_s']:,.0f} of a do-nothing policy" in page
-    ours = json.loads((MUJOCO / "table" / "table.json").read_text())["Hopper-v5"]["i2nac"]["cpu_s_per_1m_steps"]
+    ours = json.loads((OLD_TABLE / "table.json").read_text())["Hopper-v5"]["i2nac"]["cpu_s_per_1m_steps"]
     theirs = json.loads((MUJOCO / "2026-12-21_streamac" / "table.json").read_text())["Hopper-v5"]["stream_ac"]
     ratio = theirs["cpu_s_per_1m_steps"] / ours
     assert f"I2NAC {ours:.0f} ({1e6 / ours:,.0f} env steps per CPU second)" in page

@@ -49,8 +49,9 @@ def test_every_python_block_is_tested():
 
 
 def test_readme_is_a_front_door():
-    """The README stays short: at most 150 lines (the rest is in docs/)."""
-    assert len(README.read_text().splitlines()) <= 150
+    """The README stays short: at most 160 lines (the paper's results, the race and the MuJoCo table; the rest is
+    in docs/)."""
+    assert len(README.read_text().splitlines()) <= 160
 
 
 def test_links_point_to_files():

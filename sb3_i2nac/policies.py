@@ -29,6 +29,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from functools import cached_property
 from typing import Any
 
 import numpy as np
@@ -121,9 +122,10 @@ class MlpLayout:
         :data:`sb3_i2nac.kernels.LAYER_NORM` if the hidden layers are normalised."""
         return ACTIVATIONS.index(self.activation) + (K.LAYER_NORM if self.layer_norm else 0)
 
-    @property
+    @cached_property
     def acts_size(self) -> int:
-        """Length of the kernels' per-row scratch ``acts`` (:func:`sb3_i2nac.kernels.acts_size`)."""
+        """Length of the kernels' per-row scratch ``acts`` (:func:`sb3_i2nac.kernels.acts_size`; computed once:
+        ``predict`` allocates it at every call)."""
         return int(K.acts_size(self.kernel_sizes, self.activation_code))
 
 

@@ -28,6 +28,12 @@ def sigmoid(x):
 
 
 @kernel
+def base_activation(activation):
+    """The activation's own code: ``activation`` without :data:`LAYER_NORM`."""
+    return activation - LAYER_NORM if activation >= LAYER_NORM else activation
+
+
+@kernel
 def activate(activation, x):
     """The activation of code ``activation`` (:data:`LAYER_NORM` not included) at ``x``."""
     if activation == SIGMOID:
@@ -158,7 +164,7 @@ def dense_forward(theta, start, n_in, n_out, activation, hidden, acts, off, stat
         o = s + theta[bias + jj]
         acts[nxt + jj] = activate(activation, o) if hidden else o
     if normed:
-        layer_norm_forward(acts, nxt, n_out, stats, activation - LAYER_NORM)
+        layer_norm_forward(acts, nxt, n_out, stats, base_activation(activation))
 
 
 @kernel
@@ -201,7 +207,7 @@ def dense_backward(theta, start, n_in, n_out, activation, acts, off, grad, grad_
             row = start + jj * n_in
             for i in range(n_in):
                 grad_next[i] += theta[row + i] * g
-        base = activation - LAYER_NORM if activation >= LAYER_NORM else activation
+        base = base_activation(activation)
         for i in range(n_in):
             grad[i] = grad_next[i] * activation_derivative(base, acts[off + i])
         if activation >= LAYER_NORM:

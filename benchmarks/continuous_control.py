@@ -191,8 +191,13 @@ def build(
     entry = {**zoo_entry(contender, env_id), **(overrides or {})}
     kwargs = algo_kwargs(entry)
     n_envs = int(entry.get("n_envs", 1))
-    env = make_vec_env(env_id, n_envs=n_envs, seed=seed)
-    eval_env = make_vec_env(env_id, n_envs=1, seed=10_000 + seed)
+    wrapper = None
+    if entry.get("env_wrapper"):  # the zoo's format: a class path, a list of them, or {path: kwargs}
+        from rl_zoo3.utils import get_wrapper_class
+
+        wrapper = get_wrapper_class(entry)
+    env = make_vec_env(env_id, n_envs=n_envs, seed=seed, wrapper_class=wrapper)
+    eval_env = make_vec_env(env_id, n_envs=1, seed=10_000 + seed, wrapper_class=wrapper)
     if entry.get("normalize"):
         options = eval(entry["normalize"]) if isinstance(entry["normalize"], str) else {}  # noqa: S307
         env = VecNormalize(env, gamma=kwargs.get("gamma", 0.99), **options)

@@ -49,9 +49,9 @@ def test_every_python_block_is_tested():
 
 
 def test_readme_is_a_front_door():
-    """The README stays short: at most 160 lines (the paper's results, the race and the MuJoCo table; the rest is
+    """The README stays short: at most 150 lines (the paper's results, the race and the MuJoCo table; the rest is
     in docs/)."""
-    assert len(README.read_text().splitlines()) <= 160
+    assert len(README.read_text().splitlines()) <= 150
 
 
 def test_links_point_to_files():
@@ -598,20 +598,15 @@ def test_head_to_head_from_its_race_json():
     median = {name: race[name]["median_of_all"]["cpu_s"] for name in race}
     ramp, zoo, ppo = (median[n] for n in ("i2nac_recommended_vec", "ppo_zoo", "ppo_default"))
     flat = " ".join(text.split())
+    steps = race["i2nac_recommended_vec"]["median_of_reached"]["steps"] / race["ppo_zoo"]["median_of_reached"]["steps"]
     sentence = (
-        f"reaches in a median {ramp:.0f} CPU s, rl-zoo3's tuned PPO in {zoo:.0f} s, PPO's defaults in {ppo:.0f} s. "
-        "Each time lies between two evaluations 50k steps apart"
+        f"reaches in a median {ramp:.0f} CPU s, rl-zoo3's tuned PPO in {zoo:.0f} s, PPO's defaults in {ppo:.0f} s, "
+        f"with {steps:.1f}× PPO's env steps"
     )
     assert sentence in flat, sentence
-    b = race_brackets()
-    assert {b[n]["eval_every"] for n in ("i2nac_recommended_vec", "ppo_zoo", "ppo_default")} == {50_000}
+    b = race_brackets()  # the brackets themselves: the race README (test_race_time_to_reach_bracketed_...)
     (r0, r1), (z0, z1), (p0, p1) = (b[n]["cpu_s"] for n in ("i2nac_recommended_vec", "ppo_zoo", "ppo_default"))
     assert (r1, z1, p1) == (ramp, zoo, ppo)  # the brackets' upper ends are the medians quoted
-    sentence = (
-        f"from the last evaluation below 0.8 to the first at or above: {r0 / z1:.2f}–{r1 / z0:.2f}× tuned PPO's time "
-        f"and {r0 / p1:.2f}–{r1 / p0:.2f}× the defaults'"
-    )
-    assert sentence in flat, sentence
     machine = json.loads(run("ppo_zoo", 0, True).read_text())["machine"]
     assert machine["torch_cpu_capability"] and machine["stable_baselines3"]
 

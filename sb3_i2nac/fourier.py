@@ -180,19 +180,18 @@ class FourierBasis(nn.Module):
         self.register_buffer("m2", th.zeros(dim, dtype=th.float64))
         self._has_unbounded = not bool(finite.all())  # fixed at construction (a plain bool: no sync, compiles)
 
-    #: the buffers that are rebuilt, not loaded (files saved before they left the state dict still hold them)
+    #: the buffers that are rebuilt from the space, not saved (a pre-release format saved them)
     CONSTANTS = ("coefficients", "low", "inv_width", "bounded")
 
     def _load_from_state_dict(self, state_dict: dict, prefix: str, *args: Any, **kwargs: Any) -> None:
-        """Accept the basis' constants in old files (they were saved until 0.1.0's compiled step), if they equal
-        the ones rebuilt from the space; the running statistics load as usual."""
-        for name in self.CONSTANTS:
-            saved = state_dict.pop(prefix + name, None)
-            if saved is not None and not th.equal(saved.to(getattr(self, name).dtype), getattr(self, name)):
-                raise ValueError(
-                    f"the saved Fourier basis' {name} differs from the one this observation space and these "
-                    "arguments give (another space, order or coupling?)"
-                )
+        """The running statistics load as usual; a file that holds the basis' constants was written in the
+        pre-release format, which is refused by name (``ValueError``)."""
+        old = [name for name in self.CONSTANTS if prefix + name in state_dict]
+        if old:
+            raise ValueError(
+                f"the file holds the Fourier basis' {', '.join(old)}: a pre-release format (before 0.1.0) that this "
+                "version does not read; retrain, or load it with the commit that wrote it"
+            )
         super()._load_from_state_dict(state_dict, prefix, *args, **kwargs)
 
     @property

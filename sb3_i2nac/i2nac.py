@@ -303,7 +303,6 @@ class I2NAC(OnPolicyAlgorithm):
         for name in ("gamma", "trace_lambda"):
             setattr(self, name, C.unit_interval(name, getattr(self, name)))
         self.critic = C.critic_name(self.critic)
-        # (a zip saved before the "kl" policy step existed keeps __init__'s defaults: the paper's step)
         self.policy_step = C.policy_step_name(self.policy_step)
         self.fisher_rate = C.rate("fisher_rate", self.fisher_rate)
         fisher = np.asarray(self.fisher_estimate, dtype=np.float64)
@@ -325,10 +324,12 @@ class I2NAC(OnPolicyAlgorithm):
             self.npg_estimate = np.zeros(n_params)
         self._ensure_traces(self.n_envs)
         if self.noise_key is None:
-            # a zip saved before the counter-based stream holds a numpy Generator: continue from a key it draws
-            old = self.__dict__.pop("action_rng", None)
-            source = old if isinstance(old, np.random.Generator) else np.random.default_rng(self.seed)
-            self.noise_key = int(source.integers(0, 2**63 - 1))
+            if "action_rng" in self.__dict__:  # the pre-release format kept a numpy Generator for the noise
+                raise ValueError(
+                    f"{type(self).__name__}: the file holds an action_rng, a pre-release format (before 0.1.0) that "
+                    "this version does not read; retrain, or load it with the commit that wrote it"
+                )
+            self.noise_key = int(np.random.default_rng(self.seed).integers(0, 2**63 - 1))
 
     def _ensure_traces(self, n_envs: int) -> None:
         n_params, n_critic = self.policy.num_params, self.policy.num_critic_params

@@ -272,17 +272,22 @@ def test_parameters_hold_only_learned_state():
 
 
 @pytest.mark.parametrize("env_id", [PAPER_ENV, "CartPole-v1"])
-def test_zips_saved_before_the_compiled_step_still_load_and_continue(env_id):
-    """Files of commit df46e3b hold the basis' constants in the state dict and a numpy Generator for the
-    action noise: they load with their parameters, statistics and counters, and training continues."""
+def test_zips_of_the_pre_release_format_are_refused_by_name(env_id):
+    """Files of commit df46e3b (before 0.1.0) hold the basis' constants in the state dict and a numpy Generator
+    for the action noise: load refuses them with a ValueError that names the format, not a torch KeyError."""
     name = "pendulumswingup" if env_id == PAPER_ENV else "cartpole"
     path = Path(__file__).parent / "data" / f"i2nac_{name}_df46e3b.zip"
     with zipfile.ZipFile(path) as archive:
         saved = th.load(io.BytesIO(archive.read("policy.pth")), weights_only=False)
     assert "value_basis.bounded" in saved  # the old format indeed
-    model = I2NAC.load(path, env=make_vec_env(env_id, n_envs=1, seed=0))
-    assert model.num_timesteps == 100 and isinstance(model.noise_key, int)
-    for key in ("theta", "value_weights", "value_basis.count", "value_basis.mean", "value_basis.m2"):
-        np.testing.assert_array_equal(model.get_parameters()["policy"][key].numpy(), saved[key].numpy(), err_msg=key)
-    model.learn(100, reset_num_timesteps=False)
-    assert model.num_timesteps == 200 and np.isfinite(model.policy.theta.numpy()).all()
+    with pytest.raises(ValueError, match="pre-release format"):
+        I2NAC.load(path, env=make_vec_env(env_id, n_envs=1, seed=0))
+
+
+def test_a_state_dict_with_the_basis_constants_is_refused():
+    """The policy's own load_state_dict refuses the pre-release keys by name (set_parameters on a new model)."""
+    model = I2NAC("MlpPolicy", PAPER_ENV, seed=0)
+    params = model.get_parameters()["policy"]
+    params["value_basis.low"] = model.policy.value_basis.low.clone()
+    with pytest.raises(ValueError, match="Fourier basis' low: a pre-release format"):
+        model.set_parameters({"policy": params})

@@ -35,6 +35,7 @@ from sb3_i2nac import i2nac_kernels as D
 from sb3_i2nac import kernels as K
 from sb3_i2nac import updates as U
 from sb3_i2nac.config import DEFAULTS
+from sb3_i2nac.convert import SHARED_KWARGS
 from sb3_i2nac.policies import I2NACPolicy, check_spaces
 from sb3_i2nac.sweep.spec import LearnerSpec
 
@@ -196,15 +197,8 @@ class I2NAC(OnPolicyAlgorithm):
         npg_learning_rate = C.nonnegative("npg_learning_rate", npg_learning_rate)
         critic_learning_rate = C.nonnegative("critic_learning_rate", critic_learning_rate)
         beta = C.nonnegative("beta", beta)
-        shared = LearnerSpec(  # the settings a population shares, by the same dataclass the engine takes
-            gamma=gamma,
-            trace_lambda=trace_lambda,
-            warmup_episodes=warmup_episodes,
-            fourier_order=fourier_order,
-            divergence_threshold=divergence_threshold,
-            policy_step=policy_step,
-            fisher_rate=fisher_rate,
-        )
+        given = locals()  # the settings a population shares, checked by the dataclass the engine takes, by the
+        shared = LearnerSpec(**{name: given[name] for name in SHARED_KWARGS})  # one list of the shared names
         gamma, trace_lambda, threshold = shared.gamma, shared.trace_lambda, shared.divergence_threshold
         warmup_episodes, fourier_order = shared.warmup_episodes, shared.fourier_order
         n_steps = C.count("n_steps", n_steps, 1)

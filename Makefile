@@ -33,11 +33,13 @@ demo: $(BASE)
 test: $(STAMP)
 	$(PY) -m pytest -q
 
-# ruff, then tools/check_words.py: no work-session or issue words, no absolute machine paths in tracked files
+# ruff, then tools/check_words.py: no work-session or issue words, no absolute machine paths in tracked files;
+# tools/render_docs.py --check: every marked number in the docs is its expression's value over the results
 lint: $(STAMP)
 	$(VENV)/bin/ruff check sb3_i2nac envs tests benchmarks tools
 	$(VENV)/bin/ruff format --check sb3_i2nac envs tests benchmarks tools
 	$(PY) tools/check_words.py
+	$(PY) tools/render_docs.py --check
 
 format: $(STAMP)
 	$(VENV)/bin/ruff format sb3_i2nac envs tests benchmarks tools

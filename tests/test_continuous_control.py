@@ -123,24 +123,11 @@ MUJOCO = ROOT / "docs" / "bench" / "mujoco"
 OLD_TABLE = MUJOCO / "2026-12-21_table_without_layer_norm"
 
 
-@pytest.mark.parametrize(
-    "folder",
-    [
-        "table",
-        "2026-12-21_hopper_tuning",
-        "2026-12-21_hopper_1m",
-        "2026-12-21_streamac",
-        "2026-12-21_hopper_2m",
-        "2026-12-21_idp_tuning",
-        "2026-12-21_ip_alpha_grid",
-        "2026-12-21_hopper_alpha",
-        "2026-12-21_hopper_alpha_2m",
-        "2026-12-21_table_without_layer_norm",
-        "2026-12-21_hopper_layer_norm",
-        "2026-12-21_ip_tuning",
-        "2026-12-21_hopper_2m_layer_norm",
-    ],
-)
+#: every committed folder with a report (a new folder is covered without a new line here)
+FOLDERS = sorted(p.parent.name for p in MUJOCO.glob("*/table.md"))
+
+
+@pytest.mark.parametrize("folder", FOLDERS)
 def test_committed_tables_are_their_runs_report_and_on_the_results_page(bench, folder, tmp_path):
     """Each committed MuJoCo folder's table.md is what --report makes of its JSON files now, and every row of
     it stands verbatim in docs/benchmarks.md (a number edited by hand in either fails here)."""

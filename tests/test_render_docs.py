@@ -1,0 +1,72 @@
+"""tools/render_docs.py: the docs' marked values are their expressions' values over the committed results."""
+
+from __future__ import annotations
+
+import importlib.util
+import sys
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+@pytest.fixture(scope="module")
+def render_docs():
+    spec = importlib.util.spec_from_file_location("render_docs", ROOT / "tools" / "render_docs.py")
+    module = importlib.util.module_from_spec(spec)
+    sys.modules["render_docs"] = module
+    spec.loader.exec_module(module)
+    return module
+
+
+def test_every_marked_doc_is_its_render(render_docs):
+    """Each tracked Markdown file with markers holds, between them, what its expressions give now: a number
+    edited by hand, or a result file changed without rendering, fails here."""
+    docs = render_docs.targets()
+    assert ROOT / "docs" / "benchmarks.md" in docs
+    for doc in docs:
+        text = doc.read_text()
+        assert render_docs.render(text, doc.name) == text, f"{doc}: run python tools/render_docs.py"
+
+
+def test_render_replaces_values_and_keeps_the_markers(render_docs):
+    text = "a <!--{1 + 2}-->4<!--{}--> b\n<!--{'x' * 3}-->\nold\nlines\n<!--{}-->\nc <!--{len([1])}--><!--{}-->"
+    assert render_docs.render(text) == (
+        "a <!--{1 + 2}-->3<!--{}--> b\n<!--{'x' * 3}-->\nxxx\n<!--{}-->\nc <!--{len([1])}-->1<!--{}-->"
+    )
+    assert render_docs.render(render_docs.render(text)) == render_docs.render(text)  # a fixed point
+
+
+def test_render_reads_the_committed_results(render_docs):
+    """The namespace's functions against the files they read: a table cell, a run's last evaluation."""
+    import json
+
+    table = json.loads((ROOT / "docs" / "bench" / "mujoco" / "table" / "table.json").read_text())
+    hopper = table["Hopper-v5"]["i2nac"]["final_eval"]
+    low, high = hopper["ci95"]
+    assert render_docs.render("<!--{stat('table', 'Hopper-v5', 'i2nac')}--><!--{}-->") == (
+        f"<!--{{stat('table', 'Hopper-v5', 'i2nac')}}-->{hopper['mean']:.0f} [{low:.0f}, {high:.0f}]<!--{{}}-->"
+    )
+    seeds = render_docs.seeds("table", "Hopper-v5", "i2nac")
+    run = json.loads((ROOT / "docs" / "bench" / "mujoco" / "table" / "Hopper-v5" / "i2nac" / "seed_0.json").read_text())
+    assert seeds == [0, 1, 2] and render_docs.final("table", "Hopper-v5", "i2nac", 0) == run["evaluations"][-1]["mean"]
+
+
+def test_a_failing_expression_and_an_unclosed_marker_are_named(render_docs):
+    with pytest.raises(render_docs.RenderError, match=r"page.md:2: <!--\{stat\('nope', 'x', 'y'\)\}-->: FileNotFound"):
+        render_docs.render("line one\n<!--{stat('nope', 'x', 'y')}-->1<!--{}-->", "page.md")
+    with pytest.raises(render_docs.RenderError, match="2 opening markers .* but 1 closing"):
+        render_docs.render("<!--{1}-->1<!--{}--> and <!--{2}-->2", "page.md")
+
+
+def test_check_exits_1_naming_a_stale_doc(render_docs, monkeypatch, tmp_path, capsys):
+    doc = tmp_path / "page.md"
+    doc.write_text("<!--{2 * 2}-->5<!--{}-->\n")
+    monkeypatch.setattr(render_docs, "targets", lambda: [doc])
+    monkeypatch.setattr(render_docs, "ROOT", tmp_path)
+    assert render_docs.main(["--check"]) == 1
+    assert "page.md: a marked value differs from its render" in capsys.readouterr().err
+    assert doc.read_text() == "<!--{2 * 2}-->5<!--{}-->\n"  # --check writes nothing
+    assert render_docs.main([]) == 0 and doc.read_text() == "<!--{2 * 2}-->4<!--{}-->\n"
+    assert render_docs.main(["--check"]) == 0

@@ -109,9 +109,15 @@ def evaluation_at(folder: str, env: str, contender: str, seed: int, steps: int) 
 
 
 def namespace() -> dict[str, Any]:
-    """What a template's expressions can call (besides Python's builtins)."""
+    """What a template's expressions can call (besides Python's builtins), with the public functions of
+    ``tools/paper_values.py`` (the values of README.md, docs/results/README.md and docs/bench/race/README.md)."""
     names = (table, table_rows, headline, run, seeds, stat, mean, final, finals, best, late, evaluation_at)
-    return {f.__name__: f for f in names}
+    if "paper_values" not in sys.modules:  # imported by its path, once: tools/ is no package
+        spec = importlib.util.spec_from_file_location("paper_values", ROOT / "tools" / "paper_values.py")
+        sys.modules["paper_values"] = importlib.util.module_from_spec(spec)
+        spec.loader.exec_module(sys.modules["paper_values"])
+    values = sys.modules["paper_values"]
+    return {f.__name__: f for f in names} | {name: getattr(values, name) for name in values.__all__}
 
 
 def render(text: str, source: str = "<doc>") -> str:

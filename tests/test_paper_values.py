@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import importlib.util
 import json
+import re
 import sys
 from pathlib import Path
 
@@ -15,6 +16,7 @@ import pytest
 from sb3_i2nac.sweep.stats import bootstrap_mean_interval, wilson_interval
 
 ROOT = Path(__file__).resolve().parents[1]
+MARKED = (ROOT / "README.md", ROOT / "docs" / "results" / "README.md", ROOT / "docs" / "bench" / "race" / "README.md")
 HEAD_TO_HEAD = "2026-12-19_head_to_head"
 
 
@@ -38,6 +40,18 @@ def test_every_value_is_in_the_render_namespace_and_shadows_nothing(pv):
     assert all(scope[name] is getattr(pv, name) for name in pv.__all__)
     own = {"table", "table_rows", "headline", "run", "seeds", "stat", "mean", "final", "finals", "best", "late"}
     assert not own & set(pv.__all__) and len(scope) == len(pv.__all__) + len(own) + 1  # (+ evaluation_at)
+
+
+def test_the_three_docs_are_rendered_and_no_value_opens_a_line():
+    """Each of the three docs is a render target (so the render check covers it), and no marked value in prose
+    begins a line: a line starting with ``<!--`` would open an HTML block and show its Markdown raw."""
+    render_docs = _module("render_docs")
+    targets = render_docs.targets()
+    for doc in MARKED:
+        assert doc in targets, doc
+        prose = re.sub(r"```.*?```", "", doc.read_text(), flags=re.S)
+        for line in prose.splitlines():
+            assert not re.match(r"\s*<!--\{.+\}-->.*<!--\{\}-->", line), f"{doc.name}: {line[:80]}"
 
 
 # --- a hand-made grid: five triples, two algorithms' folders, a shorter run of one, a third group -------------

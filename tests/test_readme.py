@@ -1,5 +1,11 @@
-"""The README and the docs stay true: the hyperparameter table equals DEFAULTS, the code examples run, and every
-number they quote is recomputed from the committed files it comes from."""
+"""The README and the docs stay true: the hyperparameter table equals DEFAULTS, the code examples run, and the
+numbers they quote are the committed files'.
+
+The numbers of README.md, docs/results/README.md and docs/bench/race/README.md are marked values
+(``<!--{expression}-->value<!--{}-->``), rendered by tools/render_docs.py from tools/paper_values.py's functions and
+checked by tests/test_render_docs.py (those functions: tests/test_paper_values.py). The tests here check what a
+marker does not: that the files a marked number comes from agree with each other and with what the prose says of
+them, and the numbers the other results READMEs quote (not marked), from the committed files."""
 
 from __future__ import annotations
 
@@ -23,11 +29,20 @@ RACE = ROOT / "docs" / "bench" / "race"
 RACE_README = RACE / "README.md"
 #: the race's head-to-head folder (the README's race table): 2026-12-19, the idle machine, one process at a time
 HEAD_TO_HEAD = "2026-12-19_head_to_head"
+#: a marker of a computed value (``<!--{expression}-->``) or its end (``<!--{}-->``)
+MARKER = re.compile(r"<!--\{.*?\}-->")
 
 
 def _flat(path: Path) -> str:
-    """A file's text with every run of whitespace (line breaks included) one space, as prose is matched."""
-    return " ".join(path.read_text().split())
+    """A file's text as a reader sees it, every run of whitespace (line breaks included) one space and the
+    markers of computed values left out, as prose is matched."""
+    return " ".join(MARKER.sub("", path.read_text()).split())
+
+
+def _marked(path: Path, function: str) -> list[str]:
+    """The arguments of each marker of a doc that calls ``function``, in order: ``race_row('', 'ppo_zoo')`` gives
+    ``"'', 'ppo_zoo'"``."""
+    return re.findall(rf"<!--\{{{function}\((.*?)\)\}}-->", path.read_text())
 
 
 def _python_blocks(*paths: Path) -> list[str]:
@@ -98,7 +113,8 @@ def test_example_runs(tmp_path, monkeypatch, capsys):
 
 def test_example_is_the_races_seed_0():
     """The README's example learns what the race's ``i2nac_recommended_vec`` seed 0 learned (the same parameters,
-    bit for bit, over a cut budget), and the numbers the README quotes of that contender are its seed files'."""
+    bit for bit, over a cut budget) with that seed's setting, and the numbers the README quotes of it are marked
+    from that seed's file and that contender's (their values: tests/test_paper_values.py)."""
     import json
 
     sys.path.insert(0, str(ROOT / "benchmarks"))
@@ -122,21 +138,9 @@ def test_example_is_the_races_seed_0():
     ramp = [R["alpha_theta"], R["alpha_theta"] * R["alpha_theta_growth"]]
     setting = {"npg_learning_rate": R["alpha"], "critic_learning_rate": R["alpha_v"], "learning_rate": {"ramp": ramp}}
     assert seeds[0]["hyperparameters"] == {**setting, "beta": R["beta"], "critic": R["critic"]}
-    at = seeds[0]["at"]
-    reached = sum(s["reached"] and s["at"]["steps"] <= 3_000_000 for s in seeds)
-    text = _flat(README)
-    assert f"which reached 0.8 at {at['steps'] / 1e6:.1f} M steps ({at['score']:.2f}); {reached} of 10 seeds" in text
-    assert (at["steps"], round(at["score"], 2), reached) == (1_300_000, 0.94, 9)
-    # the time: 3 M steps at the guide's speed of I2NAC on the id (docs/bench/speed_paper_2026-12-16.json)
-    speed = json.loads((ROOT / "docs" / "bench" / "speed_paper_2026-12-16.json").read_text())
-    steps_per_s = speed["algorithms"]["i2nac"]["steps_per_s_median"]
-    assert f"about {3e6 / steps_per_s / 60:.1f} min of one core (the guide's {round(steps_per_s, -2):,.0f} env" in text
-    # the defaults' level: the guide's learning table (docs/bench/learning_defaults_2026-12-16.json)
-    learning = json.loads((ROOT / "docs" / "bench" / "learning_defaults_2026-12-16.json").read_text())
-    runs = learning["algorithms"]["i2nac"]["runs"]
-    train, evaluation = np.mean([[r["train_reward_per_step"], r["eval_reward_per_step"]] for r in runs], axis=0)
-    assert learning["steps"] == 300_000 and (f"{train:.3f}", f"{evaluation:.3f}") == ("-0.076", "-0.067")
-    assert f"spin the pendulum: −{-evaluation:.2f} per step after 300k steps" in text
+    run = f"'{HEAD_TO_HEAD}/i2nac_recommended_vec'"
+    assert _marked(README, "reach_at")[:2] == [f"{run}, 0, 'steps', 1e-6, 1", f"{run}, 0, 'score', digits=2"]
+    assert _marked(README, "reached")[0] == run  # "9 of 10 seeds": that contender's
 
 
 def test_vec_env_example_runs():
@@ -177,18 +181,6 @@ def test_own_loop_example_runs(tmp_path, monkeypatch):
     assert (tmp_path / "own_loop.zip").exists()
 
 
-def triple_of(row: dict) -> tuple[float, float, float]:
-    """A sets.csv row's (alpha, alpha_v, alpha_theta), as floats."""
-    return float(row["alpha"]), float(row["alpha_v"]), float(row["alpha_theta"])
-
-
-def _sets(folder: str) -> list[dict]:
-    import csv
-
-    with open(ROOT / "docs" / "results" / folder / "sets.csv", newline="") as fh:
-        return list(csv.DictReader(fh))
-
-
 def _by_triple(folder: str) -> dict[tuple[float, float, float], dict]:
     """A committed results folder's sets.csv rows (typed: ``read_sets_csv``) by (alpha, alpha_v, alpha_theta)."""
     from sb3_i2nac.sweep.rows import read_sets_csv, triple
@@ -196,103 +188,37 @@ def _by_triple(folder: str) -> dict[tuple[float, float, float], dict]:
     return {triple(r): r for r in read_sets_csv(ROOT / "docs" / "results" / folder / "sets.csv")}
 
 
-#: the episode count of the README's results table (its folders: ntd_r10_e<N>, i2nac_beta_alpha_r10_e<N>)
-RESULTS_EPISODES = 8000
+def test_results_table_pairs_the_same_sets():
+    """The README's results table (its numbers marked from the two sets.csv of the paper's length): the two
+    folders hold the same 343 triples, I2NAC's all beta = alpha; each best set's seed-1 run beside it is the same
+    triple, algorithm and beta rule, and survives too."""
+    from sb3_i2nac.sweep.rows import read_sets_csv, triple
+
+    ntd, i2nac = _by_triple("ntd_r10_e8000"), _by_triple("i2nac_beta_alpha_r10_e8000")
+    assert set(ntd) == set(i2nac) and len(ntd) == 343 and {r["beta_rule"] for r in i2nac.values()} == {"alpha"}
+    seed1 = "seed1_theta_slow_r10_e8000"
+    assert _marked(README, "best_set") == [
+        "'ntd_r10_e8000'", f"'ntd_r10_e8000', '{seed1}:NTD'",
+        "'i2nac_beta_alpha_r10_e8000'", f"'i2nac_beta_alpha_r10_e8000', '{seed1}:I2NAC'",
+    ]  # fmt: skip
+    rows = read_sets_csv(ROOT / "docs" / "results" / seed1 / "sets.csv")
+    for group in (ntd, i2nac):
+        t, best = max(((t, r) for t, r in group.items() if not r["divergent"]), key=lambda tr: tr[1]["final_reward"])
+        (same,) = [r for r in rows if triple(r) == t and r["algorithm"] == best["algorithm"]]
+        assert not same["divergent"] and same["beta_rule"] == best["beta_rule"]
+    assert "where both survive [95 % bootstrap]" in _flat(README)
 
 
-def results_table_lines(episodes: int = RESULTS_EPISODES) -> list[str]:
-    """The README's results table rows, recounted from the two committed sets.csv files of that length.
-    To print them: ``cd tests && python -c "import test_readme as t; print(*t.results_table_lines(), sep=chr(10))"``."""
-    import numpy as np
-
-    from sb3_i2nac.sweep.stats import bootstrap_mean_interval, sign_test_p, wilson_interval
-
-    ntd, i2nac = _sets(f"ntd_r10_e{episodes}"), _sets(f"i2nac_beta_alpha_r10_e{episodes}")
-    assert len(ntd) == len(i2nac) == 343 and {r["beta_rule"] for r in i2nac} == {"alpha"}
-    # the replication with the grid's seed 1 where the best sets lie (alpha_theta 1e-5, 5e-6), by algorithm and triple
-    seed1 = {(r["algorithm"], triple_of(r)): r for r in _sets(f"seed1_theta_slow_r10_e{episodes}")}
-    cells: dict[str, list[str]] = {}
-    for rows in (ntd, i2nac):
-        div = [r for r in rows if r["divergent"] == "True"]
-        low, high = wilson_interval(len(div), len(rows))
-        cells.setdefault("rate", []).append(f"{100 * len(div) / len(rows):.1f} % [{100 * low:.1f}, {100 * high:.1f}]")
-        early = sum(int(r["first_diverged_episode"]) < 100 for r in div)
-        cells.setdefault("when", []).append(f"{early} / {len(div) - early}")
-        counts = dict.fromkeys(("w", "theta", "v"), 0)
-        for r in rows:
-            for item in r["diverged_quantities"].split():
-                name, n = item.split(":")
-                counts[name] += int(n)
-        cells.setdefault("quantity", []).append(" / ".join(str(counts[q]) for q in ("w", "theta", "v")))
-        surviving = [r for r in rows if r["divergent"] == "False"]
-        cells.setdefault("surviving", []).append(str(len(surviving)))
-        best = max(surviving, key=lambda r: float(r["final_reward"]))  # a maximum over many sets: seed 1 beside it
-        again = seed1[best["algorithm"], triple_of(best)]
-        assert again["divergent"] == "False" and again["beta_rule"] == best["beta_rule"]
-        cells.setdefault("best", []).append(
-            " · ".join(f"{float(r['final_reward']):.3f} ({float(r['final_reward_std']):.3f})" for r in (best, again))
-        )
-    triple = triple_of
-    a, b = {triple(r): r for r in ntd}, {triple(r): r for r in i2nac}
-    assert set(a) == set(b)
-    only_a = sum(a[t]["divergent"] == "True" and b[t]["divergent"] == "False" for t in a)
-    only_b = sum(b[t]["divergent"] == "True" and a[t]["divergent"] == "False" for t in a)
-    both = [t for t in sorted(a) if a[t]["divergent"] == b[t]["divergent"] == "False"]  # the bootstrap's order
-    diff = np.array([float(b[t]["final_reward"]) - float(a[t]["final_reward"]) for t in both])
-    wins, losses = int((diff > 0).sum()), int((diff < 0).sum())
-    low, high = bootstrap_mean_interval(diff)
-    return [
-        f"| {len(ntd)} sets × 10 runs × {episodes} episodes | NTD | I2NAC, β = α |",
-        f"| divergent sets (any run diverged) [95 % Wilson] | {cells['rate'][0]} | {cells['rate'][1]} |",
-        f"| ... of which diverged first during warm-up (θ frozen) / after | {cells['when'][0]} | {cells['when'][1]} |",
-        f"| runs by the quantity that diverged first: w / θ / v | {cells['quantity'][0]} | {cells['quantity'][1]} |",
-        f"| triples divergent for this algorithm only | {only_a} | {only_b} |",
-        f"| triples where both survive: this one ends higher | {losses} | {wins} (sign test p = "
-        f"{sign_test_p(wins, losses):.2g}) |",
-        f"| mean final reward, I2NAC − NTD, where both survive [95 % bootstrap] | | {diff.mean():+.3f} "
-        f"[{low:+.3f}, {high:+.3f}] |",
-        f"| best set, the maximum over the {' / '.join(cells['surviving'])} surviving sets: final reward, mean (s.d.) "
-        "of its 10 runs · the same triple with the grid's [seed 1](docs/results/seed1_theta_slow_r10_e8000/) | "
-        f"{cells['best'][0]} | {cells['best'][1]} |",
-    ]
-
-
-def test_results_table_recomputed_from_sets_csv():
-    """Every number of the README's results table, recounted from the two committed sets.csv files."""
-    text = README.read_text()
-    for line in results_table_lines():
-        assert line in text, line
-    assert "where both survive [" in text
-
-
-def test_readme_results_claims_recomputed():
-    """The README's two results claims: the divergence rates from the two 8000-episode sets.csv (the table's),
-    and where both survive the paired counts and mean difference at 8000 and 2000 episodes from paired.json."""
+def test_readme_results_claims_hold():
+    """The README's two results claims (their numbers marked from the sets.csv and paired.json files): I2NAC
+    diverges at no triple where NTD survives, at 8000 episodes and at 2000."""
     import json
 
-    from sb3_i2nac.sweep.stats import wilson_interval
-
-    text = _flat(README)
-    rates = []
-    for folder in ("i2nac_beta_alpha_r10_e8000", "ntd_r10_e8000"):
-        rows = _sets(folder)
-        n = sum(r["divergent"] == "True" for r in rows)
-        low, high = wilson_interval(n, len(rows))
-        rates.append(f"{100 * n / len(rows):.1f} % [{100 * low:.1f}, {100 * high:.1f}]")
-    assert f"and at fewer: {rates[0]} of sets against {rates[1]} (table)" in text
-    quoted = []
     for episodes in (8000, 2000):
         path = ROOT / "docs" / "results" / f"ntd_vs_i2nac_beta_alpha_r10_e{episodes}" / "paired.json"
         (p,) = json.loads(path.read_text())["paired"]
-        assert p["only_b_divergent"] == 0  # "at no triple where NTD survives"
-        low, high = p["mean_b_minus_a_95ci"]
-        quoted.append((p, f"{_signed(p['mean_b_minus_a'])} [{_signed(low)}, {_signed(high)}]"))
-    (p8, mean8), (p2, mean2) = quoted
-    assert (
-        f"in {p8['b_higher']} of {p8['both_survive']} triples (p = {p8['sign_test_p']:.2g}), {mean8} at 8000 episodes "
-        f"(table); at 2000, in {p2['b_higher']} of {p2['both_survive']}, by {mean2}".replace("e-0", "e-")
-        in text
-    )
+        assert (p["a"], p["b"], p["only_b_divergent"]) == ("NTD", "I2NAC beta=alpha", 0)
+    assert "**I2NAC diverges at no triple where NTD survives**" in _flat(README)
 
 
 def race_module():
@@ -307,67 +233,34 @@ def race_module():
     return sys.modules["race"]
 
 
-#: the race README's full-record table (race.json, every contender): contender -> its label, in the table's order
-RACE_ROWS = {
-    "ppo_default": "PPO, SB3 defaults (2026-12-17; seed 9 2026-12-19)",
-    "ppo_zoo": "PPO, rl-zoo3's tuned `Pendulum-v1` hyperparameters (2026-12-18–19)",
-    "sac_zoo": "SAC, rl-zoo3's tuned `Pendulum-v1` hyperparameters, 100k-step budget, evaluated every 10k (2026-12-18)",
-    "sac_zoo_1k": "the same SAC evaluated every 1k steps (2026-12-18)",
-    "i2nac_recommended_vec": "I2NAC, recommended setting (α_θ ramping 2e-5 → 8e-5), SB3 driver on "
-    "`envs.PendulumSwingUpVecEnv` (2026-12-18)",
-    "i2nac_recommended_engine": "the same setting, population engine (one learner; 2026-12-18)",
-    "i2nac_constant": "I2NAC, constant-α_θ setting, SB3 driver (`I2NAC.learn` on the gym env; 2026-12-17)",
-    "i2nac_constant_vec": "the same, SB3 driver on `envs.PendulumSwingUpVecEnv` (2026-12-17, beside a sweep)",
-    "i2nac_constant_engine": "the same setting, population engine (one learner; 2026-12-17)",
-    "i2nac_default": "I2NAC, the library's defaults, SB3 driver on the gym env (2026-12-18)",
-    "i2nac_grid_best": "I2NAC, best set of the paper grid's 2000-episode β = α slice (TD(λ) critic), SB3 "
-    "driver on the gym env (2026-12-18)",
-}
+def paper_values():
+    """tools/paper_values.py as a module (the functions the docs' marked values call), as tools/render_docs.py
+    imports it."""
+    import importlib.util
+
+    if "paper_values" not in sys.modules:
+        spec = importlib.util.spec_from_file_location("paper_values", ROOT / "tools" / "paper_values.py")
+        sys.modules["paper_values"] = importlib.util.module_from_spec(spec)
+        spec.loader.exec_module(sys.modules["paper_values"])
+    return sys.modules["paper_values"]
 
 
-#: the README's race table: the head-to-head of 2026-12-19 (the idle machine, one process at a time)
-HEAD_TO_HEAD_ROWS = {
-    "ppo_default": "PPO, SB3 defaults",
-    "ppo_zoo": "PPO, rl-zoo3's tuned `Pendulum-v1` hyperparameters",
-    "sac_zoo_1k": "SAC, rl-zoo3's tuned `Pendulum-v1` hyperparameters (100k-step budget, evaluated every 1k)",
-    "i2nac_recommended_vec": "I2NAC, recommended setting, SB3 driver on `envs.PendulumSwingUpVecEnv`",
-    "i2nac_recommended_engine": "I2NAC, recommended setting, population engine (one learner)",
-}
-
-
-def race_table_lines(folder: str = "", rows: dict[str, str] = RACE_ROWS, race: dict | None = None) -> list[str]:
-    """The rows of a race table, from a committed race.json: docs/bench/race/<folder>/race.json (or from
-    ``race``: contender -> its summary, e.g. ``race.summarise`` over some of its seed files)."""
+def _race(folder: str = "") -> dict:
+    """A race folder's race.json contenders (the full record: folder ``""``)."""
     import json
 
-    if race is None:
-        race = json.loads((RACE / folder / "race.json").read_text())["contenders"]
-
-    def seconds(value: float | None) -> str:
-        return "not reached" if value is None else f"{value:.0f}" if value >= 10 else f"{value:.1f}"
-
-    lines = []
-    for name, label in rows.items():
-        c = race[name]
-        low, high = c["fraction_95ci"]
-        steps = c["median_of_reached"]["steps"]
-        lines.append(
-            f"| {label} | {c['reached']} / {len(c['seeds'])} [{low:.2f}, {high:.2f}] | {steps:,.0f} | "
-            f"{seconds(c['median_of_reached']['cpu_s'])} | {seconds(c['median_of_all']['cpu_s'])} | {c['diverged']} |"
-        )
-    return lines
+    return json.loads((RACE / folder / "race.json").read_text())["contenders"]
 
 
-def test_race_table_recomputed_from_race_json():
-    """The race README's full record, from the committed race.json: 10 seeds each, the recommended setting's
-    values; the reach counts over 40 runs that it and the README quote; the calibration of 2026-12-18."""
+def test_race_json_is_the_full_record():
+    """The race README's full record (its rows marked from race.json): every contender of race.json, once, with 10
+    seeds; the budgets and evaluation intervals its header and labels state; the recommended and constant-step
+    settings' values; the VecEnv runs are the gym env's; the twenty more engine seeds of each setting."""
     import json
 
-    race = json.loads((RACE / "race.json").read_text())["contenders"]
-    text = RACE_README.read_text()
-    for line in race_table_lines():
-        assert line in text, line
-    assert set(race) == set(RACE_ROWS)  # every contender of race.json is in the table, with 10 seeds
+    race = _race()
+    full = [args for args in _marked(RACE_README, "race_row") if args.startswith("'', ") and args.count(",") == 1]
+    assert sorted(full) == sorted(f"'', '{name}'" for name in race)  # every contender of race.json, once
     for name in race:
         assert race[name]["seeds"] == list(range(10)), name
     # the budgets and evaluation intervals the table's header and labels state
@@ -391,188 +284,52 @@ def test_race_table_recomputed_from_race_json():
                 ("i2nac_constant", "i2nac_constant_vec")]  # fmt: skip
         scores = [[(p["steps"], p["score"]) for p in r["evaluations"]] for r in runs]
         assert scores[0] == scores[1], seed
-    flat, readme = _flat(RACE_README), _flat(README)
-    more = json.loads((RACE / "engine_seeds_10_29" / "race.json").read_text())["contenders"]
-    engine_more = more["i2nac_constant_engine"]
-    assert engine_more["seeds"] == list(range(10, 30)) and engine_more["reached"] == 15
-    reached = sum(race[n]["reached"] for n in ("i2nac_constant", "i2nac_constant_engine")) + 15
-    assert reached == 30 and "the constant step before it reached in 75 % (30 of 40 seeds over both drivers)" in flat
-    ramp_more = more["i2nac_recommended_engine"]
-    assert ramp_more["seeds"] == list(range(10, 30)) and ramp_more["reached"] == 19
-    reached = sum(race[n]["reached"] for n in ("i2nac_recommended_vec", "i2nac_recommended_engine")) + 19
-    from sb3_i2nac.sweep.stats import wilson_interval
-
-    low, high = (round(100 * x) for x in wilson_interval(reached, 40))
-    assert reached == 36
-    assert (
-        f"Over 40 runs of both drivers the recommended setting reaches 0.8 in {reached}, 90 % [{low}, {high}]" in flat
-    )
-    assert f"Over 40 runs of both drivers it reaches in {reached}, 90 % [{low}, {high}]" in readme
-    assert f"engine seeds, [engine_seeds_10_29](engine_seeds_10_29/README.md), reach in {ramp_more['reached']})" in flat
-    calibration = {name: json.loads((RACE / "2026-12-18_calibration_beside_sweep" / name / "seed_0.json").read_text())
-                   for name in ("ppo_default", "i2nac_recommended_vec")}  # fmt: skip
-    ppo_s, ramp_s = (calibration[n]["at"]["cpu_s"] for n in ("ppo_default", "i2nac_recommended_vec"))
-    assert f"{ppo_s:.1f} s for PPO and {ramp_s:.1f} s for the recommended setting" in flat
+    more = _race("engine_seeds_10_29")  # "twenty more engine seeds", of the same settings
+    for name in ("i2nac_constant_engine", "i2nac_recommended_engine"):
+        assert (
+            more[name]["seeds"] == list(range(10, 30))
+            and more[name]["hyperparameters"] == race[name]["hyperparameters"]
+        )
     hyper = race["i2nac_constant"]["hyperparameters"]
     assert hyper == race_module().constant_step() and race["i2nac_constant_engine"]["hyperparameters"] == hyper
 
 
-#: the race README's tables (docs/bench/race/README.md), run by run (date and condition): contender -> (its row
-#: label, the folder under docs/bench/race holding its seed files, the seeds the table was made of)
-RACE_README_TABLES = {
-    "2026-12-17, idle, one process at a time": {
-        "ppo_default": ("PPO, SB3 defaults", "", range(9)),  # seed 9 ran on 2026-12-19 (the full record)
-        "i2nac_constant": ("I2NAC, constant-step setting, SB3 driver", "", range(10)),
-        "i2nac_constant_engine": ("the same setting, population engine (one learner)", "", range(10)),
-    },
-    "2026-12-17, beside a sweep": {
-        "i2nac_constant_vec": ("I2NAC, constant-step setting, SB3 driver on `PendulumSwingUpVecEnv`", "", range(10)),
-    },
-    "2026-12-18, beside a sweep": {
-        "i2nac_recommended_vec": (
-            "I2NAC, recommended setting (ramped α_θ), SB3 driver on `PendulumSwingUpVecEnv`",
-            "",
-            range(10),
-        ),
-        "i2nac_recommended_engine": ("the same setting, population engine (one learner)", "", range(10)),
-    },
-    "2026-12-18 and 2026-12-19, two race processes at a time": {
-        "ppo_zoo": (
-            "PPO, rl-zoo3's tuned `Pendulum-v1` values (seeds 0, 7–9 2026-12-18; 1–6 2026-12-19)",
-            "",
-            range(10),
-        ),
-        "sac_zoo": ("SAC, rl-zoo3's tuned `Pendulum-v1` values (100k steps, evaluated every 10k)", "", range(10)),
-        "sac_zoo_1k": ("the same SAC evaluated every 1k steps", "", range(10)),
-        "i2nac_default": ("I2NAC, the library's defaults (seeds 0–3 on the idle machine before)", "", range(10)),
-        "i2nac_grid_best": ("I2NAC, best set of the 2000-episode β = α grid slice (TD(λ) critic)", "", range(10)),
-    },
-    "2026-12-19, idle, one process at a time (the head-to-head)": {
-        "ppo_default": ("PPO, SB3 defaults", HEAD_TO_HEAD, range(10)),
-        "ppo_zoo": ("PPO, rl-zoo3's tuned `Pendulum-v1` values", HEAD_TO_HEAD, range(10)),
-        "sac_zoo_1k": (
-            "SAC, rl-zoo3's tuned `Pendulum-v1` values (100k steps, evaluated every 1k)",
-            HEAD_TO_HEAD,
-            range(10),
-        ),
-        "i2nac_recommended_vec": (
-            "I2NAC, recommended setting, SB3 driver on `PendulumSwingUpVecEnv`",
-            HEAD_TO_HEAD,
-            range(10),
-        ),
-        "i2nac_recommended_engine": ("the same setting, population engine (one learner)", HEAD_TO_HEAD, range(10)),
-    },
-}
-
-
-def test_race_readme_tables_recomputed_from_the_seed_files():
-    """Every row of the race README's tables of one run, recomputed by the race's own summary from the committed
-    seed files it was made of (the 2026-12-17 PPO row from seeds 0-8: seed 9 is a 2026-12-19 run), and the full
-    record's rows from race.json (test_race_table_recomputed_from_race_json); no other row in them."""
-    import json
-
-    race = race_module()
+def test_every_race_table_row_is_marked():
+    """Every row of the race README's tables is one marked value after its label (no number typed by hand): the
+    full record's from race.json, each run's from the seed files it was made of (the 2026-12-17 PPO row from seeds
+    0-8: seed 9 is a 2026-12-19 run), the brackets' from the head-to-head's seed files, each of its contenders
+    once."""
     rows = [line for line in RACE_README.read_text().splitlines() if line.startswith("| ")]
-    rows = [line for line in rows if not line.startswith("| contender") and line not in race_bracket_lines()]
-    expected = race_table_lines()  # the full record, from race.json
-    for table in RACE_README_TABLES.values():
-        for name, (label, where, seeds) in table.items():
-            runs = [json.loads((RACE / where / name / f"seed_{seed}.json").read_text()) for seed in seeds]
-            expected += race_table_lines(rows={name: label}, race={name: race.summarise(runs)})
-    for line in expected:
-        assert line in rows, line
-    assert len(rows) == len(expected)  # every table row of the race README is one of them
-
-
-def race_brackets(folder: str = HEAD_TO_HEAD) -> dict[str, dict]:
-    """Per contender of a race folder: the median over all its seed files of the last evaluation below 0.8 before
-    the reaching one (0 if it reached at the first) and of the reaching one, in CPU s and env steps (an unreached
-    seed is +inf at both ends), and its evaluation interval."""
-    import json
-    import math
-    import statistics
-
-    out = {}
-    for name in HEAD_TO_HEAD_ROWS:
-        ends = {key: ([], []) for key in ("cpu_s", "steps")}
-        for path in sorted((RACE / folder / name).glob("seed_*.json")):
-            run = json.loads(path.read_text())
-            if not run["reached"]:
-                for low, high in ends.values():
-                    low.append(math.inf)
-                    high.append(math.inf)
-                continue
-            evaluations = run["evaluations"]
-            k = [e["steps"] for e in evaluations].index(run["at"]["steps"])
-            assert evaluations[k]["score"] >= 0.8 > max([e["score"] for e in evaluations[:k]], default=-math.inf)
-            assert evaluations[k]["cpu_s"] == run["at"]["cpu_s"]
-            before = evaluations[k - 1] if k else {"cpu_s": 0.0, "steps": 0}
-            for key, (low, high) in ends.items():
-                low.append(before[key])
-                high.append(evaluations[k][key])
-        assert len(ends["steps"][0]) == 10, name
-        out[name] = {key: (statistics.median(low), statistics.median(high)) for key, (low, high) in ends.items()}
-        out[name]["eval_every"] = run["eval_every"]
-    return out
-
-
-#: the race README's bracket table: contender -> its label there
-BRACKET_ROWS = {
-    **HEAD_TO_HEAD_ROWS,
-    "ppo_zoo": "PPO, rl-zoo3's tuned `Pendulum-v1` values",
-    "sac_zoo_1k": "SAC, rl-zoo3's tuned `Pendulum-v1` values (100k steps, evaluated every 1k)",
-    "i2nac_recommended_vec": "I2NAC, recommended setting, SB3 driver on `PendulumSwingUpVecEnv`",
-    "i2nac_recommended_engine": "I2NAC, recommended setting, population engine (one learner)",
-}
-
-
-def race_bracket_lines() -> list[str]:
-    """The rows of the race README's table of time-to-0.8 brackets (the head-to-head's seed files)."""
-    lines = []
-    for name, b in race_brackets().items():
-        (c0, c1), (s0, s1) = b["cpu_s"], b["steps"]
-        digits = 2 if c1 < 10 else 1
-        cpu = f"{c0:.{digits}f} – {c1:.{digits}f}"
-        lines.append(f"| {BRACKET_ROWS[name]} | {b['eval_every']:,} | {cpu} | {s0:,.0f} – {s1:,.0f} |")
-    return lines
+    for line in (line for line in rows if not line.startswith("| contender")):
+        assert len(re.findall(r"<!--\{(?:race_row|bracket_row)\(", line)) == 1, line
+        assert line.endswith("<!--{}--> |") and line.count("<!--{}-->") == 1, line
+    runs = _marked(RACE_README, "race_row")
+    assert "'', 'ppo_default', range(9)" in runs
+    contenders = sorted(_race(HEAD_TO_HEAD))
+    assert sorted(a for a in runs if a.startswith(f"'{HEAD_TO_HEAD}'")) == [
+        f"'{HEAD_TO_HEAD}', '{name}', range(10)" for name in contenders
+    ]
+    assert sorted(_marked(RACE_README, "bracket_row")) == [f"'{HEAD_TO_HEAD}', '{name}'" for name in contenders]
 
 
 def test_race_time_to_reach_bracketed_by_the_evaluations():
-    """The race README's brackets of the head-to-head's times to 0.8 (the evaluation before the reaching one and
-    the reaching one) and the ratios they allow, from the seed files; the upper ends are the medians the tables
-    quote."""
-    import json
-
-    text, flat = RACE_README.read_text(), _flat(RACE_README)
-    for line in race_bracket_lines():
-        assert line in text, line
-    b = race_brackets()
-    race = json.loads((RACE / HEAD_TO_HEAD / "race.json").read_text())["contenders"]
-    for name in b:  # the upper ends are race.json's medians over all seeds
-        assert b[name]["cpu_s"][1] == race[name]["median_of_all"]["cpu_s"], name
-    ramp = b["i2nac_recommended_vec"]["cpu_s"]
-    zoo, ppo = b["ppo_zoo"]["cpu_s"], b["ppo_default"]["cpu_s"]
-    sentence = (
-        f"between {ramp[0] / zoo[1]:.2f}× and {ramp[1] / zoo[0]:.2f}× tuned PPO's and between {ramp[0] / ppo[1]:.2f}× "
-        f"and {ramp[1] / ppo[0]:.2f}× PPO defaults'"
-    )
-    assert sentence in flat, sentence
-    assert (
-        f"(the ratios above, {ramp[1] / zoo[1]:.2f}× and {ramp[1] / ppo[1]:.2f}×, take the brackets' upper ends)"
-        in flat
-    )
+    """The race README's brackets of the head-to-head's times to 0.8 (marked from its seed files, 10 per
+    contender): their upper ends are race.json's medians over all seeds, the ones the tables quote."""
+    race = _race(HEAD_TO_HEAD)
+    for name in race:
+        b = paper_values().brackets(HEAD_TO_HEAD, name)
+        assert b["seeds"] == 10 and b["cpu_s"][1] == race[name]["median_of_all"]["cpu_s"], name
+        assert b["steps"][1] == race[name]["median_of_all"]["steps"], name
 
 
 def test_head_to_head_from_its_race_json():
-    """The README's head-to-head table (2026-12-19, idle machine, one process at a time) from its race.json, and
-    what the race's README says of repeating a seed: on the same day exactly; across days I2NAC exactly, PPO not."""
+    """The README's head-to-head table (2026-12-19, idle machine, one process at a time; marked from its
+    race.json): each contender once, 10 seeds each; and what the race's README says of repeating a seed: on the
+    same day exactly; across days I2NAC exactly, PPO not."""
     import json
 
-    race = json.loads((RACE / HEAD_TO_HEAD / "race.json").read_text())["contenders"]
-    text = README.read_text()
-    for line in race_table_lines(HEAD_TO_HEAD, HEAD_TO_HEAD_ROWS):
-        assert line in text, line
-    assert set(race) == set(HEAD_TO_HEAD_ROWS)
+    race = _race(HEAD_TO_HEAD)
+    assert sorted(_marked(README, "race_row")) == [f"'{HEAD_TO_HEAD}', '{name}'" for name in sorted(race)]
     for name in race:
         assert race[name]["seeds"] == list(range(10)), name
 
@@ -593,20 +350,6 @@ def test_head_to_head_from_its_race_json():
     for name in ("i2nac_recommended_vec", "i2nac_recommended_engine"):
         for seed in range(10):
             assert scores(run(name, seed, True)) == scores(run(name, seed, False)), (name, seed)
-    # the claim: the medians over all seeds, and their ratios as the brackets the evaluations allow (the last
-    # evaluation below 0.8 to the first at or above, race_brackets), not the ratio of the upper ends alone
-    median = {name: race[name]["median_of_all"]["cpu_s"] for name in race}
-    ramp, zoo, ppo = (median[n] for n in ("i2nac_recommended_vec", "ppo_zoo", "ppo_default"))
-    flat = " ".join(text.split())
-    steps = race["i2nac_recommended_vec"]["median_of_reached"]["steps"] / race["ppo_zoo"]["median_of_reached"]["steps"]
-    sentence = (
-        f"reaches in a median {ramp:.0f} CPU s, rl-zoo3's tuned PPO in {zoo:.0f} s, PPO's defaults in {ppo:.0f} s, "
-        f"with {steps:.1f}× PPO's env steps"
-    )
-    assert sentence in flat, sentence
-    b = race_brackets()  # the brackets themselves: the race README (test_race_time_to_reach_bracketed_...)
-    (r0, r1), (z0, z1), (p0, p1) = (b[n]["cpu_s"] for n in ("i2nac_recommended_vec", "ppo_zoo", "ppo_default"))
-    assert (r1, z1, p1) == (ramp, zoo, ppo)  # the brackets' upper ends are the medians quoted
     machine = json.loads(run("ppo_zoo", 0, True).read_text())["machine"]
     assert machine["torch_cpu_capability"] and machine["stable_baselines3"]
 
@@ -614,7 +357,8 @@ def test_head_to_head_from_its_race_json():
 def test_i2nac_divergence_quoted_in_the_results_index_is_the_critics():
     """The results index's "I2NAC's divergence is its critic's": its divergent sets at 8000 episodes are exactly the
     alpha_v >= 1e-2 ones, each first diverging in warm-up by v, and the runs that diverge after episode 2000
-    (the 2000-episode store's runs are their first 2000 episodes) are counted from the two sets.csv files."""
+    (the 2000-episode store's runs are their first 2000 episodes), in those sets only, by v and theta (the
+    index's marked words: ``later_diverging``, here counted run by quantity)."""
     short, long = _by_triple("i2nac_beta_alpha_r10_e2000"), _by_triple("i2nac_beta_alpha_r10_e8000")
     assert set(short) == set(long) and len(long) == 343
     divergent = [t for t, r in long.items() if r["divergent"]]
@@ -628,37 +372,25 @@ def test_i2nac_divergence_quoted_in_the_results_index_is_the_critics():
     words = {1: "one", 2: "two", 3: "three"}
     runs = sum(r["diverged_runs"] for r in long.values()) - sum(r["diverged_runs"] for r in short.values())
     assert runs == later["v"] + later["theta"]
-    text = _flat(RESULTS_README)
     assert all(short[t]["divergent"] for t in long if long[t]["diverged_runs"] > short[t]["diverged_runs"])
-    assert (
-        f"of its {10 * len(long)} runs, {words[runs]} that survived the warm-up in those sets diverge after episode "
-        f"2000, {words[later['v']]} by `v`, {words[later['theta']]} by θ" in text
-    )
+    marked = [paper_values().later_diverging(*names, q) for q in (None, "v", "theta")
+              for names in [("i2nac_beta_alpha_r10_e2000", "i2nac_beta_alpha_r10_e8000")]]  # fmt: skip
+    assert marked == [words[runs], words[later["v"]], words[later["theta"]]]
 
 
 def test_beta_rule_comparisons_quoted_in_the_results_index_are_the_committed_ones():
-    """The results index's beta-rule sentences at 8000 episodes, from the committed paired.json of the compare
-    folders."""
+    """The results index's beta-rule sentences at 8000 episodes (their numbers marked from the compare folder's
+    paired.json): "the β rule changes no divergence", the same 147 sets for beta = 2 alpha, 10 alpha and 1 as for
+    beta = alpha."""
     import json
 
-    text = _flat(RESULTS_README)
     folder = ROOT / "docs" / "results"
     paired = json.loads((folder / "i2nac_beta_rules_r10_e8000" / "paired.json").read_text())["paired"]
     pairs = {(p["a"], p["b"]): p for p in paired}
-    for rule, other in (("2alpha", "β = 2α"), ("10alpha", "β = 10α")):
+    for rule in ("2alpha", "10alpha", "1"):
         p = pairs[("I2NAC beta=alpha", f"I2NAC beta={rule}")]
         assert (p["only_a_divergent"], p["only_b_divergent"], p["both_divergent"]) == (0, 0, 147), rule
-        low, high = p["mean_b_minus_a_95ci"]
-        numbers = (f"{p['b_higher']} of {p['both_survive']}", f"p = {p['sign_test_p']:.2g}".replace("e-0", "e-"),
-                   f"+{p['mean_b_minus_a']:.3f} [+{low:.3f}, +{high:.3f}]")  # fmt: skip
-        for number in numbers:
-            assert number in text, (other, number)
-    p = pairs[("I2NAC beta=alpha", "I2NAC beta=1")]  # beta = 1: the same divergence, lower where both survive
-    assert (p["only_a_divergent"], p["only_b_divergent"], p["both_divergent"]) == (0, 0, 147)
-    low, high = p["mean_b_minus_a_95ci"]
-    sentence = (f"lower than β = α in {p['a_higher']} of {p['both_survive']}, p = {p['sign_test_p']:.2g}, "
-                f"−{-p['mean_b_minus_a']:.3f} [−{-low:.3f}, −{-high:.3f}]").replace("e-0", "e-")  # fmt: skip
-    assert sentence in text, sentence
+    assert "**The β rule changes no divergence** (the same 147 sets for β = α, 2α, 10α and 1)" in _flat(RESULTS_README)
 
 
 def _signed(x: float) -> str:
@@ -709,14 +441,14 @@ def test_beta_rules_readme_numbers_are_the_committed_ones():
 
 
 def test_implicit_critic_quoted_in_the_results_index_is_the_committed_one():
-    """The results index's implicit-critic sentence at 8000 episodes: the whole beta = alpha slice (two --step-sizes
-    parts reported as one) none divergent, from its sets.csv, and the TD(lambda) vs implicit pair from the
-    committed paired.json."""
+    """The results index's implicit-critic sentences at 8000 episodes (their numbers marked from the sets.csv and
+    the paired.json): the whole beta = alpha slice (two --step-sizes parts reported as one) none divergent, the
+    TD(lambda) vs implicit pair of its folder, and the best set at an alpha_v where the TD(lambda) critic
+    diverges."""
     import json
 
-    from sb3_i2nac.sweep.rows import read_sets_csv
+    from sb3_i2nac.sweep.rows import read_sets_csv, triple
 
-    text = _flat(RESULTS_README)
     folder = ROOT / "docs" / "results"
     slice_ = folder / "i2nac_implicit_beta_alpha_r10_e8000"
     rows = read_sets_csv(slice_ / "sets.csv")
@@ -729,17 +461,10 @@ def test_implicit_critic_quoted_in_the_results_index_is_the_committed_one():
     (p,) = paired["paired"]
     assert (p["kind"], p["a"], p["b"]) == ("critic", "I2NAC beta=alpha", "I2NAC+implicit critic beta=alpha")
     assert (p["triples"], p["only_a_divergent"], p["only_b_divergent"], p["both_divergent"]) == (343, 147, 0, 0)
-    low, high = p["mean_b_minus_a_95ci"]
-    sentence = (f"diverges in none of the {p['triples']} triples at 8000 episodes, {p['only_a_divergent']} of which "
-                f"diverge with the TD(λ) critic; where both survive it ends higher in {p['b_higher']} of "
-                f"{p['both_survive']} (p = {p['sign_test_p']:.2g}), but by {_signed(p['mean_b_minus_a'])} "
-                f"[{_signed(low)}, {_signed(high)}]")  # fmt: skip
-    assert sentence in text, sentence
-    results = " ".join((folder / "README.md").read_text().split())
-    assert f"higher in {p['b_higher']} (p = {p['sign_test_p']:.2g}) but by {_signed(p['mean_b_minus_a'])}" in results
     best = max(rows, key=lambda r: r["final_reward"])
-    assert f"best set {best['final_reward']:.3f} at (5e-4, 5e-2, 5e-6)" in results
-    assert (best["alpha"], best["alpha_v"], best["alpha_theta"]) == (5e-4, 5e-2, 5e-6)
+    assert _by_triple("i2nac_beta_alpha_r10_e8000")[triple(best)]["divergent"]  # "an α_v where the TD(λ) critic ..."
+    assert "'i2nac_implicit_beta_alpha_r10_e8000'" in _marked(RESULTS_README, "best_triple")
+    assert "), an α_v where the TD(λ) critic diverges" in _flat(RESULTS_README)
 
 
 def test_implicit_critic_slice_readme_recomputed_from_the_sets_csv_files():
@@ -769,16 +494,14 @@ def test_implicit_critic_slice_readme_recomputed_from_the_sets_csv_files():
 
 def test_ntd_implicit_critic_quoted_in_the_results_index_is_the_committed_one():
     """The results index's NTD + implicit critic numbers (its in-brief claim and its longer story) at 8000
-    episodes, from the whole grid's table1.csv and sets.csv (two --step-sizes parts reported as one) and the pairs
-    folder's paired.json."""
+    episodes, marked from the whole grid's table1.csv and sets.csv (two --step-sizes parts reported as one) and the
+    pairs folder's paired.json: the files agree with each other and with the words around the numbers."""
     import csv
     import json
 
     from sb3_i2nac.sweep.rows import read_sets_csv
 
     folder = ROOT / "docs" / "results"
-    text = _flat(RESULTS_README)
-    results = " ".join((folder / "README.md").read_text().split())
     slice_ = folder / "ntd_implicit_r10_e8000"
     with open(slice_ / "table1.csv", newline="") as fh:
         (row,) = csv.DictReader(fh)
@@ -787,14 +510,14 @@ def test_ntd_implicit_critic_quoted_in_the_results_index_is_the_committed_one():
     assert [r["set"] for r in rows] == list(range(343))
     parts = json.loads((slice_ / "manifest.json").read_text())["parts"]
     assert [p["finished_shards"] for p in parts] == [p["num_shards"] for p in parts] == [4, 6]
-    rate = f"{100 * float(row['rate']):.1f} % [{100 * float(row['rate_low']):.1f}, {100 * float(row['rate_high']):.1f}]"
-    assert (row["first_v"], row["diverged_in_warmup"], row["diverged_after"]) == ("0", "99", "41")
-    assert f"diverges in {row['divergent_sets']} ({rate}; none by the critic; {row['diverged_after']} after" in text
-    assert f"{row['divergent_sets']} divergent sets, {rate} — {row['diverged_in_warmup']} in warm-up" in results
+    assert paper_values().table1_rate("ntd_implicit_r10_e8000") == paper_values().rate("ntd_implicit_r10_e8000")
     late = [r for r in rows if r["divergent"] and r["first_diverged_episode"] >= 100]
+    assert int(row["diverged_after"]) == len(late) and int(row["diverged_in_warmup"]) + len(late) == len(
+        [r for r in rows if r["divergent"]]
+    )  # table1.csv's split is the sets.csv's (the index marks the one and the runs of the other)
+    assert row["first_v"] == "0" and not any(r["diverged_quantities"].get("v") for r in rows)  # "none by the critic"
     runs = sum(sum(r["diverged_quantities"].values()) for r in late)
-    by_theta = sum(r["diverged_quantities"].get("theta", 0) for r in late)
-    assert f"{runs} runs: {by_theta} by θ" in results and f"{by_theta} of their {runs} runs by θ" in text
+    assert runs == sum(r["diverged_quantities"].get(q, 0) for r in late for q in ("theta", "w"))  # "41 by θ ... 5 by w"
     assert all(
         r["diverged_quantities"].get("w", 0) == r["diverged_runs"] for r in rows if r["divergent"] and r not in late
     )
@@ -802,21 +525,7 @@ def test_ntd_implicit_critic_quoted_in_the_results_index_is_the_committed_one():
     pairs = {(p["kind"], p["a"], p["b"]): p for p in paired}
     p = pairs[("NTD vs I2NAC", "NTD+implicit critic", "I2NAC+implicit critic beta=alpha")]
     assert (p["triples"], p["only_a_divergent"], p["only_b_divergent"], p["both_divergent"]) == (343, 140, 0, 0)
-    low, high = p["mean_b_minus_a_95ci"]
-    sentence = (f"ends higher in {p['b_higher']} of {p['both_survive']} (p = {p['sign_test_p']:.2g}), by "
-                f"{_signed(p['mean_b_minus_a'])} [{_signed(low)}, {_signed(high)}]").replace("e-0", "e-")  # fmt: skip
-    assert sentence in text, sentence
-    assert f"I2NAC higher in {p['b_higher']} (p = {p['sign_test_p']:.2g})" in results
-    q = pairs[("critic", "NTD", "NTD+implicit critic")]
-    low, high = q["mean_b_minus_a_95ci"]
-    assert (
-        f"{q['only_a_divergent']} triples divergent with TD(λ) only, {q['only_b_divergent']} with the implicit"
-        in results
-    )
-    assert (
-        f"({q['b_higher']} / {q['a_higher']}, {_signed(q['mean_b_minus_a'])} [{_signed(low)}, {_signed(high)}])"
-        in results
-    )
+    assert ("critic", "NTD", "NTD+implicit critic") in pairs and len(pairs) == 2
 
 
 def test_ntd_implicit_slice_readme_recomputed_from_its_sets_csv():
@@ -993,14 +702,9 @@ def test_seed_replication_readme_recomputed_from_the_sets_csv_files():
         f"**{_signed(p['mean_b_minus_a'])}** (95 % bootstrap interval over triples {_signed(low)} to {_signed(high)})"
         in pairs_text
     )
-    index = " ".join((folder / "README.md").read_text().split())
-    assert (
-        f"(standardised differences: s.d. {z.std():.2f})" in index and f"({len(top[0] & top[1])} of the five" in index
-    )
-    assert f"I2NAC higher in {p['b_higher']} of {p['both_survive']}, {_signed(p['mean_b_minus_a'])}" in index
-    brief = _flat(RESULTS_README)  # its in-brief claim
-    assert f"{p['only_a_divergent']} / 0 triples divergent for NTD only / I2NAC only" in brief
-    assert f"{_signed(p['mean_b_minus_a'])} [{_signed(low)}, {_signed(high)}] (seed 0: +0.173" in brief
+    pv = paper_values()  # the results index's marked values of the same comparison, computed here another way
+    assert pv.standardised_sd("i2nac_beta_alpha_r10_e2000", "seed1_r10_e2000:I2NAC") == f"{z.std():.2f}"
+    assert pv.top_overlap("i2nac_beta_alpha_r10_e2000", "seed1_r10_e2000:I2NAC") == str(len(top[0] & top[1]))
 
 
 def test_seed_replication_at_8000_recomputed_from_the_sets_csv_files():
@@ -1049,10 +753,11 @@ def test_seed_replication_at_8000_recomputed_from_the_sets_csv_files():
         for cell in (f"{only[0]} / {only[1]}", count, mean):
             assert cell in text, cell
         quoted.append(f"{only[0]} / {only[1]}, {mean}")
-    index = _flat(RESULTS_README)  # its in-brief claim and its longer story
-    assert f"{quoted[1]} (seed 0 there: {quoted[0]})" in index
-    for number in (quoted[0].split(", ")[1], quoted[1].split(", ")[1]):
-        assert number in index
+    pv, slow = paper_values(), "seed1_theta_slow_r10_e8000"  # the results index's marked values of the same pairs
+    marked = [(("ntd_r10_e8000", "i2nac_beta_alpha_r10_e8000"), {"within": f"{slow}:NTD"}),
+              ((f"{slow}:NTD", f"{slow}:I2NAC"), {})]  # fmt: skip
+    assert quoted == [f"{pv.only_divergent(a, b, **w)} / {pv.only_divergent(b, a, **w)}, {pv.difference(a, b, **w)}"
+                      for (a, b), w in marked]  # fmt: skip
     best = {}
     for a in ("NTD", "I2NAC"):
         best[a] = [
@@ -1109,10 +814,13 @@ def test_beta_1_against_the_other_rules_per_alpha():
     assert f"at 1e-2 +{mean[0.01]:.3f}, at 5e-3 −{-mean[0.005]:.3f}" in text
     low, high = sorted(-mean[a] for a in (1e-3, 5e-4, 1e-4))[::2]
     assert f"−{low:.2f} to −{high:.2f}, lower in {lower} of 84" in text
-    # the same numbers where the results index quotes them (its longer story and its in-brief claims)
-    index = " ".join((folder / "README.md").read_text().split())
-    assert f"+{mean[0.05]:.3f} at α = 5e-2, −{-mean[0.005]:.3f} at 5e-3, −{low:.2f} to −{high:.2f} at α ≤ 1e-3" in index
-    assert f"where β is ≥ 1000α, in {lower} of 84" in _flat(RESULTS_README)
+    # the same numbers where the results index marks them (its longer story and its in-brief claims)
+    pv, rules = paper_values(), ("i2nac_beta_alpha_r10_e8000", "i2nac_beta_1_r10_e8000")
+    assert [pv.difference(*rules, interval=False, alpha=a) for a in (0.05, 0.005)] == [
+        _signed(mean[0.05]), _signed(mean[0.005])
+    ]  # fmt: skip
+    assert pv.difference_range(*rules, alpha_max=1e-3) == f"−{low:.2f} to −{high:.2f}"
+    assert (pv.higher(*rules, alpha_max=1e-3), pv.both_survive(*rules, alpha_max=1e-3)) == (str(lower), "84")
 
 
 def test_package_files():

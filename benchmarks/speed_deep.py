@@ -83,6 +83,46 @@ def time_learner(model: I2NAC, observations: np.ndarray) -> float:
     return time.process_time() - start
 
 
+def time_learner_paths(model: I2NAC, steps: int) -> dict[str, float]:
+    """Microseconds per call of the learner step alone at this model's sizes, by its two paths: the in-place
+    one for a single row (``learner_step_one``, what ``learner_step`` runs whenever its bounds allow) and the
+    general one (``learner_step_rows``: scratch copies, norms tested before kept), interleaved in blocks of
+    ``steps // 10``, on the same inputs and random vectors (seed 0)."""
+    from sb3_i2nac.kernels.learner import LearnerState, learner_step_one, learner_step_rows
+
+    rng = np.random.default_rng(0)
+    n_p, n_f = model.policy.num_params, model.policy.num_critic_params
+    settings = model._update_args(model._buffers(1), float(model.learning_rate))[0][-1]  # the LearnerSettings
+
+    def state() -> LearnerState:
+        return LearnerState(rng.normal(size=n_p) * 0.1, np.zeros(n_p), rng.normal(size=n_f) * 0.1,
+                            np.zeros((1, n_p)), np.zeros((1, n_f)), np.zeros(2))  # fmt: skip
+
+    rows = (rng.normal(size=(1, n_f)) * 0.01, np.zeros(1), np.zeros(1), rng.normal(size=(1, n_p)) * 0.01,
+            np.full(1, 0.1), np.ones(1))  # fmt: skip
+    scratch = (np.empty((1, n_p)), np.empty((1, n_f)), np.empty(n_p), np.empty(n_f), np.empty(n_p))
+    one, general = state(), state()
+    deltas, stats = np.zeros(1), np.zeros(6)
+    learner_step_one(one, settings, True, *rows, deltas, stats)  # compiled (or loaded) outside the clock
+    learner_step_rows(general, settings, True, *rows, scratch, deltas, stats)
+    seconds = {"in_place_one_row": 0.0, "general_rows": 0.0}
+    block = max(steps // 10, 1)
+    for _ in range(10):
+        start = time.process_time()
+        for _ in range(block):
+            if learner_step_one(one, settings, True, *rows, deltas, stats) != -1:
+                raise RuntimeError("the in-place path could not prove a step")
+        seconds["in_place_one_row"] += time.process_time() - start
+        start = time.process_time()
+        for _ in range(block):
+            learner_step_rows(general, settings, True, *rows, scratch, deltas, stats)
+        seconds["general_rows"] += time.process_time() - start
+    for name, a, b in zip(LearnerState._fields, one, general, strict=True):
+        if not np.array_equal(a, b):
+            raise RuntimeError(f"the two paths differ in {name}")
+    return {name: 1e6 * s / (10 * block) for name, s in seconds.items()}
+
+
 def record_observations(env_id: str, steps: int) -> np.ndarray:
     env = gym.make(env_id)
     obs, _ = env.reset(seed=0)
@@ -110,6 +150,7 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
     for width in args.widths:
         model = deep_model(args.env, width)
         learner_seconds = time_learner(model, observations)
+        paths = time_learner_paths(model, args.steps)
         model = deep_model(args.env, width)
         start = time.process_time()
         model.learn(args.steps)
@@ -118,6 +159,7 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
             "policy_params": model.policy.num_params,
             "critic_params": model.policy.num_critic_params,
             "learner_us_per_step": 1e6 * learner_seconds / args.steps,
+            "learner_step_us": paths,  # the learner step alone, by its two paths (time_learner_paths)
             "i2nac_steps_per_s": model.num_timesteps / learn_seconds,
             "i2nac_over_env_loop": (model.num_timesteps / learn_seconds) / (args.steps / env_seconds),
         }

@@ -61,7 +61,8 @@ class _StepBuffers:
             np.empty((obs_dim, order + 1)),
             np.empty((obs_dim, order + 1)),
         )
-        self.phi, self.phi_next = np.empty((n_envs, n_features)), np.empty((n_envs, n_features))
+        # the Fourier features of s and s' (left at 0 with a critic network on the observation: it needs none)
+        self.phi, self.phi_next = np.zeros((n_envs, n_features)), np.zeros((n_envs, n_features))
         self.e_new, self.z_new = np.empty((n_envs, n_params)), np.empty((n_envs, n_v))
         self.w_new, self.v_new, self.theta_new = np.empty(n_params), np.empty(n_v), np.empty(n_params)
         critic_sizes = (1,) if policy.critic_layout is None else policy.critic_layout.sizes  # grad_v: phi if linear

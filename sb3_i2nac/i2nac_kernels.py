@@ -88,14 +88,15 @@ def sb3_update(obs, new_obs, next_obs, reward, nonterminal, starts, psi, theta, 
     if has_unbounded or track_obs:
         for i in range(n):
             welford_update(obs[i], count, mean, m2)
-    for i in range(n):
-        fourier_normalize(obs[i], low, inv_width, bounded, has_unbounded, count, mean, m2, x01)
-        fourier_features(x01, coefficients, cos_table, sin_table, phi[i])
-        fourier_normalize(next_obs[i], low, inv_width, bounded, has_unbounded, count, mean, m2, x01)
-        fourier_features(x01, coefficients, cos_table, sin_table, phi_next[i])
     sizes, activation, features, all_dims = critic_net
     x, acts, grad, grad_next, grad_v, value, value_next = critic_scratch
     linear = sizes.shape[0] == 0
+    if linear or features == 0:  # the Fourier features feed the critic (a network on the observation needs none)
+        for i in range(n):
+            fourier_normalize(obs[i], low, inv_width, bounded, has_unbounded, count, mean, m2, x01)
+            fourier_features(x01, coefficients, cos_table, sin_table, phi[i])
+            fourier_normalize(next_obs[i], low, inv_width, bounded, has_unbounded, count, mean, m2, x01)
+            fourier_features(x01, coefficients, cos_table, sin_table, phi_next[i])
     for i in range(n):
         if linear:
             value[i] = dot(v, phi[i])

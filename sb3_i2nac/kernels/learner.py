@@ -161,6 +161,151 @@ def dot(x, y):
     return (s0 + s1) + (s2 + s3)
 
 
+#: the fast path's margin below the threshold: a bound on ``||x_new||`` under ``(1 - SAFE_MARGIN) threshold`` proves
+#: the general path's divergence test false (its rounding is below 1e-11 relative for any vector of < 1e4 x 4 entries)
+SAFE_MARGIN = 1e-9
+#: :func:`learner_step_one`'s answer when its bounds cannot exclude divergence (nothing written)
+NOT_PROVEN = -9
+
+
+@kernel
+def learner_step_one(state, settings, warm, grad_v, value, value_next, psi, reward, nonterminal, deltas, stats):
+    """:func:`learner_step` for one row and the "natural" or "obgd" policy step, in two passes per vector and in
+    place: the same arithmetic for every value written (the same element formulas, the same step sizes from
+    the same partial sums as :func:`dot` and :func:`l1_norm`), without the scratch copies.
+
+    The general path writes ``w_new``, ``theta_new``, ``v_new`` into scratch to test their norms before any is
+    kept. Here a first pass reads the old vectors only, for the step sizes and the norms ``||w||``, ``||theta||``,
+    ``||v||``, ``||e_new||``, ``||z_new||``; the triangle inequality then bounds each new norm (``||w + s e_new||
+    <= ||w|| + |s| ||e_new||``, and so on). If every bound is finite and under ``(1 - SAFE_MARGIN) threshold``,
+    no new vector can fail the general path's test (every entry is then finite too), and a second pass writes
+    them in place. Otherwise it writes nothing and returns :data:`NOT_PROVEN`: the general path decides."""
+    theta, w, v, e, z, fisher = state
+    # a namedtuple in the SB3 driver, a plain tuple in the engine
+    gamma, lam, alpha, alpha_v, beta, alpha_theta, critic, threshold, policy_step = settings[:9]
+    critic_kappa, policy_kappa = settings[10], settings[12]
+    gl = gamma * lam
+    ei, psi0, zi, gv = e[0], psi[0], z[0], grad_v[0]
+    num_p = w.shape[0]
+    num_f = v.shape[0]
+    # pass 1, actor: e_new.e_new and w.psi (as dot: four lanes), ||e_new||_1 (as l1_norm: index order), w.w, theta.theta
+    a0 = a1 = a2 = a3 = 0.0
+    b0 = b1 = b2 = b3 = 0.0
+    ww = 0.0
+    tt = 0.0
+    e_l1 = 0.0
+    m = num_p - num_p % 4
+    for j in range(0, m, 4):
+        x0 = gl * ei[j] + psi0[j]
+        x1 = gl * ei[j + 1] + psi0[j + 1]
+        x2 = gl * ei[j + 2] + psi0[j + 2]
+        x3 = gl * ei[j + 3] + psi0[j + 3]
+        a0 += x0 * x0
+        a1 += x1 * x1
+        a2 += x2 * x2
+        a3 += x3 * x3
+        b0 += w[j] * psi0[j]
+        b1 += w[j + 1] * psi0[j + 1]
+        b2 += w[j + 2] * psi0[j + 2]
+        b3 += w[j + 3] * psi0[j + 3]
+        e_l1 += abs(x0)
+        e_l1 += abs(x1)
+        e_l1 += abs(x2)
+        e_l1 += abs(x3)
+        ww += w[j] * w[j] + w[j + 1] * w[j + 1] + w[j + 2] * w[j + 2] + w[j + 3] * w[j + 3]
+        tt += theta[j] * theta[j] + theta[j + 1] * theta[j + 1]
+        tt += theta[j + 2] * theta[j + 2] + theta[j + 3] * theta[j + 3]
+    for j in range(m, num_p):
+        x0 = gl * ei[j] + psi0[j]
+        a0 += x0 * x0
+        b0 += w[j] * psi0[j]
+        e_l1 += abs(x0)
+        ww += w[j] * w[j]
+        tt += theta[j] * theta[j]
+    e_e = (a0 + a1) + (a2 + a3)
+    w_psi = (b0 + b1) + (b2 + b3)
+    # pass 1, critic: z_new.z_new, grad_v.z_new (as dot), ||z_new||_1 (as l1_norm), v.v
+    a0 = a1 = a2 = a3 = 0.0
+    b0 = b1 = b2 = b3 = 0.0
+    vv = 0.0
+    z_l1 = 0.0
+    m = num_f - num_f % 4
+    for j in range(0, m, 4):
+        x0 = gl * zi[j] + gv[j]
+        x1 = gl * zi[j + 1] + gv[j + 1]
+        x2 = gl * zi[j + 2] + gv[j + 2]
+        x3 = gl * zi[j + 3] + gv[j + 3]
+        a0 += x0 * x0
+        a1 += x1 * x1
+        a2 += x2 * x2
+        a3 += x3 * x3
+        b0 += gv[j] * x0
+        b1 += gv[j + 1] * x1
+        b2 += gv[j + 2] * x2
+        b3 += gv[j + 3] * x3
+        z_l1 += abs(x0)
+        z_l1 += abs(x1)
+        z_l1 += abs(x2)
+        z_l1 += abs(x3)
+        vv += v[j] * v[j] + v[j + 1] * v[j + 1] + v[j + 2] * v[j + 2] + v[j + 3] * v[j + 3]
+    for j in range(m, num_f):
+        x0 = gl * zi[j] + gv[j]
+        a0 += x0 * x0
+        b0 += gv[j] * x0
+        z_l1 += abs(x0)
+        vv += v[j] * v[j]
+    z_z = (a0 + a1) + (a2 + a3)
+    phi_z = (b0 + b1) + (b2 + b3)
+    # the step sizes, as learner_step computes them
+    delta = td_error(reward[0], value_next[0], value[0], gamma, nonterminal[0])
+    if critic == 3:
+        scale = obgd_scale(alpha_v, delta, z_l1, critic_kappa)
+    else:
+        scale = critic_scale(critic, alpha_v, phi_z if critic == 1 else 0.0, z_z if critic == 2 else 0.0)
+    eta = implicit_eta(e_e, beta)
+    step_w = npg_step_size(alpha, eta, delta, w_psi)
+    step_v = scale * delta
+    w_bound = math.sqrt(ww) + abs(step_w) * math.sqrt(e_e)
+    if policy_step == 2:
+        s_theta = obgd_scale(alpha_theta, delta, e_l1, policy_kappa) if warm else 0.0
+        a_theta = s_theta * delta / 1
+        t_bound = math.sqrt(tt) + abs(a_theta) * math.sqrt(e_e)
+    else:
+        s_theta = policy_step_size(policy_step, alpha_theta, fisher[0], fisher[1], 0.0) if warm else 0.0
+        a_theta = s_theta
+        t_bound = math.sqrt(tt) + abs(a_theta) * w_bound
+    v_bound = math.sqrt(vv) + abs(step_v) * math.sqrt(z_z)
+    limit = (1.0 - SAFE_MARGIN) * threshold
+    if not (w_bound <= limit and t_bound <= limit and v_bound <= limit and w_bound < math.inf
+            and t_bound < math.inf and v_bound < math.inf):  # fmt: skip
+        return NOT_PROVEN
+    # pass 2: in place, each value as the general path computes it
+    if policy_step == 2:
+        for j in range(num_p):
+            x = gl * ei[j] + psi0[j]
+            ei[j] = x
+            w[j] = w[j] + step_w * x
+            theta[j] = theta[j] + a_theta * x
+    else:
+        for j in range(num_p):
+            x = gl * ei[j] + psi0[j]
+            ei[j] = x
+            y = w[j] + step_w * x
+            w[j] = y
+            theta[j] = theta[j] + a_theta * y
+    for j in range(num_f):
+        x = gl * zi[j] + gv[j]
+        zi[j] = x
+        v[j] = v[j] + step_v * x
+    deltas[0] = delta
+    stats[0] += delta
+    stats[1] += delta * delta
+    stats[2] += eta
+    stats[3] += scale
+    stats[5] += s_theta
+    return -1
+
+
 @kernel
 def learner_step(state, settings, warm, grad_v, value, value_next, psi, reward, nonterminal, scratch, deltas, stats):
     """One update of one learner from ``n`` samples (rows; ``n = n_envs`` in the SB3 driver, 1 in the engine).
@@ -194,6 +339,21 @@ def learner_step(state, settings, warm, grad_v, value, value_next, psi, reward, 
     ``deltas[i]`` gets row i's TD error; ``stats[0..3] +=`` sums over rows of delta, delta^2, eta and the
     critic step size, ``stats[5] +=`` the policy step size (for logging).
     """
+    # the fast path (one row, not the "kl" step: settings[8] is policy_step): proven within the threshold, in place
+    if state[3].shape[0] == 1 and settings[8] != 1:
+        if learner_step_one(state, settings, warm, grad_v, value, value_next, psi, reward, nonterminal, deltas,
+                             stats) == -1:  # fmt: skip
+            return -1
+    return learner_step_rows(state, settings, warm, grad_v, value, value_next, psi, reward, nonterminal, scratch,
+                             deltas, stats)  # fmt: skip
+
+
+@kernel
+def learner_step_rows(state, settings, warm, grad_v, value, value_next, psi, reward, nonterminal, scratch, deltas,
+                      stats):  # fmt: skip
+    """:func:`learner_step` for any number of rows and every policy step: the new vectors written into
+    ``scratch`` and their norms tested before any is kept (the general path; :func:`learner_step_one` is the
+    in-place one for a single row)."""
     theta, w, v, e, z, fisher = state
     (
         gamma,

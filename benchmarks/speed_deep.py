@@ -101,7 +101,8 @@ def time_learner_paths(model: I2NAC, steps: int) -> dict[str, float]:
     rows = (rng.normal(size=(1, n_f)) * 0.01, np.zeros(1), np.zeros(1), rng.normal(size=(1, n_p)) * 0.01,
             np.full(1, 0.1), np.ones(1))  # fmt: skip
     scratch = (np.empty((1, n_p)), np.empty((1, n_f)), np.empty(n_p), np.empty(n_f), np.empty(n_p))
-    one, general = state(), state()
+    one = state()
+    general = LearnerState(*(x.copy() for x in one))
     deltas, stats = np.zeros(1), np.zeros(6)
     learner_step_one(one, settings, True, *rows, deltas, stats)  # compiled (or loaded) outside the clock
     learner_step_rows(general, settings, True, *rows, scratch, deltas, stats)

@@ -38,8 +38,9 @@ def test_every_value_is_in_the_render_namespace_and_shadows_nothing(pv):
     render_docs = _module("render_docs")
     scope = render_docs.namespace()
     assert all(scope[name] is getattr(pv, name) for name in pv.__all__)
-    own = {"table", "table_rows", "headline", "run", "seeds", "stat", "mean", "final", "finals", "best", "late"}
-    assert not own & set(pv.__all__) and len(scope) == len(pv.__all__) + len(own) + 1  # (+ evaluation_at)
+    own = set(scope) - set(pv.__all__)  # the rest are render_docs' own functions, none named as a value's
+    assert own and all(getattr(render_docs, name) is scope[name] for name in own)
+    assert not any(hasattr(render_docs, name) for name in pv.__all__)
 
 
 def test_the_three_docs_are_rendered_and_no_value_opens_a_line():

@@ -45,8 +45,8 @@ def test_render_reads_the_committed_results(render_docs):
     table = json.loads((ROOT / "docs" / "bench" / "mujoco" / "table" / "table.json").read_text())
     hopper = table["Hopper-v5"]["i2nac"]["final_eval"]
     low, high = hopper["ci95"]
-    assert render_docs.render("<!--{stat('table', 'Hopper-v5', 'i2nac')}--><!--{}-->") == (
-        f"<!--{{stat('table', 'Hopper-v5', 'i2nac')}}-->{hopper['mean']:.0f} [{low:.0f}, {high:.0f}]<!--{{}}-->"
+    assert render_docs.render("x <!--{stat('table', 'Hopper-v5', 'i2nac')}--><!--{}-->") == (
+        f"x <!--{{stat('table', 'Hopper-v5', 'i2nac')}}-->{hopper['mean']:.0f} [{low:.0f}, {high:.0f}]<!--{{}}-->"
     )
     seeds = render_docs.seeds("table", "Hopper-v5", "i2nac")
     run = json.loads((ROOT / "docs" / "bench" / "mujoco" / "table" / "Hopper-v5" / "i2nac" / "seed_0.json").read_text())
@@ -55,18 +55,20 @@ def test_render_reads_the_committed_results(render_docs):
 
 def test_a_failing_expression_and_an_unclosed_marker_are_named(render_docs):
     with pytest.raises(render_docs.RenderError, match=r"page.md:2: <!--\{stat\('nope', 'x', 'y'\)\}-->: FileNotFound"):
-        render_docs.render("line one\n<!--{stat('nope', 'x', 'y')}-->1<!--{}-->", "page.md")
+        render_docs.render("line one\nis <!--{stat('nope', 'x', 'y')}-->1<!--{}-->", "page.md")
+    with pytest.raises(render_docs.RenderError, match="page.md:2: a marked value starts the line"):
+        render_docs.render("text\n<!--{1}-->1<!--{}--> and more", "page.md")
     with pytest.raises(render_docs.RenderError, match="2 opening markers .* but 1 closing"):
-        render_docs.render("<!--{1}-->1<!--{}--> and <!--{2}-->2", "page.md")
+        render_docs.render("a <!--{1}-->1<!--{}--> and <!--{2}-->2", "page.md")
 
 
 def test_check_exits_1_naming_a_stale_doc(render_docs, monkeypatch, tmp_path, capsys):
     doc = tmp_path / "page.md"
-    doc.write_text("<!--{2 * 2}-->5<!--{}-->\n")
+    doc.write_text("x <!--{2 * 2}-->5<!--{}-->\n")
     monkeypatch.setattr(render_docs, "targets", lambda: [doc])
     monkeypatch.setattr(render_docs, "ROOT", tmp_path)
     assert render_docs.main(["--check"]) == 1
     assert "page.md: a marked value differs from its render" in capsys.readouterr().err
-    assert doc.read_text() == "<!--{2 * 2}-->5<!--{}-->\n"  # --check writes nothing
-    assert render_docs.main([]) == 0 and doc.read_text() == "<!--{2 * 2}-->4<!--{}-->\n"
+    assert doc.read_text() == "x <!--{2 * 2}-->5<!--{}-->\n"  # --check writes nothing
+    assert render_docs.main([]) == 0 and doc.read_text() == "x <!--{2 * 2}-->4<!--{}-->\n"
     assert render_docs.main(["--check"]) == 0

@@ -108,10 +108,23 @@ def evaluation_at(folder: str, env: str, contender: str, seed: int, steps: int) 
     raise KeyError(f"{folder}/{env}/{contender}/seed_{seed}: no evaluation at {steps} steps")
 
 
+@cache
+def bench_json(name: str) -> dict[str, Any]:
+    """A benchmark's JSON file under ``docs/bench/``: ``bench_json('speed_deep_2026-12-21')``."""
+    return json.loads((ROOT / "docs" / "bench" / f"{name}.json").read_text())
+
+
+def training_window(folder: str, env: str, contender: str, seed: int, start: int, end: int) -> float:
+    """A run's mean training-episode return over the episodes that ended in ``(start, end]`` env steps."""
+    returns = [ep[1] for ep in run(folder, env, contender, seed)["episodes"] if start < ep[0] <= end]
+    return sum(returns) / len(returns)
+
+
 def namespace() -> dict[str, Any]:
     """What a template's expressions can call (besides Python's builtins), with the public functions of
     ``tools/paper_values.py`` (the values of README.md, docs/results/README.md and docs/bench/race/README.md)."""
-    names = (table, table_rows, headline, run, seeds, stat, mean, final, finals, best, late, evaluation_at)
+    names = (table, table_rows, headline, run, seeds, stat, mean, final, finals, best, late, evaluation_at, bench_json,
+             training_window)  # fmt: skip
     if "paper_values" not in sys.modules:  # imported by its path, once: tools/ is no package
         spec = importlib.util.spec_from_file_location("paper_values", ROOT / "tools" / "paper_values.py")
         sys.modules["paper_values"] = importlib.util.module_from_spec(spec)
@@ -128,13 +141,20 @@ def render(text: str, source: str = "<doc>") -> str:
 
     def value(match: re.Match[str]) -> str:
         expression, old = match.group(1).strip(), match.group(2)
+        at_line_start = match.start() == 0 or text[match.start() - 1] == "\n"
+        if at_line_start and not old.startswith("\n"):  # a value on the line: the comment would open an HTML block
+            line = text.count("\n", 0, match.start()) + 1
+            raise RenderError(f"{source}:{line}: a marked value starts the line, which makes the line raw HTML in "
+                              "Markdown: put a word before it, or the value on lines of its own")  # fmt: skip
         lead, trail = old[: len(old) - len(old.lstrip("\n"))], old[len(old.rstrip("\n")) :]
+        if not old.strip():  # an empty value: on a line of its own if its markers are on lines of their own
+            lead = trail = "\n" if "\n" in old else ""
         try:
             new = str(eval(expression, scope))  # noqa: S307 (the repository's own docs)
         except Exception as err:  # noqa: BLE001 (any failure is the doc's, named)
             line = text.count("\n", 0, match.start()) + 1
             raise RenderError(f"{source}:{line}: <!--{{{expression}}}-->: {type(err).__name__}: {err}") from err
-        return f"<!--{{{match.group(1)}}}-->{lead}{new}{trail if old.strip() else ''}<!--{{}}-->"
+        return f"<!--{{{match.group(1)}}}-->{lead}{new}{trail}<!--{{}}-->"
 
     out = FIELD.sub(value, text)
     opened, closed = len(re.findall(r"<!--\{(?!\}-->)", text)), text.count("<!--{}-->")

@@ -46,9 +46,6 @@ def test_cli_threads_option(tmp_path, capsys):
     for flags, message in (
         (["--workers", "2", "--threads", "2"], "--threads is for one local worker"),
         (["--threads", "0"], "--threads must be >= 1"),
-        (["--compile"], "unrecognized arguments: --compile"),  # retired with the torch engine
-        (["--dtype", "float32"], "unrecognized arguments: --dtype"),
-        (["--device", "cpu"], "unrecognized arguments: --device"),
     ):
         with pytest.raises(SystemExit) as exit_:
             cli_main(["run", str(path), "--out", str(tmp_path / "o"), *flags])

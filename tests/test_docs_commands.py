@@ -1,5 +1,5 @@
 """The ``i2nac-sweep`` commands the docs show run with today's CLI: every ``run``, ``report`` and ``compare`` line
-of a fenced shell block in a tracked Markdown file parses (no retired flag such as ``--compile``), and a ``run``
+of a fenced shell block in a tracked Markdown file parses (no flag the CLI does not have), and a ``run``
 line's grid file loads with its overrides."""
 
 from __future__ import annotations
@@ -53,9 +53,10 @@ def test_a_docs_command_runs_with_todays_cli(name, command):
         assert grid.num_runs > 0
 
 
-def test_a_retired_flag_is_caught():
+def test_a_flag_the_cli_does_not_have_is_caught():
+    """The check above would fail on a doc command with a flag today's CLI does not take."""
     with pytest.raises(SystemExit):
-        _parser().parse_args(["run", "grids/paper_grid.yml", "--out", "o", "--compile"])
+        _parser().parse_args(["run", "grids/paper_grid.yml", "--out", "o", "--no-such-flag"])
 
 
 def test_sweeps_doc_shows_the_command_that_built_table1():

@@ -106,7 +106,7 @@ def test_grid_fingerprints_do_not_change_without_critic():
         (lambda c: c["learner"].update(alpha_theta_growth=-1, growth_episodes=5), "learner.alpha_theta_growth"),
         (lambda c: c["algorithms"]["NTD"].update(critic="lstd"), "algorithms.NTD.critic"),
         (lambda c: c["algorithms"]["I2NAC"].update(critic=["implicit"]), "algorithms.I2NAC.critic"),
-        (lambda c: c["learner"].update(dtype="float32"), "dtype"),  # the retired float32 step: an unknown key
+        (lambda c: c["learner"].update(dtype="float32"), "dtype"),  # a key the learner section does not know
         (lambda c: c["learner"].update(policy_kwargs={"init_scale": -1}), "learner.policy_kwargs: init_scale"),
         (lambda c: c["learner"].update(policy_kwargs={"sigma_0": 0.1}), "sigma_0"),
     ],

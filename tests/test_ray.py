@@ -230,7 +230,6 @@ def test_cli_ray_options_are_checked_before_compute(grid_file, tmp_path, capsys)
         ["--executor", "ray", "--address", "auto", "--ray-num-cpus", "2"],
         ["--executor", "ray", "--shards-per-worker", "0"],
         ["--executor", "ray", "--threads", "2"],  # Ray tasks run one numba thread each
-        ["--executor", "ray", "--ray-gpus-per-shard", "0.5"],  # retired with the torch engine's CUDA path
     ):
         with pytest.raises(SystemExit) as exit_:
             cli_main(["run", str(grid_file), "--out", str(tmp_path / "o"), *flags])

@@ -325,10 +325,14 @@ STREAM_AC_PUBLISHED = {"Hopper-v5": "2173 (2M)", "Walker2d-v5": "4335 (2M)", "Ha
 
 def headline_rows(table: dict[str, dict[str, Any]]) -> list[str]:
     """The README's MuJoCo table from a report's ``table``: per env (in :data:`ENVS` order) its budget, I2NAC's
-    seeds and final evaluation with the interval, INAC's (same settings), and Stream AC(lambda)'s published
-    number."""
-    lines = ["| env | steps | seeds | I2NAC | INAC (β = 0), same settings | Stream AC(λ), quoted |",
-             "|---|---:|---:|---:|---:|---:|"]  # fmt: skip
+    seeds, final evaluation and mean return of the last 10 % of training episodes (the measure Stream AC(lambda)'s
+    figure reports) with their intervals, INAC's final evaluation (same settings), and Stream AC(lambda)'s
+    published number."""
+    lines = [
+        "| env | steps | seeds | I2NAC, final evaluation | I2NAC, last 10 % of training | INAC (β = 0), same settings "
+        "| Stream AC(λ), training, quoted |",
+        "|---|---:|---:|---:|---:|---:|---:|",
+    ]
     for env_id in ENVS:
         rows = table.get(env_id, {})
         if "i2nac" not in rows:
@@ -337,8 +341,8 @@ def headline_rows(table: dict[str, dict[str, Any]]) -> list[str]:
         steps = "/".join(f"{x // 1000}k" if x < 1e6 else f"{x / 1e6:g}M" for x in ours["steps"])
         n_inac = len(inac["seeds"]) if inac else 0
         theirs = f"{_fmt(inac['final_eval'])} ({n_inac} seed{'s' if n_inac != 1 else ''})" if inac else "—"
-        cells = [env_id, steps, str(len(ours["seeds"])), _fmt(ours["final_eval"]), theirs,
-                 STREAM_AC_PUBLISHED.get(env_id, "—")]  # fmt: skip
+        cells = [env_id, steps, str(len(ours["seeds"])), _fmt(ours["final_eval"]), _fmt(ours["last_10pct_training"]),
+                 theirs, STREAM_AC_PUBLISHED.get(env_id, "—")]  # fmt: skip
         lines.append("| " + " | ".join(cells) + " |")
     return lines
 

@@ -154,12 +154,14 @@ def test_readme_mujoco_table_is_the_tables(bench):
 
 
 def test_headline_rows_format(bench):
-    s = {"seeds": [0, 1], "steps": [1_000_000], "final_eval": {"n": 2, "mean": 10.0, "ci95": [5.0, 15.0]}}
-    one = {"seeds": [0], "steps": [200_000], "final_eval": {"n": 1, "mean": 3.0, "ci95": None}}
+    s = {"seeds": [0, 1], "steps": [1_000_000], "final_eval": {"n": 2, "mean": 10.0, "ci95": [5.0, 15.0]},
+         "last_10pct_training": {"n": 2, "mean": 20.0, "ci95": [18.0, 22.0]}}  # fmt: skip
+    one = {"seeds": [0], "steps": [200_000], "final_eval": {"n": 1, "mean": 3.0, "ci95": None},
+           "last_10pct_training": {"n": 1, "mean": 4.0, "ci95": None}}  # fmt: skip
     rows = bench.headline_rows({"Hopper-v5": {"i2nac": s, "inac": one}, "Ant-v5": {"i2nac": one}})
     assert rows[2:] == [
-        "| Hopper-v5 | 1M | 2 | 10 [5, 15] | 3 (1 seed) | 2173 (2M) |",
-        "| Ant-v5 | 200k | 1 | 3 | — | ≈ 4200 (2M) |",
+        "| Hopper-v5 | 1M | 2 | 10 [5, 15] | 20 [18, 22] | 3 (1 seed) | 2173 (2M) |",
+        "| Ant-v5 | 200k | 1 | 3 | 4 | — | ≈ 4200 (2M) |",
     ]
 
 
@@ -175,15 +177,20 @@ def test_the_2m_run_repeats_the_table_seed_then_plateaus():
     assert long["evaluations"][-1]["lengths"] == [1000] * 10
 
 
-def test_the_layer_normalised_2m_run_repeats_the_table_seed_then_slides():
-    """docs/benchmarks.md: the layer-normalised 2M run's first 1M steps are the table's seed 0 evaluation for
-    evaluation, it peaks at 2316 (1.45M) and ends at 705 with 8 of 10 evaluation episodes ending before 150 steps."""
-    long = json.loads((MUJOCO / "2026-12-21_hopper_2m_layer_norm" / "Hopper-v5" / "i2nac" / "seed_0.json").read_text())
-    short = json.loads((MUJOCO / "table" / "Hopper-v5" / "i2nac" / "seed_0.json").read_text())
-    assert [p["mean"] for p in long["evaluations"][:20]] == [p["mean"] for p in short["evaluations"]]
-    best = max(long["evaluations"], key=lambda p: p["mean"])
-    assert (round(best["mean"]), best["steps"], round(long["evaluations"][-1]["mean"])) == (2316, 1_450_000, 705)
-    assert sum(n < 150 for n in long["evaluations"][-1]["lengths"]) == 8
+def test_the_table_s_2m_hopper_runs_repeat_their_1m_runs():
+    """The table's Hopper-v5 runs to 2M steps begin as the 1M runs of the same seeds did, evaluation for
+    evaluation (the budget changes nothing before it is reached): seed 0 with the code of commit 1fe2766, the
+    others with the in-place learner step, whose values are the general path's bit for bit."""
+    short_folder = MUJOCO / "2026-12-21_hopper_1m_layer_norm" / "Hopper-v5" / "i2nac"
+    paired = 0
+    for path in sorted((MUJOCO / "table" / "Hopper-v5" / "i2nac").glob("seed_*.json")):
+        if not (short_folder / path.name).exists():
+            continue
+        long, short = (json.loads(p.read_text()) for p in (path, short_folder / path.name))
+        assert long["steps_done"] == 2_000_000 and short["steps_done"] == 1_000_000
+        assert [p["mean"] for p in long["evaluations"][:20]] == [p["mean"] for p in short["evaluations"]], path.name
+        paired += 1
+    assert paired == 3
 
 
 def test_the_results_pages_speed_numbers_are_the_files():

@@ -112,9 +112,9 @@ CONTENDERS = ("i2nac", "inac", "ppo", "sac")
 class BenchCallback(BaseCallback):
     """Evaluates every ``eval_every`` env steps with the clocks paused; records every training episode."""
 
-    def __init__(self, eval_env: Any, eval_every: int) -> None:
+    def __init__(self, eval_env: Any, eval_every: int, noisy_env: Any = None) -> None:
         super().__init__()
-        self.eval_env, self.eval_every = eval_env, eval_every
+        self.eval_env, self.eval_every, self.noisy_env = eval_env, eval_every, noisy_env
         self.next_eval = eval_every
         self.paused = 0.0
         self.evaluations: list[dict[str, float]] = []
@@ -129,9 +129,14 @@ class BenchCallback(BaseCallback):
     def evaluate(self) -> None:
         start = time.process_time()
         returns, lengths = evaluate(self.model, self.eval_env)
+        point = {"steps": int(self.num_timesteps), "mean": float(np.mean(returns)), "std": float(np.std(returns)),
+                 "returns": [float(r) for r in returns], "lengths": lengths}  # fmt: skip
+        if self.noisy_env is not None:  # the policy as it trains (sampled actions), on an env of its own
+            noisy_returns, noisy_lengths = evaluate(self.model, self.noisy_env, deterministic=False)
+            point["stochastic"] = {"mean": float(np.mean(noisy_returns)), "returns": [float(r) for r in noisy_returns],
+                                   "lengths": noisy_lengths}  # fmt: skip
         self.paused += time.process_time() - start
-        point = {"steps": int(self.num_timesteps), "cpu_s": self.cpu(), "mean": float(np.mean(returns)),
-                 "std": float(np.std(returns)), "returns": [float(r) for r in returns], "lengths": lengths}  # fmt: skip
+        point["cpu_s"] = self.cpu()
         self.evaluations.append(point)
         print(f"[mujoco]   {point['steps']:>8} steps  {point['cpu_s']:7.0f} cpu s  eval {point['mean']:9.1f}",
               file=sys.stderr, flush=True)  # fmt: skip
@@ -147,15 +152,16 @@ class BenchCallback(BaseCallback):
         return True
 
 
-def evaluate(model: Any, eval_env: Any) -> tuple[list[float], list[int]]:
-    """``EVAL_EPISODES`` deterministic episodes of ``model`` on ``eval_env`` (a one-env VecEnv): their returns
-    (the raw rewards: a ``VecNormalize`` evaluation env does not normalise them) and lengths."""
+def evaluate(model: Any, eval_env: Any, deterministic: bool = True) -> tuple[list[float], list[int]]:
+    """``EVAL_EPISODES`` episodes of ``model`` on ``eval_env`` (a one-env VecEnv), deterministic (the mean action)
+    or not (sampled actions, drawn from torch's generator, not from the model's training noise stream): their
+    returns (the raw rewards: a ``VecNormalize`` evaluation env does not normalise them) and lengths."""
     if isinstance(eval_env, VecNormalize):
         sync_envs_normalization(model.get_env(), eval_env)
     returns, lengths, total, length = [], [], 0.0, 0
     obs = eval_env.reset()
     while len(returns) < EVAL_EPISODES:
-        action, _ = model.predict(obs, deterministic=True)
+        action, _ = model.predict(obs, deterministic=deterministic)
         obs, reward, done, infos = eval_env.step(action)
         total += float(eval_env.get_original_reward()[0] if isinstance(eval_env, VecNormalize) else reward[0])
         length += 1
@@ -186,8 +192,9 @@ def parse_overrides(pairs: list[str]) -> dict[str, Any]:
 def build(
     contender: str, env_id: str, seed: int, overrides: dict[str, Any] | None = None
 ) -> tuple[Any, Any, dict[str, Any], int]:
-    """The model, its evaluation env, the zoo entry it was built from (with ``overrides`` applied), and the
-    entry's budget."""
+    """The model, its evaluation envs (the deterministic evaluation's, seeded ``10000 + seed``, and the sampled
+    policy's, ``20000 + seed``), the zoo entry it was built from (with ``overrides`` applied), and the entry's
+    budget."""
     entry = {**zoo_entry(contender, env_id), **(overrides or {})}
     kwargs = algo_kwargs(entry)
     n_envs = int(entry.get("n_envs", 1))
@@ -198,13 +205,15 @@ def build(
         wrapper = get_wrapper_class(entry)
     env = make_vec_env(env_id, n_envs=n_envs, seed=seed, wrapper_class=wrapper)
     eval_env = make_vec_env(env_id, n_envs=1, seed=10_000 + seed, wrapper_class=wrapper)
+    noisy_env = make_vec_env(env_id, n_envs=1, seed=20_000 + seed, wrapper_class=wrapper)
     if entry.get("normalize"):
         options = eval(entry["normalize"]) if isinstance(entry["normalize"], str) else {}  # noqa: S307
         env = VecNormalize(env, gamma=kwargs.get("gamma", 0.99), **options)
         eval_env = VecNormalize(eval_env, training=False, norm_reward=False, gamma=kwargs.get("gamma", 0.99))
+        noisy_env = VecNormalize(noisy_env, training=False, norm_reward=False, gamma=kwargs.get("gamma", 0.99))
     cls = _classes()[contender]
     model = cls(entry.get("policy", "MlpPolicy"), env, seed=seed, device="cpu", **kwargs)
-    return model, eval_env, entry, int(float(entry["n_timesteps"]))
+    return model, (eval_env, noisy_env), entry, int(float(entry["n_timesteps"]))
 
 
 def warm_up(contender: str, env_id: str) -> None:
@@ -217,9 +226,9 @@ def warm_up(contender: str, env_id: str) -> None:
 def run_one(contender: str, env_id: str, seed: int, budget: int | None, eval_every: int,
             overrides: dict[str, Any] | None = None) -> dict[str, Any]:  # fmt: skip
     warm_up(contender, env_id)  # before the seed is set: the run itself is as without it
-    model, eval_env, entry, zoo_budget = build(contender, env_id, seed, overrides)
+    model, (eval_env, noisy_env), entry, zoo_budget = build(contender, env_id, seed, overrides)
     budget = zoo_budget if budget is None else budget
-    callback = BenchCallback(eval_env, eval_every)
+    callback = BenchCallback(eval_env, eval_every, noisy_env)
     result: dict[str, Any] = {"contender": contender, "env": env_id, "seed": seed, "budget": budget,
                               "overrides": overrides or {},
                               "eval_every": eval_every, "eval_episodes": EVAL_EPISODES, "diverged": False}  # fmt: skip
@@ -306,7 +315,11 @@ def summarise(runs: list[dict[str, Any]]) -> dict[str, Any]:
         "errors": sum("error" in r for r in runs),
         "cpu_s_per_1m_steps": statistics.median(r["cpu_s_per_1m_steps"] for r in runs),
         "source": runs[0]["hyperparameters"].get("source"),
-    }
+    } | (  # runs that evaluated the sampled policy too (table.json only; the tables' columns stay)
+        {"final_eval_stochastic": mean_interval([r["evaluations"][-1]["stochastic"]["mean"] for r in runs])}
+        if runs and all(r["evaluations"] and "stochastic" in r["evaluations"][-1] for r in runs)
+        else {}
+    )
 
 
 def _fmt(stat: dict[str, Any]) -> str:

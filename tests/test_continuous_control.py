@@ -109,6 +109,17 @@ def test_report_on_synthetic_runs(bench, tmp_path):
     assert (tmp_path / "Hopper-v5.png").stat().st_size > 0
 
 
+def test_the_sampled_policy_s_evaluation_is_summarised_when_every_run_has_it(bench):
+    runs = [_run(0, [100.0, 300.0]), _run(1, [200.0, 500.0])]
+    assert "final_eval_stochastic" not in bench.summarise(runs)  # runs from before it was recorded
+    runs[0]["evaluations"][-1]["stochastic"] = {"mean": 400.0, "returns": [400.0], "lengths": [10]}
+    assert "final_eval_stochastic" not in bench.summarise(runs)  # not every run: no mean over some of them
+    runs[1]["evaluations"][-1]["stochastic"] = {"mean": 600.0, "returns": [600.0], "lengths": [10]}
+    s = bench.summarise(runs)["final_eval_stochastic"]
+    assert s["n"] == 2 and s["mean"] == 500.0
+    assert bench.summarise(runs)["final_eval"]["mean"] == 400.0  # the deterministic one is unchanged
+
+
 def test_cli_refuses_bad_arguments(bench, capsys):
     with pytest.raises(SystemExit) as exit_info:
         bench.main(["--steps", "0", "--envs", "Hopper-v5"])

@@ -50,7 +50,9 @@ def test_render_reads_the_committed_results(render_docs):
     )
     seeds = render_docs.seeds("table", "Hopper-v5", "i2nac")
     run = json.loads((ROOT / "docs" / "bench" / "mujoco" / "table" / "Hopper-v5" / "i2nac" / "seed_0.json").read_text())
-    assert seeds == [0, 1, 2] and render_docs.final("table", "Hopper-v5", "i2nac", 0) == run["evaluations"][-1]["mean"]
+    files = sorted((ROOT / "docs" / "bench" / "mujoco" / "table" / "Hopper-v5" / "i2nac").glob("seed_*.json"))
+    assert seeds == sorted(int(f.stem[5:]) for f in files) and seeds[:3] == [0, 1, 2]
+    assert render_docs.final("table", "Hopper-v5", "i2nac", 0) == run["evaluations"][-1]["mean"]
 
 
 def test_a_failing_expression_and_an_unclosed_marker_are_named(render_docs):

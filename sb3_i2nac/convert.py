@@ -14,17 +14,12 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from sb3_i2nac.config import CRITICS, alpha_theta_schedule
-from sb3_i2nac.sweep.spec import LearnerSpec
+from sb3_i2nac.sweep.spec import SHARED_KWARGS, LearnerSpec
 
 if TYPE_CHECKING:
     from sb3_i2nac.i2nac import I2NAC
     from sb3_i2nac.sweep.engine import Population
 
-#: the settings of a population (:class:`~sb3_i2nac.sweep.spec.LearnerSpec`'s fields) that are the algorithm's keyword
-#: arguments of the same name and value
-SHARED_KWARGS = (
-    "gamma", "trace_lambda", "warmup_episodes", "fourier_order", "divergence_threshold", "policy_step", "fisher_rate",
-)  # fmt: skip
 #: the others, and what in the model they become (:func:`model_kwargs`, :func:`to_model`)
 OTHER_SETTINGS = {
     "alpha_theta_growth": "learning_rate: a Ramp from alpha_theta to alpha_theta_growth times it",

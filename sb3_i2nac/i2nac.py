@@ -35,9 +35,8 @@ from sb3_i2nac import i2nac_kernels as D
 from sb3_i2nac import kernels as K
 from sb3_i2nac import updates as U
 from sb3_i2nac.config import DEFAULTS
-from sb3_i2nac.convert import SHARED_KWARGS
 from sb3_i2nac.policies import I2NACPolicy, check_spaces
-from sb3_i2nac.sweep.spec import LearnerSpec
+from sb3_i2nac.sweep.spec import SHARED_KWARGS, LearnerSpec
 
 SelfI2NAC = TypeVar("SelfI2NAC", bound="I2NAC")
 

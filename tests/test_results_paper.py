@@ -62,7 +62,8 @@ ROW_NAMES = {
 
 
 def _flat(path: Path) -> str:
-    return " ".join(path.read_text().split())
+    """The text a reader sees, whitespace collapsed: the docs' render markers (tools/render_docs.py) removed."""
+    return " ".join(re.sub(r"<!--\{.*?\}-->", "", path.read_text(), flags=re.S).split())
 
 
 def _signed(x: float, digits: int = 3) -> str:

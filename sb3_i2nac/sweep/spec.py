@@ -24,7 +24,13 @@ from sb3_i2nac.config import (
     unit_interval,
 )
 
-__all__ = ["LearnerSpec"]
+__all__ = ["SHARED_KWARGS", "LearnerSpec"]
+
+#: the settings of a population (:class:`LearnerSpec`'s fields) that are the SB3 algorithm's keyword arguments of the
+#: same name and value (:func:`sb3_i2nac.convert.model_kwargs`; :class:`~sb3_i2nac.I2NAC` checks them with LearnerSpec)
+SHARED_KWARGS = (
+    "gamma", "trace_lambda", "warmup_episodes", "fourier_order", "divergence_threshold", "policy_step", "fisher_rate",
+)  # fmt: skip
 
 
 @dataclass(frozen=True)

@@ -197,8 +197,9 @@ class I2NAC(OnPolicyAlgorithm):
         npg_learning_rate = C.nonnegative("npg_learning_rate", npg_learning_rate)
         critic_learning_rate = C.nonnegative("critic_learning_rate", critic_learning_rate)
         beta = C.nonnegative("beta", beta)
-        given = locals()  # the settings a population shares, checked by the dataclass the engine takes, by the
-        shared = LearnerSpec(**{name: given[name] for name in SHARED_KWARGS})  # one list of the shared names
+        # the settings a population shares (spec.SHARED_KWARGS, one list), checked by the dataclass the engine takes
+        given = locals()
+        shared = LearnerSpec(**{name: given[name] for name in SHARED_KWARGS})
         gamma, trace_lambda, threshold = shared.gamma, shared.trace_lambda, shared.divergence_threshold
         warmup_episodes, fourier_order = shared.warmup_episodes, shared.fourier_order
         n_steps = C.count("n_steps", n_steps, 1)

@@ -76,8 +76,8 @@ def time_learner(model: I2NAC, observations: np.ndarray) -> float:
     start = time.process_time()
     for t in range(observations.shape[0] - 1):
         obs, nxt = observations[t : t + 1], observations[t + 1 : t + 2]
-        D.sb3_act(buf.theta, obs, key, t, *buf.act_tail)
-        code = D.sb3_update(obs, nxt, nxt, rewards, buf.nonterminal, starts, *args[0], True, *args[1])
+        D.sb3_act(buf.theta, obs, key, t, *buf.act_records)
+        code = D.sb3_update(obs, nxt, nxt, rewards, buf.nonterminal, starts, buf.psi, True, *args)
         if code != -1:
             raise RuntimeError(f"the learner refused a step (code {code})")
     return time.process_time() - start
@@ -92,7 +92,7 @@ def time_learner_paths(model: I2NAC, steps: int) -> dict[str, float]:
 
     rng = np.random.default_rng(0)
     n_p, n_f = model.policy.num_params, model.policy.num_critic_params
-    settings = model._update_args(model._buffers(1), float(model.learning_rate))[0][-1]  # the LearnerSettings
+    settings = model._update_args(model._buffers(1), float(model.learning_rate))[1]  # the LearnerSettings
 
     def state() -> LearnerState:
         return LearnerState(rng.normal(size=n_p) * 0.1, np.zeros(n_p), rng.normal(size=n_f) * 0.1,

@@ -66,30 +66,36 @@ class _StepBuffers:
         self.w_new, self.v_new, self.theta_new = np.empty(n_params), np.empty(n_v), np.empty(n_params)
         critic_sizes = (1,) if policy.critic_layout is None else policy.critic_layout.sizes  # grad_v: phi if linear
         critic_acts = 1 if policy.critic_layout is None else policy.critic_layout.acts_size
-        # the critic network's scratch: input, layer activations, two gradient rows, dV/dv per row, V(s), V(s')
-        self.critic_scratch = (np.empty(critic_sizes[0]), np.empty(critic_acts), np.empty(max(critic_sizes)),
-                               np.empty(max(critic_sizes)), np.empty((n_envs, n_v)), np.empty(n_envs),
-                               np.empty(n_envs))  # fmt: skip
+        critic_scratch = D.CriticScratch(
+            x=np.empty(critic_sizes[0]), acts=np.empty(critic_acts), grad=np.empty(max(critic_sizes)),
+            grad_next=np.empty(max(critic_sizes)), grad_v=np.empty((n_envs, n_v)), value=np.empty(n_envs),
+            value_next=np.empty(n_envs),
+        )  # fmt: skip
         self.stats = np.zeros(6)  # sums of delta, delta^2, eta, critic step size; a diverged norm; policy step
         self.nonterminal = np.ones(n_envs)
         self.delta = np.empty(n_envs)  # the step's TD errors
         self.neg_logp, self.rewards = np.empty(n_envs), np.empty(n_envs)  # -log pi(a|s); the learner's rewards
         if policy.is_discrete:
-            self.bounds = (np.zeros(1),) * 4
+            bounds = D.ActionBounds(*(np.zeros(1),) * 4)
         else:
-            self.bounds = (policy._action_center, policy._action_half_range, policy._action_low, policy._action_high)
+            bounds = D.ActionBounds(policy._action_center, policy._action_half_range, policy._action_low,
+                                    policy._action_high)  # fmt: skip
         # the kernels' views of the policy (its parameters are updated in place, so the views stay valid)
         self.policy = policy
         self.theta = policy.theta.detach().numpy()
         self.v = policy.value_weights.detach().numpy()
-        self.net = policy.kernel_args()
-        self.basis = (*policy.value_basis._kernel_args(), policy.tracks_observations, policy.critic_kernel_args())
-        # the kernels' fixed trailing arguments (built once: a step then passes three prepared tuples)
-        self.act_tail = (*self.net, *self.bounds, self.acts, self.grad, self.grad_next, self.noise, self.action,
-                         self.env_action, self.psi, self.neg_logp)  # fmt: skip
-        self.update_tail = (self.x01, self.cos_table, self.sin_table, self.phi, self.phi_next, self.critic_scratch,
-                            self.e_new, self.z_new, self.w_new, self.v_new, self.theta_new, self.delta,
-                            self.stats)  # fmt: skip
+        self.basis = D.ValueBasis(*policy.value_basis._kernel_args(), policy.tracks_observations)
+        # the kernels' records that stay fixed, as the calls take them (built once: K.plain)
+        self.act_records = K.plain((
+            policy.kernel_args(), bounds, D.ActOutput(self.action, self.env_action, self.psi, self.neg_logp),
+            D.ActScratch(self.acts, self.grad, self.grad_next, self.noise),
+        ))  # fmt: skip
+        self.critic_net = K.plain(policy.critic_kernel_args())
+        self.scratch = K.plain(D.UpdateScratch(
+            x01=self.x01, cos_table=self.cos_table, sin_table=self.sin_table, phi=self.phi, phi_next=self.phi_next,
+            critic=critic_scratch, step=(self.e_new, self.z_new, self.w_new, self.v_new, self.theta_new),
+            deltas=self.delta, stats=self.stats,
+        ))  # fmt: skip
 
     @property
     def clipped_actions(self) -> np.ndarray:
@@ -535,16 +541,17 @@ class I2NAC(OnPolicyAlgorithm):
     def _act_rows(self, obs: np.ndarray, buf: _StepBuffers) -> float:
         """Noise, action and psi for every row of ``obs`` (:func:`~sb3_i2nac.i2nac_kernels.sb3_act`): into ``buf``
         (``buf.clipped_actions`` is what the env takes); returns the sum of sigma; advances the noise counter."""
-        std = D.sb3_act(buf.theta, obs, np.uint64(self.noise_key), self.noise_counter, *buf.act_tail)
+        std = D.sb3_act(buf.theta, obs, np.uint64(self.noise_key), self.noise_counter, *buf.act_records)
         if std == D.NONFINITE_ACTION:
             self._check_finite_parameters(f"at step {self.num_timesteps}")
             raise ValueError(f"the policy produced a non-finite action at step {self.num_timesteps}")
         self.noise_counter += obs.shape[0] * buf.noise.shape[0]
         return std
 
-    def _update_args(self, buf: _StepBuffers, alpha_theta: float) -> tuple[tuple, tuple]:
-        """:func:`~sb3_i2nac.i2nac_kernels.sb3_update`'s arguments between the rows' inputs and ``warm``, and after
-        it: the model's arrays and hyperparameters as they are now (a rollout builds them once)."""
+    def _update_args(self, buf: _StepBuffers, alpha_theta: float) -> tuple:
+        """:func:`~sb3_i2nac.i2nac_kernels.sb3_update`'s records after ``warm``: the learner's state and settings,
+        the value basis, the critic, the reward shaping and the scratch, as the model's arrays and
+        hyperparameters are now (a rollout builds them once), as the call takes them (plain tuples)."""
         settings = K.LearnerSettings(
             gamma=float(self.gamma),
             lam=float(self.trace_lambda),
@@ -560,12 +567,11 @@ class I2NAC(OnPolicyAlgorithm):
             fisher_damping=float(self.fisher_damping),
             policy_kappa=float(self.policy_kappa),
         )
-        reward_scale = (self.scale_rewards, self.return_trace, self.reward_scale_stats, buf.rewards,
-                        float(self.ent_coef), buf.neg_logp)  # fmt: skip
-        head = (buf.psi, buf.theta, self.npg_estimate, buf.v, self.actor_trace, self.critic_trace, *buf.basis,
-                reward_scale, settings)  # fmt: skip
-        tail = (self.fisher_estimate, *buf.update_tail)
-        return head, tail
+        state = K.LearnerState(buf.theta, self.npg_estimate, buf.v, self.actor_trace, self.critic_trace,
+                               self.fisher_estimate)  # fmt: skip
+        shaping = D.RewardShaping(self.scale_rewards, self.return_trace, self.reward_scale_stats, buf.rewards,
+                                  float(self.ent_coef), buf.neg_logp)  # fmt: skip
+        return K.plain((state, settings, buf.basis)) + (buf.critic_net, K.plain(shaping), buf.scratch)
 
     def _update_rows(
         self,
@@ -576,13 +582,13 @@ class I2NAC(OnPolicyAlgorithm):
         starts: np.ndarray,
         warm: bool,
         buf: _StepBuffers,
-        args: tuple[tuple, tuple],
+        args: tuple,
     ) -> None:
         """The learner step from the rows' ``(s, a, r, s')`` (:func:`~sb3_i2nac.i2nac_kernels.sb3_update`, over
         :func:`~sb3_i2nac.kernels.learner_step`), with ``buf.psi`` from :meth:`_act_rows`, ``buf.nonterminal``
         and the policy step on if ``warm``; ``args`` from :meth:`_update_args`; raises (nothing applied) on a
         non-finite input or a divergence."""
-        code = D.sb3_update(obs, new_obs, next_obs, rewards, buf.nonterminal, starts, *args[0], warm, *args[1])
+        code = D.sb3_update(obs, new_obs, next_obs, rewards, buf.nonterminal, starts, buf.psi, warm, *args)
         if code != -1:
             self._raise_step_error(code, new_obs, next_obs, rewards, buf.stats[4], self.divergence_threshold)
 

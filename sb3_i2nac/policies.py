@@ -385,14 +385,14 @@ class I2NACPolicy(BasePolicy):
 
     # --- the kernels' view of this policy, and their numpy face ---
 
-    def kernel_args(self) -> tuple:
-        """The network's description as the kernels take it: ``(sizes, activation code, gaussian, sigma0,
-        angle dims, other dims, (normalize, count, mean, M2))`` — the last the input normaliser's running
-        statistics, views of the critic basis' buffers (one normaliser for both)."""
+    def kernel_args(self) -> K.PolicyNet:
+        """The network's description as the kernels take it (:class:`~sb3_i2nac.kernels.PolicyNet`): sizes,
+        activation code, gaussian, sigma0, angle dims, other dims and ``(normalize, count, mean, M2)``, the input
+        normaliser's running statistics, views of the critic basis' buffers (one normaliser for both)."""
         args = self.__dict__.get("_kernel_args")
         if args is None:
             stats = self.value_basis.arrays()
-            args = (
+            args = K.PolicyNet(
                 self.layout.kernel_sizes,
                 self.layout.activation_code,
                 not self.is_discrete,
@@ -404,13 +404,14 @@ class I2NACPolicy(BasePolicy):
             self.__dict__["_kernel_args"] = args
         return args
 
-    def critic_kernel_args(self) -> tuple:
-        """The critic's description as :func:`sb3_i2nac.i2nac_kernels.sb3_update` takes it: ``(sizes,
-        activation code, features code, all observation dims)``; ``sizes`` empty for the linear critic."""
+    def critic_kernel_args(self) -> K.CriticNet:
+        """The critic's description as :func:`sb3_i2nac.i2nac_kernels.sb3_update` takes it
+        (:class:`~sb3_i2nac.kernels.CriticNet`); ``sizes`` empty for the linear critic."""
         layout = self.critic_layout
         sizes = np.zeros(0, dtype=np.int64) if layout is None else layout.kernel_sizes
         code = 0 if layout is None else layout.activation_code
-        return sizes, code, CRITIC_FEATURES.index(self.critic_features), np.arange(self.obs_dim, dtype=np.int64)
+        features = CRITIC_FEATURES.index(self.critic_features)
+        return K.CriticNet(sizes, code, features, np.arange(self.obs_dim, dtype=np.int64))
 
     @property
     def tracks_observations(self) -> bool:

@@ -232,3 +232,31 @@ def test_kernel_cache_folder_names_the_code():
     from pathlib import Path
 
     assert Path(K.CACHE_DIR).name.startswith("kernels-") and len(Path(K.CACHE_DIR).name) == len("kernels-") + 16
+
+
+def test_the_sb3_records_cross_the_calls_as_plain_tuples_and_keep_their_names():
+    """The SB3 driver's kernel records are built as namedtuples and passed as plain tuples (numba types a
+    namedtuple in Python at every call); named again, each field is what the model holds."""
+    from sb3_i2nac import i2nac_kernels as D
+
+    model = I2NAC("MlpPolicy", "Pendulum-v1", beta=3e-3, seed=0, scale_rewards=True, ent_coef=0.02,
+                  policy_kwargs=dict(net_arch=dict(pi=[8], vf=[8]), critic_features="observation"))  # fmt: skip
+    buf = model._buffers(1)
+    args = model._update_args(buf, 1e-3)
+    records = (*args, *buf.act_records)
+
+    def plain_all_the_way(x):
+        return type(x) is tuple and all(plain_all_the_way(y) for y in x if isinstance(y, tuple))
+
+    assert all(plain_all_the_way(r) for r in records)
+    state, settings, basis, critic_net, shaping, scratch = args
+    state, settings = K.LearnerState(*state), K.LearnerSettings(*settings)
+    assert settings.beta == 3e-3 and settings.alpha_theta == 1e-3 and settings.gamma == model.gamma
+    assert state.w is model.npg_estimate and state.e is model.actor_trace and state.theta is buf.theta
+    assert D.RewardShaping(*shaping).ent_coef == 0.02 and D.RewardShaping(*shaping).scaled
+    assert K.CriticNet(*critic_net).sizes.tolist() == model.policy.critic_layout.kernel_sizes.tolist()
+    assert D.ValueBasis(*basis).track_obs and D.UpdateScratch(*scratch).stats is buf.stats
+    net, bounds, out, act_scratch = buf.act_records
+    assert K.PolicyNet(*net).sigma0 == model.policy.sigma0 and D.ActOutput(*out).psi is buf.psi
+    nested = K.plain(K.CriticNet(1, (2, K.PolicyNet(*range(7))), 3, 4))
+    assert nested == (1, (2, tuple(range(7))), 3, 4) and type(nested[1][1]) is tuple

@@ -16,7 +16,7 @@ in :mod:`sb3_i2nac.i2nac_kernels`, the population engine's episode loop in :mod:
 This package's namespace holds every kernel by name (``from sb3_i2nac import kernels as K; K.learner_step``).
 """
 
-from sb3_i2nac.kernels._compile import CACHE_DIR, KERNEL_FILES, entry, hot, kernel, parallel
+from sb3_i2nac.kernels._compile import CACHE_DIR, KERNEL_FILES, entry, hot, kernel, parallel, plain
 from sb3_i2nac.kernels.basis import *  # noqa: F403
 from sb3_i2nac.kernels.learner import *  # noqa: F403
 from sb3_i2nac.kernels.learner import QUANTITIES
@@ -26,4 +26,4 @@ from sb3_i2nac.kernels.rng import *  # noqa: F403
 from sb3_i2nac.kernels.rng import STREAM_INIT, STREAM_NOISE, STREAM_RESET
 
 __all__ = ["CACHE_DIR", "KERNEL_FILES", "QUANTITIES", "STREAM_INIT", "STREAM_NOISE", "STREAM_RESET", "entry",
-           "hot", "kernel", "parallel"]  # fmt: skip
+           "hot", "kernel", "parallel", "plain"]  # fmt: skip

@@ -45,3 +45,14 @@ def ufunc(signatures: list[str]):
 def gufunc(signatures: list[str], layout: str):
     """A numpy generalised ufunc of a kernel (``numba.guvectorize``), cached with the kernels."""
     return cached(CACHE_DIR, guvectorize(signatures, layout, cache=True))
+
+
+def plain(record):
+    """``record`` (and every record inside it) as plain tuples: the form a record takes as a kernel's argument.
+
+    numba types a namedtuple argument in Python at every call, a plain tuple in C: a few µs more per call for
+    records of the SB3 driver's size (a micro-benchmark of dispatch alone), which it passes once per env step.
+    The kernel names the fields again (``LearnerState(*state)``) or unpacks them in the record's order."""
+    if isinstance(record, tuple):
+        return tuple(plain(x) for x in record)
+    return record

@@ -4,6 +4,7 @@ the action heads, sampling, and the initial parameters."""
 from __future__ import annotations
 
 import math
+from collections import namedtuple
 
 from sb3_i2nac.kernels._compile import kernel
 from sb3_i2nac.kernels.basis import standardize
@@ -19,6 +20,14 @@ LAYER_NORM = 16
 LEAKY_SLOPE = 0.01
 #: added to the variance under the square root of layer normalisation (PyTorch's default)
 LAYER_NORM_EPS = 1e-5
+#: the policy network as the kernels read it (``policies.I2NACPolicy.kernel_args``): layer sizes, activation
+#: code, Gaussian (else softmax), sigma0, the angle dims and the others, and the input normaliser
+#: ``(normalize, count, mean, M2)``
+PolicyNet = namedtuple("PolicyNet", "sizes activation gaussian sigma0 angle_dims other_dims obs_norm")
+#: the critic as the kernels read it (``policies.I2NACPolicy.critic_kernel_args``): layer sizes over its input
+#: (empty: the paper's linear critic ``V = v^T phi``), the activation's code, the input's code (0 the Fourier
+#: features, 1 the standardised observation, :func:`sb3_i2nac.i2nac_kernels.critic_input`), every obs dim
+CriticNet = namedtuple("CriticNet", "sizes activation features all_dims")
 
 
 @kernel

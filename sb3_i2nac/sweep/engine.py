@@ -30,8 +30,17 @@ import numpy as np
 
 from envs.pendulum import pendulum_spaces
 from sb3_i2nac.config import CRITICS, DEFAULTS, POLICY_STEPS
+from sb3_i2nac.kernels import plain
 from sb3_i2nac.policies import I2NACPolicy
-from sb3_i2nac.sweep.engine_kernels import population_run
+from sb3_i2nac.sweep.engine_kernels import (
+    LearnerRows,
+    PendulumBasis,
+    PendulumNet,
+    PopulationState,
+    PopulationStatus,
+    SharedSettings,
+    population_run,
+)
 from sb3_i2nac.sweep.records import QUANTITIES, divergence_record_of, learner_key
 from sb3_i2nac.sweep.spec import LearnerSpec
 
@@ -127,25 +136,19 @@ class Population:
         self.diverged_quantity = np.full(k, -1, dtype=np.int64)
         basis = self.policy.value_basis.arrays()
         net = self.policy.kernel_args()
-        self._constants = (
-            self.spec.gamma,
-            self.spec.trace_lambda,
-            self.spec.divergence_threshold,
-            POLICY_STEPS.index(self.spec.policy_step),
-            self.spec.fisher_rate,
-            DEFAULTS["critic_kappa"],  # ObGD's kappas and the kl step's damping: the defaults in a population
-            DEFAULTS["fisher_damping"],
-            DEFAULTS["policy_kappa"],
-            net[0],
-            net[1],
-            net[3],
-            net[4],
-            net[5],
-            basis["coefficients"],
-            basis["low"],
-            basis["inv_width"],
-            np.array(self.spec.env_params.constants()),
-        )
+        self._shared = plain(SharedSettings(
+            gamma=self.spec.gamma,
+            lam=self.spec.trace_lambda,
+            threshold=self.spec.divergence_threshold,
+            policy_step=POLICY_STEPS.index(self.spec.policy_step),
+            fisher_rate=self.spec.fisher_rate,
+            critic_kappa=DEFAULTS["critic_kappa"],  # ObGD's kappas and the kl step's damping: the defaults here
+            fisher_damping=DEFAULTS["fisher_damping"],
+            policy_kappa=DEFAULTS["policy_kappa"],
+        ))  # fmt: skip
+        self._net = plain(PendulumNet(net.sizes, net.activation, net.sigma0, net.angle_dims, net.other_dims))
+        self._basis = plain(PendulumBasis(basis["coefficients"], basis["low"], basis["inv_width"]))
+        self._env_constants = np.array(self.spec.env_params.constants())
 
     # -----------------------------------------------------------------------------------------------------
 
@@ -154,14 +157,12 @@ class Population:
         reward_sum = np.zeros(self.num_learners)
         warm = self.episode >= self.spec.warmup_episodes
         counter = self.episode * self.spec.episode_steps + (0 if reset else self.steps_in_episode)
-        population_run(
-            n_steps, reset, self.episode, counter, warm,
-            self.theta, self.w, self.v, self.e, self.z, self.q, self.qdot, self._phi, self.fisher,
-            self.alpha, self.alpha_v, self.spec.alpha_theta_at(self.alpha_theta, self.episode), self.beta,
-            self.critic, self.keys,
-            self.active, self.diverged_episode, self.diverged_quantity, reward_sum,
-            *self._constants,
-        )  # fmt: skip
+        state = PopulationState(self.theta, self.w, self.v, self.e, self.z, self.q, self.qdot, self._phi, self.fisher)
+        rows = LearnerRows(self.alpha, self.alpha_v, self.spec.alpha_theta_at(self.alpha_theta, self.episode),
+                           self.beta, self.critic, self.keys)  # fmt: skip
+        status = PopulationStatus(self.active, self.diverged_episode, self.diverged_quantity, reward_sum)
+        population_run(n_steps, reset, self.episode, counter, warm, plain(state), plain(rows), plain(status),
+                       self._shared, self._net, self._basis, self._env_constants)  # fmt: skip
         self.steps_in_episode = n_steps if reset else self.steps_in_episode + n_steps
         return reward_sum
 

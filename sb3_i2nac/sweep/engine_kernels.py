@@ -4,19 +4,72 @@ each step the pendulum's transition (:func:`envs.pendulum.pendulum_transition`) 
 
 from __future__ import annotations
 
+from collections import namedtuple
+
 import numpy as np
 from numba import prange
 
 from envs.pendulum import pendulum_reset, pendulum_transition
-from sb3_i2nac.kernels import parallel
+from sb3_i2nac.kernels import entry, parallel
 from sb3_i2nac.kernels.basis import fourier_features, fourier_normalize
 from sb3_i2nac.kernels.learner import dot, learner_step
 from sb3_i2nac.kernels.network import acts_size, policy_sample
 from sb3_i2nac.kernels.rng import STREAM_NOISE, STREAM_RESET, standard_normal, uniform
 
+#: every learner's state, a row each: ``theta``, the NPG estimate ``w``, the critic's ``v``, the traces ``e`` and
+#: ``z``, its pendulum's ``(q, qdot)``, ``phi(s)`` and the "kl" step's ``[w^T F w, weight]`` (shape (K, 2))
+PopulationState = namedtuple("PopulationState", "theta w v e z q qdot phi fisher")
+#: each learner's own step sizes (paper symbols), critic step's code (``config.CRITICS``) and random key
+LearnerRows = namedtuple("LearnerRows", "alpha alpha_v alpha_theta beta critic keys")
+#: what a run reports per learner: still active (a learner that diverges is frozen), the episode and the
+#: quantity (``config.QUANTITIES``) of its divergence, its summed reward
+PopulationStatus = namedtuple("PopulationStatus", "active diverged_episode diverged_quantity reward_sum")
+#: the settings every learner shares: the rest of :class:`~sb3_i2nac.kernels.LearnerSettings`
+SharedSettings = namedtuple(
+    "SharedSettings", "gamma lam threshold policy_step fisher_rate critic_kappa fisher_damping policy_kappa"
+)
+#: the policy network (the paper's Gaussian head) and the critic's Fourier basis over the pendulum's box
+PendulumNet = namedtuple("PendulumNet", "sizes activation sigma0 angle_dims other_dims")
+PendulumBasis = namedtuple("PendulumBasis", "coefficients low inv_width")
+
+
+@entry
+def population_run(n_steps, reset, episode, counter, warm, state, rows, status, shared, net, basis, env):
+    """``n_steps`` steps of every active learner (``prange`` over learners), each on its own pendulum.
+
+    The records are plain tuples in the field order of :class:`PopulationState`, :class:`LearnerRows`,
+    :class:`PopulationStatus`, :class:`SharedSettings`, :class:`PendulumNet` and :class:`PendulumBasis`.
+    ``reset``: start an episode first (``q0 = pi (2u - 1)`` with ``u`` element ``episode`` of the learner's
+    reset stream, ``qdot0 = 0``, traces zero). Step ``t`` (``counter`` on) draws its noise at noise counter
+    ``t``; then the pendulum step (:func:`envs.pendulum.pendulum_transition`, never terminal) and
+    :func:`learner_step`. A learner that diverges is frozen at once (``active`` false, episode and quantity
+    recorded, nothing of the offending update applied). ``reward_sum`` gets each learner's summed reward.
+    ``env``: the pendulum's constants (mass, length, gravity, friction, dt, max_speed, torque_scale); the "kl"
+    policy step (``policy_step`` 1) uses and updates ``fisher``.
+
+    The records are unpacked here and their fields passed one by one to the ``prange`` loop
+    (:func:`_population_steps`): numba's parallel loop loses writes to an array it reads out of a tuple
+    argument (numba 0.68: the entries written inside the ``prange`` stay as they were).
+    """
+    theta, w, v, e, z, q, qdot, phi, fisher = state  # each record's fields, in its order
+    alpha, alpha_v, alpha_theta, beta, critic, keys = rows
+    active, diverged_episode, diverged_quantity, reward_sum = status
+    gamma, lam, threshold, policy_step, fisher_rate, critic_kappa, fisher_damping, policy_kappa = shared
+    sizes, activation, sigma0, angle_dims, other_dims = net
+    coefficients, low, inv_width = basis
+    _population_steps(
+        n_steps, reset, episode, counter, warm,
+        theta, w, v, e, z, q, qdot, phi, fisher,
+        alpha, alpha_v, alpha_theta, beta, critic, keys,
+        active, diverged_episode, diverged_quantity, reward_sum,
+        gamma, lam, threshold, policy_step, fisher_rate, critic_kappa, fisher_damping, policy_kappa,
+        sizes, activation, sigma0, angle_dims, other_dims,
+        coefficients, low, inv_width, env,
+    )  # fmt: skip
+
 
 @parallel
-def population_run(
+def _population_steps(
     n_steps, reset, episode, counter, warm,
     theta, w, v, e, z, q, qdot, phi, fisher,
     alpha, alpha_v, alpha_theta, beta, critic, keys,
@@ -25,17 +78,7 @@ def population_run(
     sizes, activation, sigma0, angle_dims, other_dims,
     coefficients, low, inv_width, env,
 ):  # fmt: skip
-    """``n_steps`` steps of every active learner (``prange`` over learners), each on its own pendulum.
-
-    ``reset``: start an episode first (``q0 = pi (2u - 1)`` with ``u`` element ``episode`` of the learner's
-    reset stream, ``qdot0 = 0``, traces zero). Step ``t`` (``counter`` on) draws its noise at noise counter
-    ``t``; then the pendulum step (:func:`envs.pendulum.pendulum_transition`, never terminal) and
-    :func:`learner_step`. A learner that diverges is frozen at once (``active`` false, episode and quantity
-    recorded, nothing of the offending update applied). ``reward_sum`` gets each learner's summed reward.
-    ``env``: the pendulum's constants (mass, length, gravity, friction, dt, max_speed, torque_scale);
-    ``fisher``: each learner's ``[mean, weight]`` of :func:`fisher_update` (shape (K, 2)), used and updated
-    with ``policy_step`` 1 ("kl").
-    """
+    """:func:`population_run`'s loop over learners, its records' fields one by one."""
     k_total = theta.shape[0]
     num_p = theta.shape[1]
     num_f = v.shape[1]

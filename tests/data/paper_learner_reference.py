@@ -27,7 +27,11 @@ def reference() -> dict:
         if step == "kl":
             import sb3_i2nac.sweep.engine as engine
 
-            if "fisher_damping" in getattr(engine, "DEFAULTS", {}):  # the undamped step of the recording commit
+            if hasattr(pop, "_shared"):  # the undamped step of the recording commit; the settings as a record
+                from sb3_i2nac.sweep.engine_kernels import SharedSettings
+
+                pop._shared = tuple(SharedSettings(*pop._shared)._replace(fisher_damping=0.0))
+            elif "fisher_damping" in getattr(engine, "DEFAULTS", {}):  # the settings as one positional pack
                 constants = list(pop._constants)
                 constants[6] = 0.0
                 pop._constants = tuple(constants)

@@ -50,6 +50,8 @@ DEFAULT_NET_ARCH = (10,)
 #: what the critic network takes as input (kernel codes: their index): the Fourier features of the observation,
 #: or the standardised observation itself
 CRITIC_FEATURES = ("fourier", "observation")
+#: what ``predict(deterministic=True)`` returns for a Box (see :class:`I2NACPolicy`)
+DETERMINISTIC_ACTIONS = ("mean", "expected")
 
 
 def activation_name(activation_fn: Any) -> str:
@@ -240,6 +242,10 @@ class I2NACPolicy(BasePolicy):
     :param max_fourier_features: cap on the critic's feature count
     :param init_scale: scale of the initial output-layer weights of the policy (hidden layers use PyTorch's
         default; the critic network's value head too)
+    :param deterministic_action: the Box action of ``predict(deterministic=True)``: "mean" (the Gaussian's mean
+        ``mu``, then clipped: SB3's convention) or "expected" (the mean of the action the env receives from the
+        sampled policy, ``E[clip(mu + sigma eps)]`` over the bounds, :func:`expected_clipped_action`; docs/math.md,
+        "The deterministic action"). Training is the same either way.
     """
 
     def __init__(
@@ -260,6 +266,7 @@ class I2NACPolicy(BasePolicy):
         critic_features: str = "fourier",
         init_sparsity: float = 0.0,
         layer_norm: bool = False,
+        deterministic_action: str = "mean",
         use_sde: bool = False,
     ) -> None:
         check_spaces(observation_space, action_space)
@@ -278,6 +285,10 @@ class I2NACPolicy(BasePolicy):
             raise ValueError(f"init_sparsity must be a number in [0, 1), got {init_sparsity!r}")
         if not sigma0 > 0:
             raise ValueError(f"sigma0 must be > 0 (it keeps psi finite), got {sigma0}")
+        if deterministic_action not in DETERMINISTIC_ACTIONS:
+            raise ValueError(
+                f"deterministic_action must be one of {DETERMINISTIC_ACTIONS}, got {deterministic_action!r}"
+            )
         if not (np.isfinite(init_scale) and init_scale >= 0):
             raise ValueError(f"init_scale must be a finite number >= 0, got {init_scale}")
         self.net_arch = pi_arch
@@ -287,6 +298,7 @@ class I2NACPolicy(BasePolicy):
         self.critic_features = critic_features
         self.init_sparsity = float(init_sparsity)
         self.layer_norm = bool(layer_norm)
+        self.deterministic_action = deterministic_action
         self.sigma0 = float(sigma0)
         self.angle_dims_arg = angle_dims
         self.angle_dims = resolve_angle_dims(observation_space, angle_dims)
@@ -363,6 +375,7 @@ class I2NACPolicy(BasePolicy):
             critic_features=self.critic_features,
             init_sparsity=self.init_sparsity,
             layer_norm=self.layer_norm,
+            deterministic_action=self.deterministic_action,
             sigma0=self.sigma0,
             angle_dims=self.angle_dims_arg,
             fourier_order=self.fourier_order,
@@ -501,7 +514,12 @@ class I2NACPolicy(BasePolicy):
             probs = th.as_tensor(params)
             return (probs.argmax(-1) if deterministic else th.multinomial(probs, 1)[..., 0]).numpy()
         mean, std = params[:, :dim], params[:, dim : 2 * dim]
-        action = mean if deterministic else mean + std * th.randn(mean.shape, dtype=th.float64).numpy()
+        if not deterministic:
+            action = mean + std * th.randn(mean.shape, dtype=th.float64).numpy()
+        elif self.deterministic_action == "expected":
+            action = expected_clipped_action(mean, std)
+        else:
+            action = mean
         return (self._action_center + self._action_half_range * action).astype(np.float32)
 
     def _predict(self, observation: th.Tensor, deterministic: bool = False) -> th.Tensor:
@@ -557,6 +575,24 @@ class I2NACPolicy(BasePolicy):
     def predict_values(self, obs: th.Tensor) -> th.Tensor:
         """Critic ``V(s)`` (:meth:`values`) for a batch of observations: shape ``(batch, 1)``."""
         return th.as_tensor(self.values(self._obs64(obs)))[..., None]
+
+
+def expected_clipped_action(mean: np.ndarray, std: np.ndarray) -> np.ndarray:
+    """``E[clip(a, -1, 1)]`` for ``a ~ N(mean, std^2)`` elementwise: the mean of the action the env receives from
+    the sampled policy, in the normalised range (docs/math.md, "The deterministic action"). With ``l = (-1 -
+    mean) / std`` and ``u = (1 - mean) / std``: ``mean (Phi(u) - Phi(l)) + std (phi(l) - phi(u)) - Phi(l) + 1 -
+    Phi(u)``; ``clip(mean, -1, 1)`` as ``std -> 0``."""
+    mu, sd = th.as_tensor(np.asarray(mean, dtype=np.float64)), th.as_tensor(np.asarray(std, dtype=np.float64))
+    lo, hi = (-1.0 - mu) / sd, (1.0 - mu) / sd
+
+    def cdf(x: th.Tensor) -> th.Tensor:
+        return 0.5 * th.erfc(-x / math.sqrt(2.0))
+
+    def pdf(x: th.Tensor) -> th.Tensor:
+        return th.exp(-0.5 * x * x) / math.sqrt(2.0 * math.pi)
+
+    inside = mu * (cdf(hi) - cdf(lo)) + sd * (pdf(lo) - pdf(hi))
+    return (inside - cdf(lo) + cdf(-hi)).numpy()  # (1 - Phi(u) = Phi(-u), exact in the tail)
 
 
 def check_spaces(observation_space: spaces.Space, action_space: spaces.Space) -> None:

@@ -525,3 +525,39 @@ def test_bad_spaces_and_arguments_raise() -> None:
         I2NACPolicy(obs, act, use_sde=True)
     with pytest.raises(ValueError, match="fourier_order"):
         I2NACPolicy(obs, act, fourier_order=-1)
+
+
+def test_expected_clipped_action_equals_the_integral_of_the_clipped_gaussian() -> None:
+    """E[clip(a, -1, 1)], a ~ N(mu, sigma^2), against a numerical integral of the clipped density (an independent
+    computation: trapezoid rule on a fine grid of the standard normal), and clip(mu) as sigma -> 0."""
+    from sb3_i2nac.policies import expected_clipped_action
+
+    mu = np.array([-2.0, -0.9, 0.0, 0.3, 0.95, 1.0, 3.0])
+    sd = np.array([0.3, 1.0, 0.7, 0.05, 0.8, 0.5, 2.0])
+    z = np.linspace(-12.0, 12.0, 400_001)
+    density = np.exp(-0.5 * z * z) / math.sqrt(2 * math.pi)
+    integral = [np.trapezoid(np.clip(m + s * z, -1.0, 1.0) * density, z) for m, s in zip(mu, sd, strict=True)]
+    np.testing.assert_allclose(expected_clipped_action(mu, sd), integral, rtol=0, atol=1e-9)
+    np.testing.assert_allclose(expected_clipped_action(mu, np.full(mu.shape, 1e-9)), np.clip(mu, -1, 1), atol=1e-12)
+
+
+def test_deterministic_action_expected_is_the_mean_of_the_clipped_gaussian_in_env_units() -> None:
+    from sb3_i2nac.policies import expected_clipped_action
+
+    obs_space = spaces.Box(-np.ones(3), np.ones(3), dtype=np.float64)
+    act_space = spaces.Box(np.array([-2.0, 0.0]), np.array([2.0, 1.0]), dtype=np.float32)
+    kwargs = dict(net_arch=[8], init_scale=3.0, sigma0=0.5)
+    mean_policy = I2NACPolicy(obs_space, act_space, **kwargs)
+    policy = I2NACPolicy(obs_space, act_space, deterministic_action="expected", **kwargs)
+    policy.theta.data.copy_(mean_policy.theta.data)
+    obs = np.random.default_rng(0).uniform(-1, 1, size=(5, 3))
+    mu, sd, _ = policy.distribution_params(policy.theta.detach().numpy(), obs)
+    center, half = np.array([0.0, 0.5]), np.array([2.0, 0.5])
+    expected = (center + half * expected_clipped_action(mu, sd)).astype(np.float32)
+    np.testing.assert_array_equal(policy.predict(obs, deterministic=True)[0], expected)
+    clipped_mean = np.clip((center + half * mu).astype(np.float32), act_space.low, act_space.high)
+    np.testing.assert_array_equal(mean_policy.predict(obs, deterministic=True)[0], clipped_mean)
+    assert not np.allclose(expected, mean_policy.predict(obs, deterministic=True)[0])  # sigma is wide here
+    assert policy._get_constructor_parameters()["deterministic_action"] == "expected"
+    with pytest.raises(ValueError, match="deterministic_action must be one of"):
+        I2NACPolicy(obs_space, act_space, deterministic_action="mode")

@@ -545,7 +545,7 @@ def test_deterministic_action_expected_is_the_mean_of_the_clipped_gaussian_in_en
     from sb3_i2nac.policies import expected_clipped_action
 
     obs_space = spaces.Box(-np.ones(3), np.ones(3), dtype=np.float64)
-    act_space = spaces.Box(np.array([-2.0, 0.0]), np.array([2.0, 1.0]), dtype=np.float32)
+    act_space = spaces.Box(np.array([-2.0, 0.0], np.float32), np.array([2.0, 1.0], np.float32), dtype=np.float32)
     kwargs = dict(net_arch=[8], init_scale=3.0, sigma0=0.5)
     mean_policy = I2NACPolicy(obs_space, act_space, **kwargs)
     policy = I2NACPolicy(obs_space, act_space, deterministic_action="expected", **kwargs)

@@ -204,6 +204,21 @@ def test_the_table_s_2m_hopper_runs_repeat_their_1m_runs():
     assert paired == 3
 
 
+def test_the_expected_action_reruns_train_as_the_table_runs():
+    """deterministic_action='expected' changes only what predict(deterministic=True) returns: the table's
+    Hopper-v5 seeds rerun with it train episode for episode as the table's runs did (the same returns and
+    lengths): only their deterministic evaluations differ."""
+    folder = MUJOCO / "2026-12-24_hopper_expected_action" / "Hopper-v5" / "expected_action"
+    paired = 0
+    for path in sorted(folder.glob("seed_*.json")):
+        rerun, table = (json.loads(p.read_text()) for p in (path, MUJOCO / "table" / "Hopper-v5" / "i2nac" / path.name))
+        assert rerun["steps_done"] == table["steps_done"] == 2_000_000
+        assert rerun["episodes"] == table["episodes"], path.name
+        assert "deterministic_action='expected'" in rerun["hyperparameters"]["policy_kwargs"]
+        paired += 1
+    assert paired >= 1
+
+
 def test_the_results_pages_speed_numbers_are_the_files():
     """docs/benchmarks.md's time section: the learner's microseconds and the end-to-end rate from the committed
     speed_deep JSON, and I2NAC's CPU seconds per 1M env steps against the public Stream AC(lambda) code's."""

@@ -208,15 +208,16 @@ def test_the_expected_action_reruns_train_as_the_table_runs():
     """deterministic_action='expected' changes only what predict(deterministic=True) returns: the table's
     Hopper-v5 seeds rerun with it train episode for episode as the table's runs did (the same returns and
     lengths): only their deterministic evaluations differ."""
-    folder = MUJOCO / "2026-12-24_hopper_expected_action" / "Hopper-v5" / "expected_action"
     paired = 0
-    for path in sorted(folder.glob("seed_*.json")):
-        rerun, table = (json.loads(p.read_text()) for p in (path, MUJOCO / "table" / "Hopper-v5" / "i2nac" / path.name))
-        assert rerun["steps_done"] == table["steps_done"] == 2_000_000
-        assert rerun["episodes"] == table["episodes"], path.name
-        assert "deterministic_action='expected'" in rerun["hyperparameters"]["policy_kwargs"]
-        paired += 1
-    assert paired >= 1
+    for folder, env in (("2026-12-24_hopper_expected_action", "Hopper-v5"),
+                        ("2026-12-24_idp_expected_action", "InvertedDoublePendulum-v5")):  # fmt: skip
+        for path in sorted((MUJOCO / folder / env / "expected_action").glob("seed_*.json")):
+            rerun, table = (json.loads(p.read_text()) for p in (path, MUJOCO / "table" / env / "i2nac" / path.name))
+            assert rerun["steps_done"] == table["steps_done"] == table["budget"]
+            assert rerun["episodes"] == table["episodes"], (env, path.name)
+            assert "deterministic_action='expected'" in rerun["hyperparameters"]["policy_kwargs"]
+            paired += 1
+    assert paired >= 7
 
 
 def test_the_results_pages_speed_numbers_are_the_files():

@@ -22,31 +22,21 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 import continuous_control as cc  # noqa: E402
 
-from sb3_i2nac import kernels as K  # noqa: E402
 from sb3_i2nac.policies import expected_clipped_action  # noqa: E402
 
 EPISODES = 10
 
 
-def distribution(policy, obs: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """``(mu, sigma)`` of the policy at one raw observation (the policy standardises its input itself)."""
-    obs = np.asarray(obs, dtype=np.float64).reshape(1, -1)
-    dim = policy.action_dim
-    theta = np.ascontiguousarray(policy.theta.detach().numpy().reshape(1, -1))
-    params = np.empty((1, 3 * dim))
-    K.distribution_rows(theta, obs, *policy.kernel_args(), np.empty((1, policy.layout.acts_size)), params)
-    return params[0, :dim], params[0, dim : 2 * dim]
-
-
 def episodes(policy, env, mode: str, seed: int) -> dict:
     rets, mus, sigmas = [], [], []
     rng = np.random.default_rng(0)
+    theta = policy.theta.detach().numpy()
     for k in range(EPISODES):
         env.seed(10_000 + seed + k)
         obs = env.reset()
         done, ret = False, 0.0
         while not done:
-            mu, sd = distribution(policy, obs[0])
+            mu, sd, _ = policy.distribution_params(theta, obs[0])  # (the policy standardises its input)
             mus.append(np.abs(mu))
             sigmas.append(sd)
             if mode == "mean":
@@ -55,7 +45,8 @@ def episodes(policy, env, mode: str, seed: int) -> dict:
                 a = expected_clipped_action(mu, sd)
             else:
                 a = mu + sd * rng.standard_normal(mu.shape)
-            act = np.clip(policy._action_center + policy._action_half_range * a, -1, 1)
+            act = np.clip(policy._action_center + policy._action_half_range * a, env.action_space.low,
+                          env.action_space.high)  # fmt: skip
             obs, r, d, _ = env.step(act.reshape(1, -1).astype(np.float32))
             ret += float(r[0])
             done = bool(d[0])

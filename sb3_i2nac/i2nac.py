@@ -84,8 +84,8 @@ class _StepBuffers:
         self.policy = policy
         self.theta = policy.theta.detach().numpy()
         self.v = policy.value_weights.detach().numpy()
-        self.basis = D.ValueBasis(*policy.value_basis._kernel_args(), policy.tracks_observations)
         # the kernels' records that stay fixed, as the calls take them (built once: K.plain)
+        self.basis = K.plain(D.ValueBasis(*policy.value_basis._kernel_args(), policy.tracks_observations))
         self.act_records = K.plain((
             policy.kernel_args(), bounds, D.ActOutput(self.action, self.env_action, self.psi, self.neg_logp),
             D.ActScratch(self.acts, self.grad, self.grad_next, self.noise),
@@ -571,7 +571,7 @@ class I2NAC(OnPolicyAlgorithm):
                                self.fisher_estimate)  # fmt: skip
         shaping = D.RewardShaping(self.scale_rewards, self.return_trace, self.reward_scale_stats, buf.rewards,
                                   float(self.ent_coef), buf.neg_logp)  # fmt: skip
-        return K.plain((state, settings, buf.basis)) + (buf.critic_net, K.plain(shaping), buf.scratch)
+        return K.plain((state, settings)) + (buf.basis, buf.critic_net, K.plain(shaping), buf.scratch)
 
     def _update_rows(
         self,

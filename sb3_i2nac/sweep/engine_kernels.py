@@ -47,25 +47,11 @@ def population_run(n_steps, reset, episode, counter, warm, state, rows, status, 
     ``env``: the pendulum's constants (mass, length, gravity, friction, dt, max_speed, torque_scale); the "kl"
     policy step (``policy_step`` 1) uses and updates ``fisher``.
 
-    The records are unpacked here and their fields passed one by one to the ``prange`` loop
-    (:func:`_population_steps`): numba's parallel loop loses writes to an array it reads out of a tuple
-    argument (numba 0.68: the entries written inside the ``prange`` stay as they were).
+    The records' fields are passed one by one to the ``prange`` loop (:func:`_population_steps`, whose
+    parameters are the records' fields in order): numba's parallel loop loses writes to an array it reads out of
+    a tuple argument (numba 0.68: the entries written inside the ``prange`` stay as they were).
     """
-    theta, w, v, e, z, q, qdot, phi, fisher = state  # each record's fields, in its order
-    alpha, alpha_v, alpha_theta, beta, critic, keys = rows
-    active, diverged_episode, diverged_quantity, reward_sum = status
-    gamma, lam, threshold, policy_step, fisher_rate, critic_kappa, fisher_damping, policy_kappa = shared
-    sizes, activation, sigma0, angle_dims, other_dims = net
-    coefficients, low, inv_width = basis
-    _population_steps(
-        n_steps, reset, episode, counter, warm,
-        theta, w, v, e, z, q, qdot, phi, fisher,
-        alpha, alpha_v, alpha_theta, beta, critic, keys,
-        active, diverged_episode, diverged_quantity, reward_sum,
-        gamma, lam, threshold, policy_step, fisher_rate, critic_kappa, fisher_damping, policy_kappa,
-        sizes, activation, sigma0, angle_dims, other_dims,
-        coefficients, low, inv_width, env,
-    )  # fmt: skip
+    _population_steps(n_steps, reset, episode, counter, warm, *state, *rows, *status, *shared, *net, *basis, env)
 
 
 @parallel

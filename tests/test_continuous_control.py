@@ -132,6 +132,8 @@ def test_cli_refuses_bad_arguments(bench, capsys):
 MUJOCO = ROOT / "docs" / "bench" / "mujoco"
 #: the table of the entries before layer normalisation (tanh networks), which the speed section measures
 OLD_TABLE = MUJOCO / "2026-12-21_table_without_layer_norm"
+#: the table's Hopper-v5 runs before the entry evaluated by the expected action
+MEAN_ACTION = MUJOCO / "2026-12-21_hopper_mean_action"
 
 
 #: every committed folder with a report (a new folder is covered without a new line here)
@@ -188,13 +190,13 @@ def test_the_2m_run_repeats_the_table_seed_then_plateaus():
     assert long["evaluations"][-1]["lengths"] == [1000] * 10
 
 
-def test_the_table_s_2m_hopper_runs_repeat_their_1m_runs():
-    """The table's Hopper-v5 runs to 2M steps begin as the 1M runs of the same seeds did, evaluation for
-    evaluation (the budget changes nothing before it is reached): seed 0 with the code of commit 1fe2766, the
-    others with the in-place learner step, whose values are the general path's bit for bit."""
+def test_the_mean_action_s_2m_hopper_runs_repeat_their_1m_runs():
+    """The Hopper-v5 runs to 2M steps evaluated by the mean action begin as the 1M runs of the same seeds did,
+    evaluation for evaluation (the budget changes nothing before it is reached): seed 0 with the code of commit
+    1fe2766, the others with the in-place learner step, whose values are the general path's bit for bit."""
     short_folder = MUJOCO / "2026-12-21_hopper_1m_layer_norm" / "Hopper-v5" / "i2nac"
     paired = 0
-    for path in sorted((MUJOCO / "table" / "Hopper-v5" / "i2nac").glob("seed_*.json")):
+    for path in sorted((MEAN_ACTION / "Hopper-v5" / "i2nac").glob("seed_*.json")):
         if not (short_folder / path.name).exists():
             continue
         long, short = (json.loads(p.read_text()) for p in (path, short_folder / path.name))
@@ -204,20 +206,26 @@ def test_the_table_s_2m_hopper_runs_repeat_their_1m_runs():
     assert paired == 3
 
 
-def test_the_expected_action_reruns_train_as_the_table_runs():
-    """deterministic_action='expected' changes only what predict(deterministic=True) returns: the table's
-    Hopper-v5 seeds rerun with it train episode for episode as the table's runs did (the same returns and
-    lengths): only their deterministic evaluations differ."""
+def test_the_expected_action_trains_as_the_mean_action_runs():
+    """deterministic_action='expected' changes only what predict(deterministic=True) returns: the table's Hopper-v5
+    runs (the entry evaluates by the expected action) train episode for episode as the same seeds evaluated by the
+    mean action did, and so do InvertedDoublePendulum-v5's table seeds rerun with it: only the deterministic
+    evaluations differ."""
+    pairs = [(MUJOCO / "table" / "Hopper-v5" / "i2nac", MEAN_ACTION / "Hopper-v5" / "i2nac"),
+             (MUJOCO / "2026-12-24_idp_expected_action" / "InvertedDoublePendulum-v5" / "expected_action",
+              MUJOCO / "table" / "InvertedDoublePendulum-v5" / "i2nac")]  # fmt: skip
     paired = 0
-    for folder, env in (("2026-12-24_hopper_expected_action", "Hopper-v5"),
-                        ("2026-12-24_idp_expected_action", "InvertedDoublePendulum-v5")):  # fmt: skip
-        for path in sorted((MUJOCO / folder / env / "expected_action").glob("seed_*.json")):
-            rerun, table = (json.loads(p.read_text()) for p in (path, MUJOCO / "table" / env / "i2nac" / path.name))
-            assert rerun["steps_done"] == table["steps_done"] == table["budget"]
-            assert rerun["episodes"] == table["episodes"], (env, path.name)
-            assert "deterministic_action='expected'" in rerun["hyperparameters"]["policy_kwargs"]
+    for expected_folder, mean_folder in pairs:
+        for path in sorted(expected_folder.glob("seed_*.json")):
+            if not (mean_folder / path.name).exists():
+                continue
+            expected, mean = (json.loads(p.read_text()) for p in (path, mean_folder / path.name))
+            assert expected["steps_done"] == mean["steps_done"] == mean["budget"]
+            assert expected["episodes"] == mean["episodes"], path
+            assert "deterministic_action='expected'" in expected["hyperparameters"]["policy_kwargs"]
+            assert "deterministic_action" not in mean["hyperparameters"]["policy_kwargs"]
             paired += 1
-    assert paired >= 7
+    assert paired == 12  # Hopper-v5 seeds 0-6, InvertedDoublePendulum-v5 seeds 0-4
 
 
 def test_the_results_pages_speed_numbers_are_the_files():

@@ -55,6 +55,27 @@ def test_render_reads_the_committed_results(render_docs):
     assert render_docs.final("table", "Hopper-v5", "i2nac", 0) == run["evaluations"][-1]["mean"]
 
 
+def test_paired_differences_are_seed_by_seed(render_docs):
+    """paired_finals(): the mean of per-seed differences over the seeds both rows hold, with its t interval, recomputed
+    here from the run files (the mean action's seeds 0-6 against the table's expected action)."""
+    import json
+    import math
+    import statistics
+
+    mujoco = ROOT / "docs" / "bench" / "mujoco"
+    a = mujoco / "table" / "Hopper-v5" / "i2nac"
+    b = mujoco / "2026-12-21_hopper_mean_action" / "Hopper-v5" / "i2nac"
+    common = sorted({p.name for p in a.glob("seed_*.json")} & {p.name for p in b.glob("seed_*.json")})
+    diffs = [json.loads((a / n).read_text())["evaluations"][-1]["mean"]
+             - json.loads((b / n).read_text())["evaluations"][-1]["mean"] for n in common]  # fmt: skip
+    mean = statistics.fmean(diffs)
+    half = {2: 4.303, 3: 3.182, 4: 2.776, 5: 2.571, 6: 2.447}[len(diffs) - 1] * statistics.stdev(diffs) / math.sqrt(len(diffs))
+    text = render_docs.paired_finals("Hopper-v5", ("table", "i2nac"), ("2026-12-21_hopper_mean_action", "i2nac"))
+    assert text == f"{mean:.0f} [{mean - half:.0f}, {mean + half:.0f}] over {len(diffs)} seeds"
+    with pytest.raises(ValueError, match="share no seed"):
+        render_docs.paired_finals("Hopper-v5", ("table", "i2nac"), ("2026-12-24_hopper_entropy", "ent0.003"))
+
+
 def test_a_failing_expression_and_an_unclosed_marker_are_named(render_docs):
     with pytest.raises(render_docs.RenderError, match=r"page.md:2: <!--\{stat\('nope', 'x', 'y'\)\}-->: FileNotFound"):
         render_docs.render("line one\nis <!--{stat('nope', 'x', 'y')}-->1<!--{}-->", "page.md")

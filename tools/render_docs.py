@@ -120,11 +120,22 @@ def training_window(folder: str, env: str, contender: str, seed: int, start: int
     return sum(returns) / len(returns)
 
 
+def paired_finals(env: str, a: tuple[str, str], b: tuple[str, str]) -> str:
+    """The final evaluations of ``a = (folder, contender)`` minus those of ``b``, seed by seed over the seeds both
+    hold, as the tables print a mean with its 95 % interval, then the number of pairs: ``1551 [984, 2118] over 7
+    seeds``."""
+    common = sorted(set(seeds(a[0], env, a[1])) & set(seeds(b[0], env, b[1])))
+    if not common:
+        raise ValueError(f"{a} and {b} share no seed on {env}")
+    diffs = [final(a[0], env, a[1], k) - final(b[0], env, b[1], k) for k in common]
+    return f"{_bench()._fmt(_bench().mean_interval(diffs))} over {len(common)} seed{'s' if len(common) > 1 else ''}"
+
+
 def namespace() -> dict[str, Any]:
     """What a template's expressions can call (besides Python's builtins), with the public functions of
     ``tools/paper_values.py`` (the values of README.md, docs/results/README.md and docs/bench/race/README.md)."""
     names = (table, table_rows, headline, run, seeds, stat, mean, final, finals, best, late, evaluation_at, bench_json,
-             training_window)  # fmt: skip
+             training_window, paired_finals)  # fmt: skip
     if "paper_values" not in sys.modules:  # imported by its path, once: tools/ is no package
         spec = importlib.util.spec_from_file_location("paper_values", ROOT / "tools" / "paper_values.py")
         sys.modules["paper_values"] = importlib.util.module_from_spec(spec)

@@ -116,7 +116,9 @@ InvertedDoublePendulum-v5:
   policy_kwargs: "dict(net_arch=dict(pi=[64, 64], vf=[64, 64]), activation_fn=nn.LeakyReLU, layer_norm=True, normalize_input=True, critic_features='observation')"
 
 # Hopper-v5: the layer-normalised networks (layer_norm, leaky ReLU) with alpha = 1e-4, as the pendulums; without
-# layer normalisation the policy stands (about 1000) where with it it hops (docs/benchmarks.md).
+# layer normalisation the policy stands (about 1000) where with it it hops (docs/benchmarks.md). Evaluated by the
+# expected clipped action (deterministic_action='expected'): the mean action mu alone falls where the trained, noisy
+# policy hops (docs/benchmarks.md, "The deterministic action"); training is the same either way.
 Hopper-v5:
   n_timesteps: !!float 2e6
   policy: 'MlpPolicy'
@@ -131,9 +133,10 @@ Hopper-v5:
   scale_rewards: True
   ent_coef: 0.01
   n_steps: 1000
-  policy_kwargs: "dict(net_arch=dict(pi=[128, 128], vf=[128, 128]), activation_fn=nn.LeakyReLU, layer_norm=True, normalize_input=True, critic_features='observation')"
+  policy_kwargs: "dict(net_arch=dict(pi=[128, 128], vf=[128, 128]), activation_fn=nn.LeakyReLU, layer_norm=True, normalize_input=True, critic_features='observation', deterministic_action='expected')"
 
-# Walker2d-v5, HalfCheetah-v5, Ant-v5: not tuned on these envs: Hopper-v5's entry (docs/benchmarks.md says how they did).
+# Walker2d-v5, HalfCheetah-v5, Ant-v5: not tuned on these envs: Hopper-v5's entry, evaluated by the mean action
+# (docs/benchmarks.md says how they did).
 Walker2d-v5:
   n_timesteps: !!float 2e6
   policy: 'MlpPolicy'

@@ -209,11 +209,15 @@ def test_the_mean_action_s_2m_hopper_runs_repeat_their_1m_runs():
 def test_the_expected_action_trains_as_the_mean_action_runs():
     """deterministic_action='expected' changes only what predict(deterministic=True) returns: the table's Hopper-v5
     runs (the entry evaluates by the expected action) train episode for episode as the same seeds evaluated by the
-    mean action did, and so do InvertedDoublePendulum-v5's table seeds rerun with it: only the deterministic
-    evaluations differ."""
+    mean action did, and so do InvertedDoublePendulum-v5's table seeds and Hopper-v5's tuning seed (the entry and
+    ent_coef=0.003) rerun with it: only the deterministic evaluations differ."""
     pairs = [(MUJOCO / "table" / "Hopper-v5" / "i2nac", MEAN_ACTION / "Hopper-v5" / "i2nac"),
              (MUJOCO / "2026-12-24_idp_expected_action" / "InvertedDoublePendulum-v5" / "expected_action",
-              MUJOCO / "table" / "InvertedDoublePendulum-v5" / "i2nac")]  # fmt: skip
+              MUJOCO / "table" / "InvertedDoublePendulum-v5" / "i2nac"),
+             (MUJOCO / "2026-12-25_hopper_entropy_expected_action" / "Hopper-v5" / "entry_expected_action",
+              MUJOCO / "2026-12-21_hopper_time_feature" / "Hopper-v5" / "entry"),
+             (MUJOCO / "2026-12-25_hopper_entropy_expected_action" / "Hopper-v5" / "ent0.003_expected_action",
+              MUJOCO / "2026-12-24_hopper_entropy" / "Hopper-v5" / "ent0.003")]  # fmt: skip
     paired = 0
     for expected_folder, mean_folder in pairs:
         for path in sorted(expected_folder.glob("seed_*.json")):
@@ -225,7 +229,7 @@ def test_the_expected_action_trains_as_the_mean_action_runs():
             assert "deterministic_action='expected'" in expected["hyperparameters"]["policy_kwargs"]
             assert "deterministic_action" not in mean["hyperparameters"]["policy_kwargs"]
             paired += 1
-    assert paired == 12  # Hopper-v5 seeds 0-6, InvertedDoublePendulum-v5 seeds 0-4
+    assert paired == 14  # Hopper-v5 seeds 0-6, InvertedDoublePendulum-v5 seeds 0-4, Hopper-v5's tuning seed twice
 
 
 def test_the_results_pages_speed_numbers_are_the_files():

@@ -69,8 +69,7 @@ def test_paired_differences_are_seed_by_seed(render_docs):
     diffs = [json.loads((a / n).read_text())["evaluations"][-1]["mean"]
              - json.loads((b / n).read_text())["evaluations"][-1]["mean"] for n in common]  # fmt: skip
     mean = statistics.fmean(diffs)
-    t975 = {2: 4.303, 3: 3.182, 4: 2.776, 5: 2.571, 6: 2.447}[len(diffs) - 1]  # Student's t, 97.5 %
-    half = t975 * statistics.stdev(diffs) / math.sqrt(len(diffs))
+    half = render_docs._bench().T975[len(diffs) - 1] * statistics.stdev(diffs) / math.sqrt(len(diffs))
     text = render_docs.paired_finals("Hopper-v5", ("table", "i2nac"), ("2026-12-21_hopper_mean_action", "i2nac"))
     assert text == f"{mean:.0f} [{mean - half:.0f}, {mean + half:.0f}] over {len(diffs)} seeds"
     with pytest.raises(ValueError, match="share no seed"):
